@@ -1,0 +1,59 @@
+"""From a resolved :class:`~eatrun.scenario.Scenario` to a closed loop, initial state and run."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .models import PLANTS
+from .paths import PATHS
+from .perturbations import build_wrappers
+from .scenario import Scenario
+from .simulate import SimulationResult, SolverSettings, simulate
+from .system import ClosedLoop
+from .tracking import METHODS
+from .xp import SCALAR
+
+
+def build_loop(s: Scenario) -> ClosedLoop:
+    """The closed loop the scenario describes."""
+    spec = PLANTS.get(s.plant.type)
+    plant = spec.plant(s.plant)
+    method = s.tracking.method
+    e_rt_gain = None
+    if s.tracking.form == "section1" and method in spec.section1_methods:
+        rate = spec.section1_methods[method](k_sigma=s.tracking.k_sigma, a_rt=s.tracking.a_rt)
+        if method == "sdeat":
+            e_rt_gain = s.tracking.a_rt
+    else:
+        rate = METHODS.get(method)(k_sigma=s.tracking.k_sigma, a_rt=s.tracking.a_rt)
+    controller_cls = spec.controllers[s.controller.type]
+    controller = controller_cls(s.controller, s.plant, e_rt_gain=e_rt_gain)
+    path = PATHS.get(s.path.type)(s.path)
+    sat = s.perturbations.saturation
+    pre, clip = build_wrappers(plant, s.perturbations.delta, dict(sat.limits), sat.enabled, sat.anti_windup)
+    return ClosedLoop(plant, controller, path, rate, tuple(pre), tuple(clip))
+
+
+def initial_state(s: Scenario, loop: ClosedLoop) -> np.ndarray:
+    """(q0, r0) for the scenario's ``initial`` section."""
+    r0 = s.initial.r0
+    ref = loop.path.flat(r0, loop.plant.path_order, SCALAR)
+    err = {"x": s.initial.error.x, "y": s.initial.error.y}
+    q0 = loop.plant.initial_state(ref, err, s.initial.mode)
+    return np.array([*q0, r0], dtype=float)
+
+
+def solver_settings(s: Scenario) -> SolverSettings:
+    sim = s.simulation
+    return SolverSettings(method=sim.solver, rtol=sim.rtol, atol=sim.atol,
+                          max_step=sim.max_step if sim.max_step is not None else math.inf,
+                          divergence_bound=sim.divergence_bound)
+
+
+def run(s: Scenario) -> SimulationResult:
+    """Simulate a scenario (no I/O)."""
+    loop = build_loop(s)
+    y0 = initial_state(s, loop)
+    return simulate(loop, y0, s.simulation.duration, s.simulation.output_dt, solver_settings(s))

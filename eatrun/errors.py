@@ -1,0 +1,58 @@
+"""Exceptions that the CLI turns into exit codes.
+
+Only :mod:`eatrun.cli` catches these; library code raises them and never prints.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+class EatrunError(Exception):
+    """Base class of every error eatrun reports to a user (exit code 2)."""
+
+
+@dataclass
+class ScenarioError(EatrunError):
+    """A scenario (file or ``--set`` override) is invalid.
+
+    Parameters
+    ----------
+    message
+        What is wrong, in plain words.
+    file
+        Path of the scenario file, or ``"<--set>"`` for a command-line override.
+    line, col
+        1-based position in ``file`` of the offending node, when known.
+    key
+        The dotted key (``tracking.k_sigma``), when known.
+    allowed
+        What is allowed instead (``"a number > 0"``, ``"one of: tt, ndeat, sdeat"``).
+    """
+
+    message: str
+    file: str | None = None
+    line: int | None = None
+    col: int | None = None
+    key: str | None = None
+    allowed: str | None = None
+
+    def __post_init__(self) -> None:
+        super().__init__(str(self))
+
+    def __str__(self) -> str:
+        where = ""
+        if self.file is not None:
+            where = self.file
+            if self.line is not None:
+                where += f":{self.line}"
+                if self.col is not None:
+                    where += f":{self.col}"
+            where += ": "
+        key = f"{self.key}: " if self.key else ""
+        allowed = f"; allowed: {self.allowed}" if self.allowed else ""
+        return f"{where}{key}{self.message}{allowed}"
+
+
+class OutputError(EatrunError):
+    """An output location cannot be used (exists without --force, unwritable, ...)."""

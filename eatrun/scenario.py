@@ -1,0 +1,377 @@
+"""The scenario schema (pydantic) and its loader with file:line:col errors.
+
+Loading goes: YAML (:mod:`eatrun.yamlio`, positions kept) -> ``--set`` overrides -> the plant's
+defaults filled in -> names checked against the registries (with "did you mean") -> pydantic
+validation (``extra="forbid"``, finite floats) -> cross-section checks. Every error becomes one
+:class:`~eatrun.errors.ScenarioError` that names the file, line, column, dotted key, what is
+wrong and what is allowed.
+
+Defaults: the generic values below, overlaid with the plant module's ``DEFAULTS`` (the paper's
+values for that plant). A section with a ``type`` (plant, controller, path) takes the defaults
+of the type the user names, so changing ``path.type`` never drags in the old type's keys.
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+import hashlib
+import re
+from pathlib import Path
+from typing import Annotated, Any, Literal, Union
+
+import yaml
+from pydantic import Field, ValidationError, field_validator, model_validator
+
+from .errors import ScenarioError
+from .models import PLANTS
+from .paths import PATHS
+from .registry import UnknownNameError
+from .schema_base import Strict
+from .simulate import SOLVERS
+from .tracking import METHODS
+from .yamlio import Locations, apply_overrides, load_yaml_file, load_yaml_text, parse_override
+
+
+def _union(classes: list[type]) -> Any:
+    if len(classes) == 1:
+        return classes[0]
+    return Annotated[Union[tuple(classes)], Field(discriminator="type")]  # noqa: UP007
+
+
+PLANT_CONFIGS = [PLANTS.get(n).plant.Config for n in PLANTS]
+CONTROLLER_CONFIGS = [c.Config for n in PLANTS for c in PLANTS.get(n).controllers.values()]
+PATH_CONFIGS = [PATHS.get(n).Config for n in PATHS]
+
+
+class TrackingConfig(Strict):
+    method: str = Field("tt", description="one of the tracking-method registry names")
+    k_sigma: float = Field(0.001, gt=0, description="K_sigma (paper: 0.001 for the PVTOL)")
+    a_rt: float = Field(400.0, gt=0, description="A_rt of SDEAT (paper: 400 m^2/s^2 for the PVTOL)")
+    form: Literal["lyapunov", "section1"] = Field(
+        "lyapunov", description="lyapunov: the general rate laws; section1: the paper's Section 1 "
+                                "forms (integrator only)")
+
+
+class InitialError(Strict):
+    x: float = Field(0.0, description="initial x - x_des(r0), m")
+    y: float = Field(0.0, description="initial y - y_des(r0), m")
+
+
+class InitialConfig(Strict):
+    mode: Literal["reference", "hover"] = Field(
+        "reference", description="reference: on the reference's full state at r0, offset in position; "
+                                 "hover: at rest, level, at the offset position")
+    r0: float = Field(0.0, description="initial path parameter r(0)")
+    error: InitialError = InitialError()
+
+
+class SaturationConfig(Strict):
+    enabled: bool = True
+    limits: dict[str, tuple[float, float]] = Field(default_factory=dict,
+                                                   description="actuator signal -> [lo, hi]")
+    anti_windup: bool = Field(False, description="stop an integrating input at its clipped signal")
+
+    @field_validator("limits")
+    @classmethod
+    def _ordered(cls, v: dict[str, tuple[float, float]]) -> dict[str, tuple[float, float]]:
+        for name, (lo, hi) in v.items():
+            if not lo < hi:
+                raise ValueError(f"limits of '{name}' are reversed or empty: [{lo:g}, {hi:g}]; "
+                                 "give [lo, hi] with lo < hi")
+        return v
+
+
+class PerturbationsConfig(Strict):
+    delta: float | dict[str, float] = Field(
+        0.0, description="input scale: applied = (1 + delta) demanded; a number for every input, "
+                         "or a mapping per actuator signal")
+    saturation: SaturationConfig = SaturationConfig()
+
+    @field_validator("delta")
+    @classmethod
+    def _above_minus_one(cls, v: float | dict[str, float]) -> float | dict[str, float]:
+        values = v.values() if isinstance(v, dict) else [v]
+        if any(d <= -1.0 for d in values):
+            raise ValueError("delta must be > -1 (a scale 1 + delta > 0)")
+        return v
+
+
+class SimulationConfig(Strict):
+    duration: float = Field(7.5, gt=0, description="simulated time, s")
+    output_dt: float = Field(0.001, gt=0, description="output sample spacing, s")
+    solver: str = Field("LSODA", description="scipy integrator: " + ", ".join(SOLVERS))
+    rtol: float = Field(1e-8, gt=0, lt=1, description="relative tolerance")
+    atol: float = Field(1e-10, gt=0, description="absolute tolerance")
+    max_step: float | None = Field(None, gt=0, description="largest step, s (null: unlimited)")
+    divergence_bound: float = Field(1e6, gt=0, description="|state| above this ends the run")
+
+    @model_validator(mode="after")
+    def _steps(self) -> SimulationConfig:
+        if self.output_dt > self.duration:
+            raise ValueError(f"output_dt ({self.output_dt:g} s) is longer than the run "
+                             f"({self.duration:g} s)")
+        if self.duration / self.output_dt > 5e7:
+            raise ValueError("more than 5e7 output samples; raise output_dt")
+        return self
+
+
+class MetricsConfig(Strict):
+    tolerance: float = Field(0.05, gt=0, description="position-error norm for convergence, m")
+
+
+class OutputsConfig(Strict):
+    csv: bool = True
+    mcap: bool = True
+
+
+class Scenario(Strict):
+    """A complete, resolved scenario."""
+
+    name: str = Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9_.\-]*$", max_length=100,
+                      description="letters, digits, '_', '-', '.'; names the run folder")
+    description: str = ""
+    plant: _union(PLANT_CONFIGS)  # type: ignore[valid-type]
+    controller: _union(CONTROLLER_CONFIGS)  # type: ignore[valid-type]
+    path: _union(PATH_CONFIGS)  # type: ignore[valid-type]
+    tracking: TrackingConfig = TrackingConfig()
+    initial: InitialConfig = InitialConfig()
+    perturbations: PerturbationsConfig = PerturbationsConfig()
+    simulation: SimulationConfig = SimulationConfig()
+    metrics: MetricsConfig = MetricsConfig()
+    outputs: OutputsConfig = OutputsConfig()
+    seed: int | None = Field(None, ge=0, description="seed of every random draw in the run")
+
+
+GENERIC_DEFAULTS: dict[str, Any] = {
+    "tracking": {"method": "tt"},
+    "initial": {"mode": "reference", "r0": 0.0, "error": {"x": 0.0, "y": 0.0}},
+    "perturbations": {"delta": 0.0},
+    "simulation": {},
+    "metrics": {},
+    "outputs": {},
+}
+TOP_KEYS = list(Scenario.model_fields)
+
+
+def deep_merge(base: Any, over: Any) -> Any:
+    """``over`` laid over ``base``: mappings merge key by key, anything else replaces."""
+    if isinstance(base, dict) and isinstance(over, dict):
+        out = dict(base)
+        for k, v in over.items():
+            out[k] = deep_merge(base[k], v) if k in base else copy.deepcopy(v)
+        return out
+    return copy.deepcopy(over)
+
+
+class LoadedScenario:
+    """A validated scenario with where it came from (for provenance and error messages)."""
+
+    def __init__(self, scenario: Scenario, source: str, text: str, overrides: list[str]) -> None:
+        self.scenario = scenario
+        self.source = source
+        self.text = text
+        self.overrides = overrides
+
+    @property
+    def sha256(self) -> str:
+        return hashlib.sha256(self.text.encode()).hexdigest()
+
+    def resolved_yaml(self) -> str:
+        return dump_scenario(self.scenario)
+
+
+def dump_scenario(s: Scenario) -> str:
+    return yaml.safe_dump(s.model_dump(mode="json"), sort_keys=False, default_flow_style=None,
+                          allow_unicode=True, width=100)
+
+
+def _err(locs: Locations, path: tuple[Any, ...], message: str, allowed: str | None = None) -> ScenarioError:
+    return locs.error(path, message, allowed)
+
+
+def _section_type(data: dict[str, Any], section: str) -> Any:
+    sec = data.get(section)
+    return sec.get("type") if isinstance(sec, dict) else None
+
+
+def _check_name(locs: Locations, path: tuple[str, ...], name: Any, allowed: list[str], kind: str) -> None:
+    if name not in allowed:
+        exc = UnknownNameError(kind, name, allowed)
+        raise _err(locs, path, exc.message, exc.allowed_text)
+
+
+def resolve(data: Any, locs: Locations) -> Scenario:
+    """Fill defaults, check names and validate. Raises ScenarioError."""
+    if data is None:
+        raise _err(locs, (), "the scenario is empty", "a mapping with at least 'name' and 'plant'")
+    if not isinstance(data, dict):
+        raise _err(locs, (), f"the scenario must be a mapping, not a {type(data).__name__}",
+                   "a mapping with at least 'name' and 'plant'")
+    for key in data:
+        if key not in TOP_KEYS:
+            close = difflib.get_close_matches(str(key), TOP_KEYS, n=1)
+            hint = f" (did you mean '{close[0]}'?)" if close else ""
+            raise _err(locs, (key,), f"unknown key{hint}", "top-level keys: " + ", ".join(TOP_KEYS))
+    for sec in ("plant", "controller", "path", "tracking", "initial", "perturbations", "simulation",
+                "metrics", "outputs"):
+        if sec in data and not isinstance(data[sec], dict):
+            raise _err(locs, (sec,), f"must be a mapping, not {type(data[sec]).__name__}",
+                       f"a mapping of {sec} settings")
+    if "name" not in data:
+        raise _err(locs, (), "required key 'name' is missing", "a scenario name")
+    if "plant" not in data or "type" not in data["plant"]:
+        raise _err(locs, ("plant",), "required key 'plant.type' is missing", "one of: " + ", ".join(PLANTS))
+    plant_type = data["plant"]["type"]
+    _check_name(locs, ("plant", "type"), plant_type, PLANTS.names(), "plant type")
+    spec = PLANTS.get(plant_type)
+    defaults = deep_merge(GENERIC_DEFAULTS, spec.defaults)
+    defaults["plant"] = {"type": plant_type}
+    for sec in ("controller", "path"):
+        user_type = _section_type(data, sec)
+        if user_type is not None and user_type != defaults[sec]["type"]:
+            defaults[sec] = {"type": user_type}
+    controllers = list(spec.controllers)
+    _check_name(locs, ("controller", "type"), deep_merge(defaults, data)["controller"]["type"], controllers,
+                f"controller for plant '{plant_type}'")
+    _check_name(locs, ("path", "type"), deep_merge(defaults, data)["path"]["type"], PATHS.names(), "path type")
+    merged = deep_merge(defaults, data)
+    method = merged["tracking"].get("method")
+    _check_name(locs, ("tracking", "method"), method, METHODS.names(), "tracking method")
+    solver = merged["simulation"].get("solver", "LSODA")
+    _check_name(locs, ("simulation", "solver"), solver, list(SOLVERS), "solver")
+    try:
+        scenario = Scenario.model_validate(merged)
+    except ValidationError as exc:
+        raise _pydantic_error(exc, merged, locs) from None
+    _cross_checks(scenario, locs)
+    return scenario
+
+
+def _cross_checks(s: Scenario, locs: Locations) -> None:
+    spec = PLANTS.get(s.plant.type)
+    plant = spec.plant(s.plant)
+    if s.tracking.form == "section1" and not spec.section1_methods:
+        raise _err(locs, ("tracking", "form"), f"the section1 form exists only for the integrator, "
+                   f"not for plant '{s.plant.type}'", "lyapunov")
+    for name in s.perturbations.saturation.limits:
+        if name not in plant.actuator_names:
+            exc = UnknownNameError(f"actuator signal of plant '{s.plant.type}'", name, list(plant.actuator_names))
+            raise _err(locs, ("perturbations", "saturation", "limits", name), exc.message, exc.allowed_text)
+    if isinstance(s.perturbations.delta, dict):
+        for name in s.perturbations.delta:
+            if name not in plant.actuator_names:
+                exc = UnknownNameError(f"actuator signal of plant '{s.plant.type}'", name,
+                                       list(plant.actuator_names))
+                raise _err(locs, ("perturbations", "delta", name), exc.message, exc.allowed_text)
+    if "y" not in plant.position_names and s.initial.error.y != 0.0:
+        raise _err(locs, ("initial", "error", "y"), f"plant '{s.plant.type}' has no y coordinate", "0 or omit")
+
+
+def _walk_model(model: Any, data: Any, loc: tuple[Any, ...]) -> tuple[tuple[Any, ...], Any]:
+    """Strip pydantic's union-tag entries from ``loc`` and find the model owning its last key."""
+    clean: list[Any] = []
+    cur_data = data
+    cur_model = model
+    for part in loc:
+        if isinstance(cur_data, dict) and part not in cur_data and cur_data.get("type") == part:
+            continue  # a discriminated-union tag
+        clean.append(part)
+        next_model = None
+        if cur_model is not None and hasattr(cur_model, "model_fields") and part in cur_model.model_fields:
+            ann = cur_model.model_fields[part].annotation
+            cands = [a for a in getattr(ann, "__args__", (ann,)) if hasattr(a, "model_fields")]
+            sub = cur_data.get(part) if isinstance(cur_data, dict) else None
+            for c in cands:
+                lit = c.model_fields.get("type")
+                if lit is None or (isinstance(sub, dict) and sub.get("type") == lit.default):
+                    next_model = c
+            if next_model is None and cands:
+                next_model = cands[0]
+        cur_model = next_model
+        cur_data = cur_data.get(part) if isinstance(cur_data, dict) else (
+            cur_data[part] if isinstance(cur_data, list) and isinstance(part, int) and part < len(cur_data)
+            else None)
+    return tuple(clean), cur_model
+
+
+def _pydantic_error(exc: ValidationError, data: dict[str, Any], locs: Locations) -> ScenarioError:
+    err = exc.errors()[0]
+    path, _ = _walk_model(Scenario, data, tuple(err["loc"]))
+    ctx = err.get("ctx") or {}
+    kind = err["type"]
+    allowed = None
+    message = err["msg"]
+    if kind == "extra_forbidden":
+        _, owner = _walk_model(Scenario, data, tuple(err["loc"])[:-1])
+        keys = [k for k in (owner.model_fields if owner is not None else {})]
+        close = difflib.get_close_matches(str(path[-1]), keys, n=1)
+        message = "unknown key" + (f" (did you mean '{close[0]}'?)" if close else "")
+        allowed = "keys here: " + ", ".join(keys) if keys else None
+    elif kind == "missing":
+        message = "required key is missing"
+    elif kind in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
+        op = {"greater_than": ">", "greater_than_equal": ">=", "less_than": "<", "less_than_equal": "<="}[kind]
+        bound = next(iter(ctx.values()))
+        message = f"{err['input']!r} is out of range"
+        allowed = f"a number {op} {bound}"
+    elif kind == "finite_number":
+        message = "must be a finite number (not NaN or inf)"
+        allowed = "a finite number"
+    elif kind in ("float_parsing", "float_type", "int_parsing", "int_type", "int_from_float"):
+        message = f"{err['input']!r} is not a {'whole ' if 'int' in kind else ''}number"
+        allowed = "an integer" if "int" in kind else "a number"
+    elif kind == "literal_error":
+        message = f"{err['input']!r} is not allowed"
+        allowed = "one of: " + str(ctx.get("expected", "")).replace("'", "")
+    elif kind in ("bool_parsing", "bool_type"):
+        message = f"{err['input']!r} is not true or false"
+        allowed = "true or false"
+    elif kind == "value_error":
+        message = str(ctx.get("error", message))
+    elif kind == "string_pattern_mismatch":
+        message = f"{err['input']!r} is not a valid name"
+        allowed = "letters, digits, '_', '-', '.' (starting with a letter or digit)"
+    elif kind in ("tuple_type", "too_short", "too_long", "list_type"):
+        message = f"{err['input']!r} has the wrong shape"
+        allowed = "a list of " + ("two numbers [lo, hi]" if "limits" in path or "offset" in path
+                                  or "center" in path else "the right length")
+    elif kind in ("dict_type", "model_type", "model_attributes_type"):
+        message = f"must be a mapping, not {type(err['input']).__name__}"
+    return _err(locs, path, message, allowed)
+
+
+_SET_FILE = "<--set>"
+
+
+def load_scenario(path: str | Path, overrides: list[str] | None = None) -> LoadedScenario:
+    """Load, override, resolve and validate a scenario file."""
+    data, locs = load_yaml_file(path)
+    text = Path(path).read_text(encoding="utf-8")
+    overrides = list(overrides or [])
+    if overrides:
+        parsed = [parse_override(o) for o in overrides]
+        if data is None:
+            data = {}
+        if not isinstance(data, dict):
+            raise _err(locs, (), "the scenario must be a mapping", "a mapping")
+        data = apply_overrides(data, locs, parsed)
+    return LoadedScenario(resolve(data, locs), str(path), text, overrides)
+
+
+def load_scenario_text(text: str, file: str = "<string>", overrides: list[str] | None = None) -> LoadedScenario:
+    """As :func:`load_scenario`, from text (for tests and the MCAP ``--rerun``)."""
+    data, locs = load_yaml_text(text, file)
+    overrides = list(overrides or [])
+    if overrides:
+        data = apply_overrides(data if isinstance(data, dict) else {}, locs, [parse_override(o) for o in overrides])
+    return LoadedScenario(resolve(data, locs), file, text, overrides)
+
+
+def with_overrides(loaded: LoadedScenario, overrides: list[str]) -> LoadedScenario:
+    """The same source with more overrides (used by ``compare`` to set the method)."""
+    return load_scenario_text(loaded.text, loaded.source, loaded.overrides + overrides)
+
+
+__all__ = ["Scenario", "LoadedScenario", "load_scenario", "load_scenario_text", "resolve", "dump_scenario",
+           "with_overrides", "deep_merge", "re"]

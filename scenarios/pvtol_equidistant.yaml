@@ -1,0 +1,12 @@
+# Paper Test 2 (Figure 8): the path of points equidistant (1.5 m) from the origin, where the
+# projection of the path follower of [26] is undefined. The robot starts at the origin
+# (hovering at rest there), the reference at (-1.5, 0). The paper gives no speed: 1.5 m/s
+# (1 rad/s), whose constant nominal thrust m sqrt(g^2 + v^4/R^2) = 11.2 N is well inside [0, 16] N.
+name: pvtol_equidistant
+description: "Test 2: circle of radius 1.5 m about the robot's start (Figure 8)"
+plant: {type: pvtol}
+controller: {type: flat_linear}
+path: {type: circle, center: [0.0, 0.0], radius: 1.5, speed: 1.5, start_angle: 3.141592653589793}
+tracking: {method: ndeat, k_sigma: 0.001, a_rt: 400.0}
+initial: {mode: hover, error: {x: 1.5, y: 0.0}}
+simulation: {duration: 7.5}
