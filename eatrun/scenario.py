@@ -233,7 +233,7 @@ def resolve(data: Any, locs: Locations) -> Scenario:
             defaults[sec] = {"type": user_type}
     controllers = list(spec.controllers)
     _check_name(locs, ("controller", "type"), deep_merge(defaults, data)["controller"]["type"], controllers,
-                f"controller for plant '{plant_type}'")
+                f"controller type (plant '{plant_type}')")
     _check_name(locs, ("path", "type"), deep_merge(defaults, data)["path"]["type"], PATHS.names(), "path type")
     merged = deep_merge(defaults, data)
     method = merged["tracking"].get("method")
@@ -256,14 +256,15 @@ def _cross_checks(s: Scenario, locs: Locations) -> None:
                    f"not for plant '{s.plant.type}'", "lyapunov")
     for name in s.perturbations.saturation.limits:
         if name not in plant.actuator_names:
-            exc = UnknownNameError(f"actuator signal of plant '{s.plant.type}'", name, list(plant.actuator_names))
-            raise _err(locs, ("perturbations", "saturation", "limits", name), exc.message, exc.allowed_text)
+            exc = UnknownNameError("actuator signal", name, list(plant.actuator_names))
+            raise _err(locs, ("perturbations", "saturation", "limits", name),
+                       f"{exc.message} for plant '{s.plant.type}'", exc.allowed_text)
     if isinstance(s.perturbations.delta, dict):
         for name in s.perturbations.delta:
             if name not in plant.actuator_names:
-                exc = UnknownNameError(f"actuator signal of plant '{s.plant.type}'", name,
-                                       list(plant.actuator_names))
-                raise _err(locs, ("perturbations", "delta", name), exc.message, exc.allowed_text)
+                exc = UnknownNameError("actuator signal", name, list(plant.actuator_names))
+                raise _err(locs, ("perturbations", "delta", name), f"{exc.message} for plant '{s.plant.type}'",
+                           exc.allowed_text)
     if "y" not in plant.position_names and s.initial.error.y != 0.0:
         raise _err(locs, ("initial", "error", "y"), f"plant '{s.plant.type}' has no y coordinate", "0 or omit")
 
@@ -308,11 +309,16 @@ def _pydantic_error(exc: ValidationError, data: dict[str, Any], locs: Locations)
         close = difflib.get_close_matches(str(path[-1]), keys, n=1)
         message = "unknown key" + (f" (did you mean '{close[0]}'?)" if close else "")
         allowed = "keys here: " + ", ".join(keys) if keys else None
+    elif kind == "missing" and path and isinstance(path[-1], int):
+        path = path[:-1]
+        message = "has too few elements"
+        allowed = "a list of two numbers" if path and path[-1] in ("offset", "center", "start", "velocity") \
+            else "a list of the right length"
     elif kind == "missing":
         message = "required key is missing"
     elif kind in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
         op = {"greater_than": ">", "greater_than_equal": ">=", "less_than": "<", "less_than_equal": "<="}[kind]
-        bound = next(iter(ctx.values()))
+        bound = f"{next(iter(ctx.values())):g}"
         message = f"{err['input']!r} is out of range"
         allowed = f"a number {op} {bound}"
     elif kind == "finite_number":
@@ -323,7 +329,7 @@ def _pydantic_error(exc: ValidationError, data: dict[str, Any], locs: Locations)
         allowed = "an integer" if "int" in kind else "a number"
     elif kind == "literal_error":
         message = f"{err['input']!r} is not allowed"
-        allowed = "one of: " + str(ctx.get("expected", "")).replace("'", "")
+        allowed = "one of: " + str(ctx.get("expected", "")).replace("'", "").replace(" or ", ", ")
     elif kind in ("bool_parsing", "bool_type"):
         message = f"{err['input']!r} is not true or false"
         allowed = "true or false"
