@@ -86,6 +86,84 @@ def list_() -> None:
             typer.echo(f"  {name:<14} {doc}")
 
 
+@app.command()
+def compare(
+    scenario: Annotated[Path, typer.Argument(help="Scenario YAML file.")],
+    methods: Annotated[str, typer.Option("--methods", help="Comma-separated tracking methods.")] = "tt,ndeat,sdeat",
+    set_: SetOpt = None,
+    out: Annotated[Optional[Path], typer.Option("--out", help="Comparison folder.")] = None,  # noqa: UP045
+    force: Annotated[bool, typer.Option("--force", help="Replace an existing folder.")] = False,
+    jobs: Annotated[int, typer.Option("--jobs", help="Parallel processes (0: one per core).")] = 0,
+    no_mcap: Annotated[bool, typer.Option("--no-mcap", help="Do not write log.mcap files.")] = False,
+    fmt: Annotated[str, typer.Option("--format", help="Vector figure format besides PNG: svg or pdf.")] = "svg",
+) -> None:
+    """Run one scenario under several tracking methods and compare them."""
+    from .compare import compare as run_compare
+    from .compare import parse_methods
+    from .scenario import load_scenario
+
+    try:
+        loaded = load_scenario(scenario, set_ or [])
+        outcome = run_compare(loaded, parse_methods(methods), out, force=force, jobs=jobs,
+                              mcap=False if no_mcap else None, formats=("png", _vector(fmt)))
+    except EatrunError as exc:
+        _fail(exc)
+        return
+    typer.echo(f"{outcome.folder}: " + ", ".join(f"{m} {v['status']}" for m, v in outcome.metrics.items()))
+    typer.echo((outcome.folder / "comparison.md").read_text())
+    if not outcome.all_completed:
+        raise typer.Exit(EXIT_INCOMPLETE)
+
+
+def _vector(fmt: str) -> str:
+    if fmt not in ("svg", "pdf"):
+        from .errors import ScenarioError
+
+        raise ScenarioError(f"unknown figure format '{fmt}'", file="<--format>", allowed="svg, pdf")
+    return fmt
+
+
+@app.command()
+def report(
+    folder: Annotated[Path, typer.Argument(help="A compare folder or a run folder.")],
+    fmt: Annotated[str, typer.Option("--format", help="Vector figure format besides PNG: svg or pdf.")] = "svg",
+) -> None:
+    """Rebuild tables, figures and report.md from the logs (no re-simulation)."""
+    from .report import write_report
+
+    try:
+        write_report(folder, formats=("png", _vector(fmt)))
+    except EatrunError as exc:
+        _fail(exc)
+        return
+    typer.echo(f"{folder}/report.md written")
+
+
+@app.command()
+def reproduce(
+    out: Annotated[Optional[Path], typer.Option("--out", help="Report folder (default results/paper; with --check results/runs/reproduce-check).")] = None,  # noqa: UP045
+    only: Annotated[Optional[str], typer.Option("--only", help="One experiment group: fig3, delta, table1, test2.")] = None,  # noqa: UP045
+    check: Annotated[bool, typer.Option("--check", help="Exit 1 if a verdict differs from results/paper/verdicts.json.")] = False,
+) -> None:
+    """Run the paper's experiments, evaluate claims C1-C13 and write the reproduction report."""
+    from .reproduce import check as check_verdicts
+    from .reproduce import reproduce as run_reproduce
+
+    default = Path("results/runs/reproduce-check") if check else Path("results/paper")
+    try:
+        verdicts = run_reproduce(out or default, only)
+        for v in verdicts:
+            typer.echo(f"{v.claim:<4} {v.variant:<24} {v.verdict}")
+        if check:
+            diffs = check_verdicts(verdicts, Path("results/paper/verdicts.json"))
+            if diffs:
+                typer.echo("verdicts differ from the committed report:\n  " + "\n  ".join(diffs), err=True)
+                raise typer.Exit(1)
+            typer.echo("all verdicts match results/paper/verdicts.json")
+    except EatrunError as exc:
+        _fail(exc)
+
+
 def main() -> None:  # pragma: no cover - console entry point
     try:
         app()

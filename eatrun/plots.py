@@ -52,12 +52,16 @@ __all__ = [
     "figures_for",
     "save_figure",
     "CLIP_FACTOR",
+    "CAPTION_GID",
     "PNG_DPI",
 ]
 
 PNG_DPI = 150
 CLIP_FACTOR = 5.0
 """:func:`input_clip_time` hides the start while any |u| exceeds this many times its run's median |u|."""
+
+CAPTION_GID = "eatrun-caption"
+"""The ``gid`` of a figure's bottom caption text (:func:`fig_inputs`), to find it in the figure or SVG."""
 
 DEFAULT_T_D_LIMITS = (0.0, 16.0)
 
@@ -415,7 +419,7 @@ def fig_inputs(runs: Mapping[str, RunData], clip_start: float | None = None) -> 
                                        for m in styles if n in runs[m].columns)
             for n in names)
         fig.text(0.5, 0.012, f"first {clip:.3g} s not shown ({why}). {peaks}",
-                 ha="center", va="bottom", fontsize=8, wrap=True)
+                 ha="center", va="bottom", fontsize=8, wrap=True, gid=CAPTION_GID)
     return fig
 
 

@@ -1,0 +1,844 @@
+"""The run's MCAP log (``log.mcap``): every sample of ``timeseries.csv`` as JSON messages.
+
+Layout (profile "", library ``eatrun <version>``, message encoding ``json``, schema encoding
+``jsonschema``; log_time = publish_time = simulated time in integer ns, ``round(t * 1e9)``):
+
+- per sample, in this order: ``/state`` (the plant state), ``/reference`` (r, the reference
+  position at r and its r-derivatives), ``/input`` (demanded inputs and ``*_applied``),
+  ``/error`` (position error; PVTOL: the whole flat-output error e_z = z - z_des),
+  ``/tracking`` (r, sigma, V, r - t); every message carries its sample's ``t``;
+- ``/events``: saturation on/off per clipped signal (at the sample where it starts / stops),
+  divergence (status not ``completed``, at ``t_event``), end of run;
+- ``/metrics``: one message at the end, the metrics dict of ``metrics.json``.
+
+A value that is not finite is written as ``null`` and named in the message's ``nonfinite``
+member (``{"u1": "Infinity"}``), so :func:`read_mcap_columns` rebuilds the CSV exactly. A
+metadata record ``eatrun`` holds the provenance and the CSV column order; the resolved scenario
+and the scenario as written are attachments ``scenario.resolved.yaml`` and
+``scenario.source.yaml``.
+
+Speed: a 7.5 s run at 1 ms is ~37,500 per-sample messages. Going through
+``mcap.writer.Writer.add_message`` costs ~10 us a message (~0.4 s), so the file is assembled
+here from the same record classes (:mod:`mcap.records`) with the message records and message
+indexes packed in bulk. The output is byte-for-byte what ``mcap.writer.Writer`` (defaults:
+chunked, 1 MiB chunks, zstd, all indexes, statistics, summary offsets, CRCs) writes for the
+same calls; ``tests/test_mcaplog.py`` checks that. The JSON text is made by filling a
+template per channel with the ``repr`` of each value (what ``json.dumps`` writes), each
+column formatted once and reused wherever the same bits recur.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+import struct
+import zlib
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import SimpleNamespace
+from typing import IO, Any
+
+import numpy as np
+import zstandard
+from mcap.data_stream import RecordBuilder
+from mcap.exceptions import McapError
+from mcap.opcode import Opcode
+from mcap.reader import make_reader
+from mcap.records import (
+    Attachment,
+    AttachmentIndex,
+    Channel,
+    Chunk,
+    ChunkIndex,
+    DataEnd,
+    Footer,
+    Header,
+    Metadata,
+    MetadataIndex,
+    Schema,
+    Statistics,
+    SummaryOffset,
+)
+
+from . import __version__
+from .errors import EatrunError
+from .metrics import clipped_mask
+from .output import atomic_write, command_line, read_csv
+
+LIBRARY = f"eatrun {__version__}"
+METADATA_NAME = "eatrun"
+RESOLVED_ATTACHMENT = "scenario.resolved.yaml"
+SOURCE_ATTACHMENT = "scenario.source.yaml"
+YAML_MEDIA_TYPE = "application/yaml"
+SAMPLE_TOPICS = ("/state", "/reference", "/input", "/error", "/tracking")
+CHUNK_SIZE = 1024 * 1024
+"""mcap.writer.Writer's default chunk size (uncompressed bytes)."""
+FORMAT_VERSION = "1"
+_JSON_SCHEMA = "https://json-schema.org/draft/2020-12/schema"
+_MAGIC = b"\x89MCAP0\r\n"
+_NONFINITE_TEXT = {"nan": "NaN", "inf": "Infinity", "-inf": "-Infinity"}
+_NONFINITE_VALUE = {"NaN": math.nan, "Infinity": math.inf, "-Infinity": -math.inf}
+
+
+class McapLogError(EatrunError):
+    """An MCAP log cannot be read or written (not an MCAP file, not an eatrun log, ...)."""
+
+
+# --------------------------------------------------------------------------------------------
+# Channel definitions (shared by write_mcap and write_mcap_from_folder)
+
+_GENERIC = {
+    "t": "simulated time, s",
+    "r": "path parameter r (time along the reference), s",
+    "sigma": "tracking rate sigma = dr/dt, dimensionless",
+    "V": "the controller's Lyapunov function V(e) (PVTOL: e_z^T P e_z over the flat-output error, "
+         "in the mixed units of e_z squared; integrator: e^2/2, m^2)",
+    "r_minus_t": "r - t, s (negative: the reference is behind time)",
+}
+_PLANT_UNITS: dict[str, dict[str, tuple[str, str]]] = {
+    "pvtol": {
+        "x": ("horizontal position", "m"), "x_dot": ("horizontal velocity", "m/s"),
+        "y": ("vertical position", "m"), "y_dot": ("vertical velocity", "m/s"),
+        "theta": ("roll angle", "rad"), "theta_dot": ("roll rate", "rad/s"),
+        "T": ("thrust", "N"), "T_d": ("thrust command (the thrust integrator's state)", "N"),
+        "u1": ("rate of the thrust command, dT_d/dt", "N/s"), "u2": ("stabilator input", "rad"),
+    },
+    "integrator": {"x": ("position", "m"), "u": ("velocity input", "m/s")},
+}
+_DERIV = ("", "_dot", "_ddot", "_dddot")
+
+
+def _suffix(k: int) -> str:
+    return _DERIV[k] if k < len(_DERIV) else f"_d{k}"
+
+
+def _per_s(k: int) -> str:
+    return "m" if k == 0 else ("m/s" if k == 1 else f"m/s^{k}")
+
+
+@dataclass
+class _Topic:
+    topic: str
+    schema_name: str
+    description: str
+    fields: dict[str, tuple[np.ndarray, str]] = field(default_factory=dict)
+    """field -> (values over the samples, description with units); ``t`` first."""
+
+
+@dataclass
+class _Run:
+    """Everything a log is made of, from a SimulationResult or from a run folder."""
+
+    scenario: Any
+    resolved_yaml: str
+    source_text: str | None
+    meta: dict[str, str]
+    cols: dict[str, np.ndarray]
+    extra: dict[str, dict[str, np.ndarray]]
+    """topic -> field -> values not in the CSV (reference derivatives, flat-output error)."""
+    clipped: dict[str, np.ndarray]
+    status: str
+    message: str
+    t_event: float | None
+    metrics: dict[str, Any]
+
+
+def _plant(s: Any) -> Any:
+    from .models import PLANTS
+
+    return PLANTS.get(s.plant.type).plant(s.plant)
+
+
+def _describe(name: str, plant_type: str, plant: Any) -> str:
+    units = _PLANT_UNITS.get(plant_type, {})
+    if name in _GENERIC:
+        return _GENERIC[name]
+    if name in units:
+        what, unit = units[name]
+        return f"{what}, {unit}"
+    if name.endswith("_applied"):
+        base = name[: -len("_applied")]
+        unit = units.get(base, ("", "units of the signal"))[1]
+        return f"actuator signal {base} as applied to the plant, after the perturbations (delta, saturation), {unit}"
+    for p in plant.position_names:
+        for k in range(8):
+            if name == f"{p}_des{_suffix(k)}":
+                return (f"reference {p} position at r, m" if k == 0 else
+                        f"derivative {k} of the reference {p} position with respect to r, {_per_s(k)}")
+            if name == f"e_{p}{_suffix(k)}":
+                return (f"position error {p} - {p}_des(r), m" if k == 0 else
+                        f"flat-output error e_z component: derivative {k} of {p} (controller's model) minus "
+                        f"derivative {k} of {p}_des at r, {_per_s(k)}")
+    return f"column {name} (units not recorded)"
+
+
+def _extras(s: Any, plant: Any, cols: dict[str, np.ndarray], ref: Any = None) -> dict[str, dict[str, np.ndarray]]:
+    """Reference r-derivatives and (PVTOL) the flat-output error, from the CSV columns.
+
+    ``ref`` is the path's flat output at the samples (``res.signals.ref``); without it it is
+    evaluated from the path at the logged r (the same array computation as in the run).
+    """
+    from .xp import ARRAY
+
+    n = cols["t"].shape
+    if ref is None:
+        from .paths import PATHS
+
+        ref = PATHS.get(s.path.type)(s.path).flat(cols["r"], plant.path_order, ARRAY)
+    reference: dict[str, np.ndarray] = {}
+    for axis, p in zip(ref, plant.position_names):
+        for k in range(1, len(axis)):
+            reference[f"{p}_des{_suffix(k)}"] = np.array(np.broadcast_to(np.asarray(axis[k], float), n))
+    error: dict[str, np.ndarray] = {}
+    if s.plant.type == "pvtol":
+        from .models.pvtol import state_to_flat
+
+        z = state_to_flat(tuple(cols[name] for name in plant.state_names), s.plant, ARRAY)
+        for zp, axis, p in zip(z, ref, plant.position_names):
+            for k in range(1, len(zp)):
+                error[f"e_{p}{_suffix(k)}"] = np.array(np.broadcast_to(np.asarray(zp[k] - axis[k], float), n))
+    return {"/reference": reference, "/error": error}
+
+
+def _topics(run: _Run) -> list[_Topic]:
+    """The per-sample channels: every CSV column goes to one of them (``t`` to all)."""
+    s = run.scenario
+    plant = _plant(s)
+    cols = run.cols
+    pos = plant.position_names
+    spec = [
+        ("/state", "eatrun.State", "plant state q at the sample", list(plant.state_names)),
+        ("/reference", "eatrun.Reference", "path parameter and reference position at r (and its r-derivatives)",
+         ["r", *[f"{p}_des" for p in pos]]),
+        ("/input", "eatrun.Input", "demanded inputs u (before perturbations) and applied actuator signals",
+         [*plant.input_names, *[c for c in cols if c.endswith("_applied")]]),
+        ("/error", "eatrun.Error", "position error p - p_des(r) and, for the PVTOL, the flat-output error "
+                                   "e_z = z - z_des(r) the controller acts on", [f"e_{p}" for p in pos]),
+        ("/tracking", "eatrun.Tracking", "tracking-rate regulation signals", ["r", "sigma", "V"]),
+    ]
+    extra = {k: dict(v) for k, v in run.extra.items()}
+    extra.setdefault("/tracking", {})["r_minus_t"] = cols["r"] - cols["t"]
+    used = {"t"}
+    topics = []
+    for topic, schema, desc, names in spec:
+        tp = _Topic(topic, schema, desc)
+        for name in ["t", *names]:
+            if name in cols:
+                tp.fields[name] = (cols[name], _describe(name, s.plant.type, plant))
+                used.add(name)
+        for name, values in extra.get(topic, {}).items():
+            tp.fields[name] = (values, _describe(name, s.plant.type, plant))
+        topics.append(tp)
+    rest = [c for c in cols if c not in used]
+    if rest:  # a column added to timeseries.csv later than this module: keep it
+        topics.append(_Topic("/other", "eatrun.Other", "other columns of timeseries.csv",
+                             {"t": (cols["t"], _GENERIC["t"]),
+                              **{c: (cols[c], _describe(c, s.plant.type, plant)) for c in rest}}))
+    return topics
+
+
+def _sample_schema(tp: _Topic) -> dict[str, Any]:
+    props: dict[str, Any] = {name: {"type": ["number", "null"], "description": desc + (
+        "; null where not finite (see nonfinite)" if name != "t" else "")}
+        for name, (_, desc) in tp.fields.items()}
+    props["t"]["type"] = "number"
+    props["nonfinite"] = {"type": "object", "description": "fields written as null because their value is not "
+                          "finite, with that value", "additionalProperties": {"enum": list(_NONFINITE_VALUE)}}
+    return {"$schema": _JSON_SCHEMA, "title": tp.schema_name, "description": tp.description, "type": "object",
+            "properties": props, "required": list(tp.fields), "additionalProperties": False}
+
+
+_NUM = ["number", "null"]
+_METRICS_FIELDS: dict[str, tuple[Any, str]] = {
+    "status": ("string", "completed, diverged or solver_failed"),
+    "message": ("string", "how the run ended, in plain words"),
+    "t_end": (_NUM, "time of the last sample, s"),
+    "t_event": (_NUM, "time the run failed, s (null when completed)"),
+    "iae": (_NUM, "integral of the position-error norm, m s"),
+    "ise": (_NUM, "integral of the squared position-error norm, m^2 s"),
+    "max_error": (_NUM, "largest position-error norm, m"),
+    "final_error": (_NUM, "last position-error norm, m"),
+    "convergence_time": (_NUM, "first time after which the error stays below metrics.tolerance, s"),
+    "V_initial": (_NUM, "V at the first sample, V's units"),
+    "V_final": (_NUM, "V at the last sample, V's units"),
+    "time_to_1pct_V": (_NUM, "first time V < 0.01 V(0), s"),
+    "final_r": (_NUM, "r at the last sample, s"),
+    "final_r_minus_t": (_NUM, "r - t at the last sample, s"),
+    "sigma_min": (_NUM, "smallest sigma, dimensionless"),
+    "sigma_max": (_NUM, "largest sigma, dimensionless"),
+    "saturation_time": ("number", "time during which any saturated signal is clipped, s"),
+    "saturation_time_by_signal": ("object", "clipped time per saturated actuator signal, s"),
+    "peak_inputs": ("object", "max |u| of each demanded input, in the input's units"),
+    "min_y": (_NUM, "lowest y, m"),
+    "max_T_d": (_NUM, "largest thrust command T_d, N"),
+    "min_T_d": (_NUM, "smallest thrust command T_d, N"),
+    "nfev": ("integer", "right-hand-side evaluations of the solver"),
+    "n_steps": ("integer", "solver steps"),
+}
+_METRICS_SCHEMA = {
+    "$schema": _JSON_SCHEMA, "title": "eatrun.Metrics",
+    "description": "summary metrics of the run (metrics.json; definitions in eatrun.metrics)", "type": "object",
+    "properties": {k: {"type": t, "description": d} for k, (t, d) in _METRICS_FIELDS.items()},
+    "additionalProperties": True,
+}
+_EVENT_SCHEMA = {
+    "$schema": _JSON_SCHEMA, "title": "eatrun.Event", "description": "things that happen once in a run",
+    "type": "object",
+    "properties": {
+        "t": {"type": "number", "description": "time of the event, s"},
+        "event": {"enum": ["saturation_on", "saturation_off", "divergence", "end"],
+                  "description": "saturation_on/off: a saturated signal starts/stops being clipped at this "
+                                 "sample; divergence: the run did not complete; end: end of the run"},
+        "signal": {"type": ["string", "null"], "description": "the clipped actuator signal (saturation events)"},
+        "status": {"type": ["string", "null"], "description": "the run's status (divergence, end)"},
+        "message": {"type": "string", "description": "what happened, in plain words"},
+    },
+    "required": ["t", "event", "signal", "status", "message"], "additionalProperties": False,
+}
+
+
+# --------------------------------------------------------------------------------------------
+# JSON text
+
+
+def _dumps(obj: Any) -> bytes:
+    return json.dumps(obj, separators=(",", ":"), allow_nan=False).encode()
+
+
+def _finite(obj: Any) -> Any:
+    """``obj`` with every non-finite float replaced by None (JSON has no NaN / inf)."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite(v) for v in obj]
+    if isinstance(obj, np.generic):
+        return _finite(obj.item())
+    return obj
+
+
+def _one(x: float) -> str:
+    return repr(x) if math.isfinite(x) else "null"
+
+
+class _Formatter:
+    """JSON text of float columns; a column formatted before (or mostly the same bits) is reused."""
+
+    def __init__(self) -> None:
+        self.done: list[tuple[np.ndarray, list[str]]] = []
+
+    def __call__(self, a: np.ndarray) -> list[str]:
+        a = np.ascontiguousarray(a, dtype=np.float64)
+        n = len(a)
+        bits = a.view(np.uint64)
+        if n and bool((bits == bits[0]).all()):
+            return [_one(float(a[0]))] * n
+        best: tuple[int, np.ndarray, list[str]] | None = None
+        for b, strings in self.done:
+            same = b == bits
+            c = int(np.count_nonzero(same))
+            if c == n:
+                return strings
+            if 2 * c > n and (best is None or c > best[0]):
+                best = (c, same, strings)
+        values = a.tolist()
+        if best is not None:
+            out = list(best[2])
+            for i in np.flatnonzero(~best[1]).tolist():
+                out[i] = _one(values[i])
+        else:
+            out = list(map(repr, values))
+            for i in np.flatnonzero(~np.isfinite(a)).tolist():
+                out[i] = "null"
+        self.done.append((bits, out))
+        return out
+
+
+def _sample_messages(tp: _Topic, fmt: _Formatter) -> list[bytes]:
+    names = list(tp.fields)
+    tmpl = "{" + ",".join(f"{json.dumps(n)}:%s" for n in names) + "}"
+    strings = [fmt(values) for values, _ in tp.fields.values()]
+    msgs = [(tmpl % row).encode() for row in zip(*strings)]
+    bad = np.zeros(len(msgs), bool)
+    for values, _ in tp.fields.values():
+        bad |= ~np.isfinite(values)
+    for i in np.flatnonzero(bad).tolist():
+        nf = {name: _NONFINITE_TEXT[repr(float(values[i]))]
+              for name, (values, _) in tp.fields.items() if not math.isfinite(values[i])}
+        msgs[i] = msgs[i][:-1] + b',"nonfinite":' + _dumps(nf) + b"}"
+    return msgs
+
+
+def _ns(t: float) -> int:
+    ns = round(float(t) * 1e9)
+    if ns < 0:
+        raise McapLogError(f"time {t!r} s is negative: MCAP log times start at 0")
+    return ns
+
+
+# --------------------------------------------------------------------------------------------
+# The log: schemas, channels, metadata, attachments, messages in file order
+
+
+@dataclass
+class _Log:
+    schemas: list[tuple[str, bytes]] = field(default_factory=list)
+    """(name, JSON Schema) of schema ids 1, 2, ..."""
+    channels: list[tuple[str, int]] = field(default_factory=list)
+    """(topic, schema id) of channel ids 1, 2, ..."""
+    metadata: list[tuple[str, dict[str, str]]] = field(default_factory=list)
+    attachments: list[tuple[str, str, bytes]] = field(default_factory=list)
+    """(name, media type, data)."""
+    channel_ids: list[int] = field(default_factory=list)
+    log_times: list[int] = field(default_factory=list)
+    data: list[bytes] = field(default_factory=list)
+
+    def add_channel(self, topic: str, schema_name: str, schema: dict[str, Any]) -> int:
+        self.schemas.append((schema_name, json.dumps(schema, indent=None).encode()))
+        self.channels.append((topic, len(self.schemas)))
+        return len(self.channels)
+
+
+def _events(t: np.ndarray, clipped: dict[str, np.ndarray]) -> list[tuple[int, str, str]]:
+    """(sample, event, signal) of every saturation on/off transition, in time order."""
+    out = []
+    for name, mask in clipped.items():
+        m = np.asarray(mask, bool)
+        if not len(m):
+            continue
+        prev = np.concatenate(([False], m[:-1]))
+        for k in np.flatnonzero(m != prev).tolist():
+            out.append((k, "saturation_on" if m[k] else "saturation_off", name))
+    out.sort(key=lambda e: e[0])
+    return out
+
+
+def _build_log(run: _Run) -> _Log:
+    log = _Log()
+    topics = _topics(run)
+    cols = run.cols
+    t = cols["t"]
+    n = len(t)
+    ids = [log.add_channel(tp.topic, tp.schema_name, _sample_schema(tp)) for tp in topics]
+    ev_id = log.add_channel("/events", "eatrun.Event", _EVENT_SCHEMA)
+    m_id = log.add_channel("/metrics", "eatrun.Metrics", _METRICS_SCHEMA)
+    meta = dict(run.meta)
+    meta["columns"] = json.dumps(list(cols))
+    meta["column_topics"] = json.dumps({c: next(tp.topic for tp in topics if c in tp.fields) for c in cols})
+    meta["samples"] = str(n)
+    log.metadata.append((METADATA_NAME, meta))
+    log.attachments.append((RESOLVED_ATTACHMENT, YAML_MEDIA_TYPE, run.resolved_yaml.encode()))
+    if run.source_text is not None:
+        log.attachments.append((SOURCE_ATTACHMENT, YAML_MEDIA_TYPE, run.source_text.encode()))
+
+    fmt = _Formatter()
+    per_topic = [_sample_messages(tp, fmt) for tp in topics]
+    times = np.rint(np.asarray(t, float) * 1e9)
+    if n and times[0] < 0:
+        raise McapLogError(f"time {t[0]!r} s is negative: MCAP log times start at 0")
+    lt = [int(v) for v in times.tolist()]
+    groups: list[Any] = list(zip(*per_topic))
+    id_groups: list[Any] = [tuple(ids)] * n
+    tl = t.tolist()
+    for k, event, signal in _events(t, run.clipped):
+        if not isinstance(groups[k], list):
+            groups[k], id_groups[k] = list(groups[k]), list(id_groups[k])
+        what = "starts being clipped" if event == "saturation_on" else "stops being clipped"
+        groups[k].append(_dumps({"t": tl[k], "event": event, "signal": signal, "status": None,
+                                 "message": f"{signal} {what}"}))
+        id_groups[k].append(ev_id)
+    log.data = list(itertools.chain.from_iterable(groups))
+    log.channel_ids = list(itertools.chain.from_iterable(id_groups))
+    log.log_times = [x for k in range(n) for x in itertools.repeat(lt[k], len(id_groups[k]))]
+    last = lt[-1] if n else 0
+    t_end = float(tl[-1]) if n else 0.0
+    if run.status != "completed":
+        te = float(run.t_event) if run.t_event is not None else t_end
+        t_end = max(te, t_end)
+        log.data.append(_dumps({"t": te, "event": "divergence", "signal": None, "status": run.status,
+                                "message": run.message}))
+        log.channel_ids.append(ev_id)
+        log.log_times.append(max(_ns(te), last))
+    end_ns = max(_ns(t_end), last)
+    log.data.append(_dumps({"t": t_end, "event": "end", "signal": None, "status": run.status,
+                            "message": run.message}))
+    log.data.append(_dumps(_finite(run.metrics)))
+    log.channel_ids += [ev_id, m_id]
+    log.log_times += [end_ns, end_ns]
+    return log
+
+
+# --------------------------------------------------------------------------------------------
+# The MCAP container (byte-identical to mcap.writer.Writer with its defaults)
+
+_MESSAGE_HEADER = np.dtype([("op", "u1"), ("length", "<u8"), ("channel", "<u2"), ("sequence", "<u4"),
+                            ("log_time", "<u8"), ("publish_time", "<u8")])
+_MESSAGE_INDEX_HEADER = struct.Struct("<BQHI")
+
+
+def _compress(data: bytes) -> bytes:
+    return zstandard.compress(data)
+
+
+def _write_container(f: IO[bytes], log: _Log, profile: str = "", library: str = LIBRARY,
+                     chunk_size: int = CHUNK_SIZE) -> None:
+    pos = 0
+
+    def out(data: bytes) -> None:
+        nonlocal pos
+        f.write(data)
+        pos += len(data)
+
+    def record(r: Any) -> bytes:
+        rb = RecordBuilder()
+        r.write(rb)
+        return rb.end()
+
+    out(_MAGIC + record(Header(profile, library)))
+    schemas = [Schema(id=i, data=d, encoding="jsonschema", name=name) for i, (name, d) in enumerate(log.schemas, 1)]
+    channels = [Channel(id=i, topic=topic, message_encoding="json", schema_id=sid, metadata={})
+                for i, (topic, sid) in enumerate(log.channels, 1)]
+    prelude = b"".join(record(r) for r in (*schemas, *channels))  # they open the first chunk
+    metadata_indexes, attachment_indexes = [], []
+    for name, data in log.metadata:
+        rec = record(Metadata(name=name, metadata=data))
+        metadata_indexes.append(MetadataIndex(offset=pos, length=len(rec), name=name))
+        out(rec)
+    for name, media_type, data in log.attachments:
+        rec = record(Attachment(create_time=0, log_time=0, name=name, media_type=media_type, data=data))
+        attachment_indexes.append(AttachmentIndex(offset=pos, length=len(rec), log_time=0, create_time=0,
+                                                  data_size=len(data), name=name, media_type=media_type))
+        out(rec)
+
+    m = len(log.data)
+    lengths = np.fromiter(map(len, log.data), dtype=np.int64, count=m)
+    head = np.empty(m, _MESSAGE_HEADER)
+    head["op"] = Opcode.MESSAGE
+    head["length"] = lengths + 22
+    head["channel"] = log.channel_ids
+    head["sequence"] = 0
+    head["log_time"] = log.log_times
+    head["publish_time"] = head["log_time"]
+    hb = head.tobytes()
+    size = _MESSAGE_HEADER.itemsize
+    ends = np.cumsum(lengths + size)  # end of message i, counted from the first message
+    lts = head["log_time"]
+    chans = head["channel"]
+    chunk_indexes = []
+    start, base = 0, len(prelude)
+    while start < m:
+        before = int(ends[start - 1]) if start else 0
+        # mcap's Writer closes a chunk after the message that takes it past chunk_size
+        last = max(int(np.searchsorted(ends, chunk_size - base + before, side="right")), start)
+        stop = min(last + 1, m)
+        offsets = base + np.concatenate(([0], ends[start:stop - 1] - before))
+        parts = [prelude] if start == 0 else []
+        for i in range(start, stop):
+            parts.append(hb[i * size:(i + 1) * size])
+            parts.append(log.data[i])
+        chunk_data = b"".join(parts)
+        compressed = _compress(chunk_data)
+        t_lo, t_hi = int(lts[start:stop].min()), int(lts[start:stop].max())
+        rec = record(Chunk(compression="zstd", data=compressed, message_start_time=t_lo, message_end_time=t_hi,
+                           uncompressed_crc=zlib.crc32(chunk_data), uncompressed_size=len(chunk_data)))
+        chunk_start = pos
+        out(rec)
+        index_start = pos
+        ch = chans[start:stop]
+        uniq, first = np.unique(ch, return_index=True)
+        index_offsets, index_parts, mi_len = {}, [], 0
+        for c in uniq[np.argsort(first)].tolist():
+            sel = ch == c
+            entries = np.empty((int(np.count_nonzero(sel)), 2), "<u8")
+            entries[:, 0] = lts[start:stop][sel]
+            entries[:, 1] = offsets[sel]
+            body = entries.tobytes()
+            index_offsets[c] = index_start + mi_len
+            index_parts.append(_MESSAGE_INDEX_HEADER.pack(Opcode.MESSAGE_INDEX, 6 + len(body), c, len(body)) + body)
+            mi_len += len(index_parts[-1])
+        out(b"".join(index_parts))
+        chunk_indexes.append(ChunkIndex(
+            message_start_time=t_lo, message_end_time=t_hi, chunk_start_offset=chunk_start, chunk_length=len(rec),
+            message_index_offsets=index_offsets, message_index_length=mi_len, compression="zstd",
+            compressed_size=len(compressed), uncompressed_size=len(chunk_data)))
+        start, base = stop, 0
+
+    out(record(DataEnd(0)))
+    counts: dict[int, int] = {}
+    if m:
+        uniq, first, cnt = np.unique(chans, return_index=True, return_counts=True)
+        for j in np.argsort(first).tolist():
+            counts[int(uniq[j])] = int(cnt[j])
+    stats = Statistics(
+        attachment_count=len(attachment_indexes), channel_count=len(channels), channel_message_counts=counts,
+        chunk_count=len(chunk_indexes), message_count=m, metadata_count=len(metadata_indexes),
+        message_start_time=int(lts.min()) if m else 0, message_end_time=int(lts.max()) if m else 0,
+        schema_count=len(schemas))
+    summary_start = pos
+    summary = b""
+    offsets_list = []
+    for opcode, group in ((Opcode.SCHEMA, schemas), (Opcode.CHANNEL, channels), (Opcode.STATISTICS, [stats]),
+                          (Opcode.CHUNK_INDEX, chunk_indexes), (Opcode.ATTACHMENT_INDEX, attachment_indexes),
+                          (Opcode.METADATA_INDEX, metadata_indexes)):
+        data = b"".join(record(r) for r in group)
+        offsets_list.append(SummaryOffset(group_opcode=opcode, group_start=summary_start + len(summary),
+                                          group_length=len(data)))
+        summary += data
+    summary_offset_start = summary_start + len(summary)
+    summary += b"".join(record(o) for o in offsets_list)
+    crc = zlib.crc32(summary)
+    crc = zlib.crc32(struct.pack("<BQQQ", Opcode.FOOTER, 8 + 8 + 4, summary_start, summary_offset_start), crc)
+    out(summary)
+    out(record(Footer(summary_start=summary_start, summary_offset_start=summary_offset_start, summary_crc=crc)))
+    out(_MAGIC)
+
+
+# --------------------------------------------------------------------------------------------
+# Public API
+
+
+def _meta(loaded: Any, command: list[str], status: str, origin: str) -> dict[str, str]:
+    s = loaded.scenario
+    return {
+        "format_version": FORMAT_VERSION,
+        "eatrun_version": __version__,
+        "scenario": s.name,
+        "method": s.tracking.method,
+        "plant": s.plant.type,
+        "controller": s.controller.type,
+        "path": s.path.type,
+        "status": status,
+        "output_dt": repr(float(s.simulation.output_dt)),
+        "command": json.dumps(command),
+        "scenario_file": str(loaded.source),
+        "overrides": json.dumps(list(loaded.overrides)),
+        "origin": origin,
+    }
+
+
+def _write(path: Path, run: _Run) -> None:
+    log = _build_log(run)
+    atomic_write(Path(path), lambda f: _write_container(f, log), mode="wb")
+
+
+def write_mcap(path: Path, loaded: Any, res: Any, cols: dict[str, np.ndarray], metrics: dict[str, Any]) -> None:
+    """Write the MCAP log of a run to ``path`` (atomically: a temporary sibling, then rename).
+
+    ``cols`` are the ``timeseries.csv`` columns (:func:`eatrun.timeseries.columns`), ``metrics``
+    the metrics dict; ``loaded`` and ``res`` supply the provenance, reference derivatives and
+    the events.
+    """
+    s = loaded.scenario
+    plant = res.loop.plant
+    run = _Run(
+        scenario=s, resolved_yaml=loaded.resolved_yaml(), source_text=loaded.text,
+        meta=_meta(loaded, command_line(), res.status, "simulate"), cols=cols,
+        extra=_extras(s, plant, cols, res.signals.ref), clipped=clipped_mask(res), status=res.status,
+        message=res.message, t_event=res.t_event, metrics=metrics)
+    _write(path, run)
+
+
+def write_mcap_from_folder(run_dir: Path, out: Path | None = None) -> Path:
+    """Rebuild ``log.mcap`` of a run folder from timeseries.csv, metrics.json and
+    scenario.resolved.yaml (nothing is simulated); returns the path written.
+
+    The reference derivatives and the flat-output error are evaluated at the logged samples
+    with the same array code as in the run; saturation events come from the logged demanded
+    and applied signals; divergence and end from metrics.json. ``out`` defaults to
+    ``run_dir/log.mcap`` (replaced if it exists).
+    """
+    from .perturbations import build_wrappers
+    from .scenario import load_scenario_text
+    from .xp import ARRAY
+
+    run_dir = Path(run_dir)
+    paths = {n: run_dir / n for n in ("timeseries.csv", "metrics.json", "scenario.resolved.yaml")}
+    for p in paths.values():
+        if not p.is_file():
+            raise McapLogError(f"{run_dir}: no {p.name}; cannot build log.mcap without it")
+    resolved = paths["scenario.resolved.yaml"].read_text(encoding="utf-8")
+    loaded = load_scenario_text(resolved, file=str(paths["scenario.resolved.yaml"]))
+    try:
+        cols = read_csv(paths["timeseries.csv"])
+        metrics = json.loads(paths["metrics.json"].read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise McapLogError(f"{run_dir}: cannot read the run folder: {exc}") from None
+    manifest: dict[str, Any] = {}
+    if (run_dir / "manifest.json").is_file():
+        try:
+            manifest = json.loads((run_dir / "manifest.json").read_text(encoding="utf-8"))
+        except ValueError:
+            manifest = {}
+    source_text = None
+    src = manifest.get("scenario_file")
+    if isinstance(src, str) and Path(src).is_file():  # the original file, if it is still the same
+        text = Path(src).read_text(encoding="utf-8")
+        if hashlib.sha256(text.encode()).hexdigest() == manifest.get("scenario_sha256"):
+            source_text = text
+    s = loaded.scenario
+    plant = _plant(s)
+    missing = [c for c in ("t", "r", *plant.state_names, *plant.input_names) if c not in cols]
+    if missing:
+        raise McapLogError(f"{paths['timeseries.csv']}: missing column(s) {', '.join(missing)}")
+    sat = s.perturbations.saturation
+    pre, clip = build_wrappers(plant, s.perturbations.delta, dict(sat.limits), sat.enabled, sat.anti_windup)
+    q = tuple(cols[n] for n in plant.state_names)
+    a = plant.actuators(q, tuple(cols[n] for n in plant.input_names))
+    for w in pre:
+        a = w.apply(a, q, ARRAY)
+    applied = tuple(cols.get(f"{n}_applied", a[i]) for i, n in enumerate(plant.actuator_names))
+    clipped = clipped_mask(SimpleNamespace(loop=SimpleNamespace(sat=tuple(clip), plant=plant), t=cols["t"],
+                                           signals=SimpleNamespace(a_pre=a, a=applied)))
+    loaded.source = manifest.get("scenario_file", loaded.source)
+    loaded.overrides = list(manifest.get("overrides", []))
+    status = str(metrics.get("status", "completed"))
+    run = _Run(
+        scenario=s, resolved_yaml=resolved, source_text=source_text,
+        meta=_meta(loaded, list(manifest.get("command", [])), status, "export"), cols=cols,
+        extra=_extras(s, plant, cols), clipped=clipped, status=status, message=str(metrics.get("message", "")),
+        t_event=metrics.get("t_event"), metrics=metrics)
+    target = Path(out) if out is not None else run_dir / "log.mcap"
+    _write(target, run)
+    return target
+
+
+class _Reader:
+    """An open MCAP file with its errors turned into McapLogError."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = Path(path)
+
+    def __enter__(self) -> Any:
+        try:
+            self.f = open(self.path, "rb")
+        except OSError as exc:
+            raise McapLogError(f"{self.path}: cannot open: {exc.strerror}") from None
+        try:
+            return make_reader(self.f)
+        except (McapError, ValueError, struct.error, EOFError) as exc:
+            self.f.close()
+            raise McapLogError(f"{self.path}: not an MCAP file ({exc})") from None
+
+    def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> None:
+        self.f.close()
+        if exc_type is not None and issubclass(exc_type, (McapError, struct.error, EOFError, UnicodeDecodeError)):
+            raise McapLogError(f"{self.path}: damaged MCAP file ({exc})") from None
+
+
+def _eatrun_metadata(reader: Any, path: Path) -> dict[str, str]:
+    for rec in reader.iter_metadata():
+        if rec.name == METADATA_NAME:
+            return dict(rec.metadata)
+    raise McapLogError(f"{path}: not an eatrun log (no '{METADATA_NAME}' metadata record)")
+
+
+def read_mcap_columns(path: Path) -> dict[str, np.ndarray]:
+    """The ``timeseries.csv`` columns (same names, order and values) rebuilt from a log."""
+    with _Reader(path) as reader:
+        meta = _eatrun_metadata(reader, path)
+        try:
+            names = json.loads(meta["columns"])
+            where = json.loads(meta["column_topics"])
+        except (KeyError, ValueError):
+            raise McapLogError(f"{path}: the '{METADATA_NAME}' metadata has no column list") from None
+        by_topic: dict[str, list[str]] = {}
+        for c in names:
+            by_topic.setdefault(where[c], []).append(c)
+        rows: dict[str, list[Any]] = {tp: [] for tp in by_topic}
+        patches: list[tuple[str, int, float]] = []
+        for _, channel, message in reader.iter_messages(topics=list(by_topic), log_time_order=False):
+            tp = channel.topic
+            d = json.loads(message.data)
+            try:
+                rows[tp].append(tuple(d[c] for c in by_topic[tp]))
+            except KeyError as exc:
+                raise McapLogError(f"{path}: a {tp} message has no field {exc}") from None
+            for c, v in d.get("nonfinite", {}).items():
+                if c in by_topic[tp]:
+                    patches.append((c, len(rows[tp]) - 1, _NONFINITE_VALUE[v]))
+    counts = {tp: len(r) for tp, r in rows.items()}
+    if len(set(counts.values())) > 1:
+        raise McapLogError(f"{path}: the per-sample channels have different message counts: {counts}")
+    cols: dict[str, np.ndarray] = {}
+    arrays = {tp: np.array(r, dtype=float).reshape(len(r), len(by_topic[tp])) for tp, r in rows.items()}
+    for tp, cs in by_topic.items():
+        for j, c in enumerate(cs):
+            cols[c] = np.ascontiguousarray(arrays[tp][:, j])
+    for c, i, v in patches:
+        cols[c][i] = v
+    return {c: cols[c] for c in names}
+
+
+def inspect_mcap(path: Path) -> dict[str, Any]:
+    """What a log holds: channels (topic, schema, message count), time range, metadata, attachments."""
+    with _Reader(path) as reader:
+        header = reader.get_header()
+        summary = reader.get_summary()
+        metadata = {rec.name: dict(rec.metadata) for rec in reader.iter_metadata()}
+        if summary is not None and summary.statistics is not None:
+            channels, schemas = summary.channels, summary.schemas
+            counts = dict(summary.statistics.channel_message_counts)
+            t0, t1 = summary.statistics.message_start_time, summary.statistics.message_end_time
+            total = summary.statistics.message_count
+            attachments = [{"name": a.name, "media_type": a.media_type, "size": a.data_size}
+                           for a in summary.attachment_indexes]
+            chunks = summary.statistics.chunk_count
+        else:  # no summary: read everything
+            channels, schemas, counts = {}, {}, {}
+            t0 = t1 = None
+            total = 0
+            for schema, channel, message in reader.iter_messages(log_time_order=False):
+                channels[channel.id] = channel
+                if schema is not None:
+                    schemas[schema.id] = schema
+                counts[channel.id] = counts.get(channel.id, 0) + 1
+                t0 = message.log_time if t0 is None else min(t0, message.log_time)
+                t1 = message.log_time if t1 is None else max(t1, message.log_time)
+                total += 1
+            attachments = [{"name": a.name, "media_type": a.media_type, "size": len(a.data)}
+                           for a in reader.iter_attachments()]
+            chunks = None
+    return {
+        "path": str(path),
+        "profile": header.profile,
+        "library": header.library,
+        "channels": [{"topic": c.topic, "schema": schemas[c.schema_id].name if c.schema_id in schemas else None,
+                      "message_encoding": c.message_encoding, "message_count": counts.get(cid, 0)}
+                     for cid, c in sorted(channels.items())],
+        "message_count": total,
+        "time_range": {"start_ns": t0, "end_ns": t1, "start_s": None if t0 is None else t0 / 1e9,
+                       "end_s": None if t1 is None else t1 / 1e9},
+        "chunk_count": chunks,
+        "metadata": metadata,
+        "attachments": attachments,
+    }
+
+
+def mcap_attachment(path: Path, name: str) -> bytes:
+    """The data of the attachment called ``name``."""
+    with _Reader(path) as reader:
+        for a in reader.iter_attachments():
+            if a.name == name:
+                return bytes(a.data)
+    raise McapLogError(f"{path}: no attachment named {name}")
+
+
+def mcap_scenario_text(path: Path) -> str:
+    """The resolved scenario YAML stored in a log (attachment ``scenario.resolved.yaml``)."""
+    return mcap_attachment(path, RESOLVED_ATTACHMENT).decode("utf-8")
+
+
+def iter_mcap_json(path: Path, topics: Iterable[str] | None = None) -> Iterable[tuple[str, int, Any]]:
+    """(topic, log_time ns, decoded JSON) of the messages of a log, in file order."""
+    with _Reader(path) as reader:
+        for _, channel, message in reader.iter_messages(topics=list(topics) if topics else None,
+                                                        log_time_order=False):
+            yield channel.topic, message.log_time, json.loads(message.data)
+
+
+__all__ = ["McapLogError", "write_mcap", "write_mcap_from_folder", "read_mcap_columns", "inspect_mcap",
+           "mcap_scenario_text", "mcap_attachment", "iter_mcap_json", "SAMPLE_TOPICS"]
