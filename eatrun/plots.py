@@ -170,7 +170,7 @@ def _check(runs: Mapping[str, RunData]) -> None:
 
 def _title(runs: Mapping[str, RunData], what: str) -> str:
     names = list(dict.fromkeys(r.name for r in runs.values()))
-    errors = list(dict.fromkeys(_format_error(r.scenario) for r in runs.values()))
+    errors = list(dict.fromkeys(_format_error(r) for r in runs.values()))
     errors = [e for e in errors if e]
     title = f"{what}: {', '.join(names)}"
     if errors:
@@ -178,11 +178,13 @@ def _title(runs: Mapping[str, RunData], what: str) -> str:
     return title
 
 
-def _format_error(scenario: Mapping[str, Any]) -> str:
-    err = (scenario.get("initial") or {}).get("error")
-    if not isinstance(err, Mapping) or not err:
+def _format_error(run: RunData) -> str:
+    """scenario['initial']['error'], restricted to the coordinates the run has an ``e_<k>`` column for."""
+    err = (run.scenario.get("initial") or {}).get("error")
+    if not isinstance(err, Mapping):
         return ""
-    return ", ".join(f"e_{k}(0) = {float(v):g} m" for k, v in err.items())
+    known = [k for k in err if f"e_{k}" in run.columns] or list(err)
+    return ", ".join(f"e_{k}(0) = {float(err[k]):g} m" for k in known)
 
 
 def _new_figure(runs: Mapping[str, RunData], what: str, nrows: int, ncols: int,
@@ -275,8 +277,8 @@ def _saturation_band(ax: Axes, lo: float, hi: float) -> None:
     ax.set_ylim(y0, y1)
 
 
-def _cols(name: str, xname: str = "t") -> Callable[[RunData], tuple[np.ndarray, np.ndarray] | None]:
-    return lambda run: (run.col(xname), run.col(name))
+def _vs_t(name: str) -> Callable[[RunData], tuple[np.ndarray, np.ndarray]]:
+    return lambda run: (run.col("t"), run.col(name))
 
 
 # --------------------------------------------------------------------------- figures
@@ -303,7 +305,7 @@ def fig_pvtol_comparison(runs: Mapping[str, RunData]) -> Figure:
     _finish(ax[1], "X [m]", "X-dot [m/s]", "X-dot vs X", legend=desired)
 
     lo, hi = _t_d_limits(runs)
-    _plot_methods(ax[2], runs, _cols("T_d"))
+    _plot_methods(ax[2], runs, lambda r: (r.col("t"), r.col("T_d" if r.has("T_d") else "T_d_applied")))
     _saturation_band(ax[2], lo, hi)
     _finish(ax[2], "t [s]", "T_d [N]", "desired thrust T_d (state, before clipping)", legend=True)
 
@@ -311,7 +313,7 @@ def fig_pvtol_comparison(runs: Mapping[str, RunData]) -> Figure:
     ax[3].set_yscale("log")
     _finish(ax[3], "t [s]", "V [-]", "Lyapunov function V")
 
-    _plot_methods(ax[4], runs, _cols("sigma"))
+    _plot_methods(ax[4], runs, _vs_t("sigma"))
     _finish(ax[4], "t [s]", "sigma = dr/dt [-]", "tracking rate sigma", unit_line=True)
 
     _plot_methods(ax[5], runs, lambda r: (r.col("t"), _error_norm(r)))
@@ -325,7 +327,7 @@ def fig_integrator_comparison(runs: Mapping[str, RunData]) -> Figure:
     _plot_methods(ax[0], runs, lambda r: (r.col("r"), r.col("e_x")))
     ax[0].axhline(0.0, color="0.5", linewidth=0.8, linestyle=":", zorder=1)
     _finish(ax[0], "r [s]", "e = x - x_des(r) [m]", "(a) error vs path parameter r", legend=True)
-    _plot_methods(ax[1], runs, _cols("sigma"))
+    _plot_methods(ax[1], runs, _vs_t("sigma"))
     _finish(ax[1], "t [s]", "r-dot = sigma [-]", "(b) r-dot", legend=True, unit_line=True)
     return fig
 
@@ -388,9 +390,8 @@ def fig_inputs(runs: Mapping[str, RunData], clip_start: float | None = None) -> 
     if not names:
         raise KeyError("no demanded-input column (u, u1, u2, ...) in the runs")
     if clip_start is None:
-        found = _input_clip(runs, CLIP_FACTOR)
-        clip, why = found if found else (None, "")
-        why = (f"set by {why}: after it every |u| stays within {CLIP_FACTOR:g}x the median |u| of its run")
+        clip, setter = _input_clip(runs, CLIP_FACTOR) or (None, "")
+        why = f"set by {setter}: after it every |u| stays within {CLIP_FACTOR:g}x the median |u| of its run"
     else:
         clip, why = float(clip_start), "clip_start given"
     t0 = min(float(run.col("t")[0]) for run in runs.values())
@@ -435,7 +436,7 @@ def fig_xy_sigma(runs: Mapping[str, RunData]) -> Figure:
                    linestyle="none", zorder=3, label="desired start")
     ax[0].set_aspect("equal", adjustable="datalim")
     _finish(ax[0], "X [m]", "Y [m]", "XY: desired (thick) and real trajectories (o: robot start)", legend=True)
-    _plot_methods(ax[1], runs, _cols("sigma"))
+    _plot_methods(ax[1], runs, _vs_t("sigma"))
     _finish(ax[1], "t [s]", "sigma = dr/dt [-]", "tracking rate sigma", legend=True, unit_line=True)
     return fig
 

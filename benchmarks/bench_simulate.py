@@ -1,0 +1,48 @@
+"""Wall time of one 7.5 s PVTOL run (simulation only, median of 10) and of `eatrun simulate`.
+
+Also the final-state error against a 1e-10-tolerance run. Run: python benchmarks/bench_simulate.py
+"""
+
+from __future__ import annotations
+
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from eatrun.build import run  # noqa: E402
+from eatrun.scenario import load_scenario  # noqa: E402
+
+
+def main() -> None:
+    for method in ("tt", "ndeat", "sdeat"):
+        s = load_scenario(ROOT / "scenarios" / "pvtol_delayed.yaml", [f"tracking.method={method}"]).scenario
+        ref = run(load_scenario(ROOT / "scenarios" / "pvtol_delayed.yaml",
+                                [f"tracking.method={method}", "simulation.rtol=1e-10", "simulation.atol=1e-12"]).scenario)
+        times = []
+        for _ in range(10):
+            t0 = time.perf_counter()
+            res = run(s)
+            times.append(time.perf_counter() - t0)
+        err = float(np.max(np.abs(res.y[:, -1] - ref.y[:, -1])))
+        print(f"{method}: simulation median {statistics.median(times) * 1e3:.1f} ms over 10 runs "
+              f"(nfev {res.nfev}, steps {res.n_steps}); final-state error vs 1e-10 tolerance {err:.2e}")
+    with tempfile.TemporaryDirectory() as d:
+        walls = []
+        for i in range(3):
+            t0 = time.perf_counter()
+            subprocess.run(["eatrun", "simulate", str(ROOT / "scenarios" / "pvtol_delayed.yaml"), "--out",
+                            f"{d}/run{i}"], check=True, capture_output=True)
+            walls.append(time.perf_counter() - t0)
+        print(f"eatrun simulate (whole command, CSV + MCAP): median {statistics.median(walls):.2f} s over 3")
+
+
+if __name__ == "__main__":
+    main()
