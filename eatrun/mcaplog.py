@@ -4,9 +4,10 @@ Layout (profile "", library ``eatrun <version>``, message encoding ``json``, sch
 ``jsonschema``; log_time = publish_time = simulated time in integer ns, ``round(t * 1e9)``):
 
 - per sample, in this order: ``/state`` (the plant state), ``/reference`` (r, the reference
-  position at r and its r-derivatives), ``/input`` (demanded inputs and ``*_applied``),
-  ``/error`` (position error; PVTOL: the whole flat-output error e_z = z - z_des),
-  ``/tracking`` (r, sigma, V, r - t); every message carries its sample's ``t``;
+  position at r and its first r-derivative ``x_des_dot``, ...), ``/input`` (demanded inputs
+  and ``*_applied``), ``/error`` (position error ``e_x``, ...; PVTOL: the whole flat-output
+  error e_z = z - z_des, ``e_x``, ``e_x_dot``, ``e_x_ddot``, ``e_x_dddot``, same for y),
+  ``/tracking`` (r, sigma, V, r_minus_t); every message carries its sample's ``t``;
 - ``/events``: saturation on/off per clipped signal (at the sample where it starts / stops),
   divergence (status not ``completed``, at ``t_event``), end of run;
 - ``/metrics``: one message at the end, the metrics dict of ``metrics.json``.
@@ -22,9 +23,10 @@ Speed: a 7.5 s run at 1 ms is ~37,500 per-sample messages. Going through
 here from the same record classes (:mod:`mcap.records`) with the message records and message
 indexes packed in bulk. The output is byte-for-byte what ``mcap.writer.Writer`` (defaults:
 chunked, 1 MiB chunks, zstd, all indexes, statistics, summary offsets, CRCs) writes for the
-same calls; ``tests/test_mcaplog.py`` checks that. The JSON text is made by filling a
-template per channel with the ``repr`` of each value (what ``json.dumps`` writes), each
-column formatted once and reused wherever the same bits recur.
+same calls, except that chunks are compressed at zstd level 1 (the Writer uses level 3, which
+here is slower and larger); ``tests/test_mcaplog.py`` checks that. The JSON text is made by
+filling a template per channel with the ``repr`` of each value (what ``json.dumps`` writes),
+each column formatted once and reused wherever the same bits recur.
 """
 
 from __future__ import annotations
@@ -77,6 +79,8 @@ SAMPLE_TOPICS = ("/state", "/reference", "/input", "/error", "/tracking")
 CHUNK_SIZE = 1024 * 1024
 """mcap.writer.Writer's default chunk size (uncompressed bytes)."""
 FORMAT_VERSION = "1"
+MAX_REFERENCE_ORDER = 1
+"""Highest r-derivative of the reference on /reference (the first: the reference velocity)."""
 _JSON_SCHEMA = "https://json-schema.org/draft/2020-12/schema"
 _MAGIC = b"\x89MCAP0\r\n"
 _NONFINITE_TEXT = {"nan": "NaN", "inf": "Infinity", "-inf": "-Infinity"}
@@ -190,7 +194,7 @@ def _extras(s: Any, plant: Any, cols: dict[str, np.ndarray], ref: Any = None) ->
         ref = PATHS.get(s.path.type)(s.path).flat(cols["r"], plant.path_order, ARRAY)
     reference: dict[str, np.ndarray] = {}
     for axis, p in zip(ref, plant.position_names):
-        for k in range(1, len(axis)):
+        for k in range(1, min(len(axis), MAX_REFERENCE_ORDER + 1)):
             reference[f"{p}_des{_suffix(k)}"] = np.array(np.broadcast_to(np.asarray(axis[k], float), n))
     error: dict[str, np.ndarray] = {}
     if s.plant.type == "pvtol":
@@ -362,7 +366,7 @@ def _sample_messages(tp: _Topic, fmt: _Formatter) -> list[bytes]:
     names = list(tp.fields)
     tmpl = "{" + ",".join(f"{json.dumps(n)}:%s" for n in names) + "}"
     strings = [fmt(values) for values, _ in tp.fields.values()]
-    msgs = [(tmpl % row).encode() for row in zip(*strings)]
+    msgs = list(map(str.encode, map(tmpl.__mod__, zip(*strings))))
     bad = np.zeros(len(msgs), bool)
     for values, _ in tp.fields.values():
         bad |= ~np.isfinite(values)
@@ -437,10 +441,9 @@ def _build_log(run: _Run) -> _Log:
 
     fmt = _Formatter()
     per_topic = [_sample_messages(tp, fmt) for tp in topics]
-    times = np.rint(np.asarray(t, float) * 1e9)
+    times = np.rint(np.asarray(t, float) * 1e9)  # = round(t * 1e9): both round half to even
     if n and times[0] < 0:
         raise McapLogError(f"time {t[0]!r} s is negative: MCAP log times start at 0")
-    lt = [int(v) for v in times.tolist()]
     groups: list[Any] = list(zip(*per_topic))
     id_groups: list[Any] = [tuple(ids)] * n
     tl = t.tolist()
@@ -453,8 +456,8 @@ def _build_log(run: _Run) -> _Log:
         id_groups[k].append(ev_id)
     log.data = list(itertools.chain.from_iterable(groups))
     log.channel_ids = list(itertools.chain.from_iterable(id_groups))
-    log.log_times = [x for k in range(n) for x in itertools.repeat(lt[k], len(id_groups[k]))]
-    last = lt[-1] if n else 0
+    log.log_times = np.repeat(times.astype(np.int64), [len(g) for g in id_groups]).tolist()
+    last = int(times[-1]) if n else 0
     t_end = float(tl[-1]) if n else 0.0
     if run.status != "completed":
         te = float(run.t_event) if run.t_event is not None else t_end
@@ -481,7 +484,8 @@ _MESSAGE_INDEX_HEADER = struct.Struct("<BQHI")
 
 
 def _compress(data: bytes) -> bytes:
-    return zstandard.compress(data)
+    """zstd level 1: on this JSON it is both faster and smaller than the default level 3."""
+    return zstandard.ZstdCompressor(level=1).compress(data)
 
 
 def _write_container(f: IO[bytes], log: _Log, profile: str = "", library: str = LIBRARY,
@@ -536,11 +540,9 @@ def _write_container(f: IO[bytes], log: _Log, profile: str = "", library: str = 
         last = max(int(np.searchsorted(ends, chunk_size - base + before, side="right")), start)
         stop = min(last + 1, m)
         offsets = base + np.concatenate(([0], ends[start:stop - 1] - before))
-        parts = [prelude] if start == 0 else []
-        for i in range(start, stop):
-            parts.append(hb[i * size:(i + 1) * size])
-            parts.append(log.data[i])
-        chunk_data = b"".join(parts)
+        heads = [hb[i:i + size] for i in range(start * size, stop * size, size)]
+        chunk_data = (prelude if start == 0 else b"") + b"".join(
+            itertools.chain.from_iterable(zip(heads, log.data[start:stop])))
         compressed = _compress(chunk_data)
         t_lo, t_hi = int(lts[start:stop].min()), int(lts[start:stop].max())
         rec = record(Chunk(compression="zstd", data=compressed, message_start_time=t_lo, message_end_time=t_hi,
@@ -625,21 +627,25 @@ def _write(path: Path, run: _Run) -> None:
     atomic_write(Path(path), lambda f: _write_container(f, log), mode="wb")
 
 
-def write_mcap(path: Path, loaded: Any, res: Any, cols: dict[str, np.ndarray], metrics: dict[str, Any]) -> None:
+def write_mcap(path: Path, loaded: Any, res: Any, cols: dict[str, np.ndarray], metrics: dict[str, Any],
+               command: list[str] | None = None) -> None:
     """Write the MCAP log of a run to ``path`` (atomically: a temporary sibling, then rename).
 
     ``cols`` are the ``timeseries.csv`` columns (:func:`eatrun.timeseries.columns`), ``metrics``
     the metrics dict; ``loaded`` and ``res`` supply the provenance, reference derivatives and
-    the events.
+    the events. ``command`` (recorded in the metadata) defaults to this process's command line.
     """
+    _write(path, _run_from_result(loaded, res, cols, metrics, command))
+
+
+def _run_from_result(loaded: Any, res: Any, cols: dict[str, np.ndarray], metrics: dict[str, Any],
+                     command: list[str] | None = None) -> _Run:
     s = loaded.scenario
-    plant = res.loop.plant
-    run = _Run(
+    return _Run(
         scenario=s, resolved_yaml=loaded.resolved_yaml(), source_text=loaded.text,
-        meta=_meta(loaded, command_line(), res.status, "simulate"), cols=cols,
-        extra=_extras(s, plant, cols, res.signals.ref), clipped=clipped_mask(res), status=res.status,
+        meta=_meta(loaded, command or command_line(), res.status, "simulate"), cols=cols,
+        extra=_extras(s, res.loop.plant, cols, res.signals.ref), clipped=clipped_mask(res), status=res.status,
         message=res.message, t_event=res.t_event, metrics=metrics)
-    _write(path, run)
 
 
 def write_mcap_from_folder(run_dir: Path, out: Path | None = None) -> Path:

@@ -42,7 +42,7 @@ def write_run(folder: RunFolder, loaded: LoadedScenario, res: SimulationResult, 
     if want_mcap:
         from .mcaplog import write_mcap
 
-        write_mcap(folder.path("log.mcap"), loaded, res, cols, metrics)
+        write_mcap(folder.path("log.mcap"), loaded, res, cols, metrics, command=command or command_line())
     write_json(folder.path("manifest.json"), manifest(
         command or command_line(), loaded.source, loaded.text, loaded.overrides, started,
         time.perf_counter() - wall0,
