@@ -3,7 +3,7 @@
 Each claim states its rule in plain words; thresholds were fixed from the paper's wording
 before any result was looked at, and are never tuned to turn a verdict. A verdict is
 ``reproduced``, ``deviates`` or ``not applicable yet`` (the part of eatrun it needs is not
-built). Inputs are :class:`eatrun.plots.RunData` (columns, metrics, scenario) keyed by method.
+built). Inputs are :class:`eatrun.rundata.RunData` (columns, metrics, scenario) keyed by method.
 """
 
 from __future__ import annotations
@@ -50,12 +50,9 @@ def _at(run: Any, name: str, t: float) -> float:
     return float(run.columns[name][int(np.argmin(np.abs(ts - t)))])
 
 
-def _td_clipped(run: Any, t0: float = 0.0, t1: float = float("inf")) -> float:
-    """Seconds with T_d outside its saturation band (T_d != T_d_applied)."""
-    t = run.columns["t"]
-    mask = (run.columns["T_d"] != run.columns["T_d_applied"]) & (t >= t0) & (t <= t1)
-    dt = float(t[1] - t[0])
-    return float(np.count_nonzero(mask) * dt)
+def _td_clipped(run: Any) -> float:
+    """Seconds with T_d outside its saturation band (the run's metric, computed once in metrics.py)."""
+    return float(run.metrics["saturation_time_by_signal"].get("T_d", 0.0))
 
 
 def _any_clipped(run: Any, t0: float, t1: float) -> float:
@@ -145,7 +142,6 @@ def claim_c4(cases: dict[str, dict[str, Any]], variant: str) -> Verdict:
     ev, flags, ratios = [], [], {}
     for case, runs in cases.items():
         conv = {m: _conv(r.metrics) for m, r in runs.items()}
-        fastest = min(conv, key=conv.get)  # type: ignore[arg-type]
         strict = all(conv["ndeat"] < v for m, v in conv.items() if m != "ndeat")
         ev.append(f"{case}: convergence_time " + ", ".join(f"{m} {v:.3f}" for m, v in conv.items()) + " s")
         flags.append(strict)
@@ -153,7 +149,6 @@ def claim_c4(cases: dict[str, dict[str, Any]], variant: str) -> Verdict:
         ev.append(f"{case}: time_to_1pct_V " + ", ".join(f"{m} {v:.3f}" for m, v in v1.items()) + " s")
         flags.append(v1["ndeat"] <= 0.5 * v1["tt"] and v1["sdeat"] <= 0.5 * v1["tt"])
         ratios[case] = v1["tt"] / max(v1["ndeat"], v1["sdeat"])
-        del fastest
     if "delayed" in ratios:
         ev.append("TT / slower-EAT time_to_1pct_V ratio: " + ", ".join(f"{c} {r:.2f}" for c, r in ratios.items()))
         flags.append(ratios["delayed"] == max(ratios.values()))

@@ -24,7 +24,6 @@ Figures:
 from __future__ import annotations
 
 import io
-import json
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,11 +31,11 @@ from typing import Any
 
 import matplotlib
 import numpy as np
-import yaml
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from .output import atomic_write, read_csv
+from .output import atomic_write
+from .rundata import RunData, load_run_data, load_runs
 
 __all__ = [
     "RunData",
@@ -64,62 +63,6 @@ CAPTION_GID = "eatrun-caption"
 """The ``gid`` of a figure's bottom caption text (:func:`fig_inputs`), to find it in the figure or SVG."""
 
 DEFAULT_T_D_LIMITS = (0.0, 16.0)
-
-
-# --------------------------------------------------------------------------- run data
-
-
-@dataclass(frozen=True)
-class RunData:
-    """One run: its time-series columns, its metrics and its resolved scenario."""
-
-    columns: dict[str, np.ndarray]
-    metrics: dict[str, Any]
-    scenario: dict[str, Any]
-
-    def col(self, name: str) -> np.ndarray:
-        try:
-            return np.asarray(self.columns[name], dtype=float)
-        except KeyError:
-            raise KeyError(f"run {self.name!r} has no column {name!r} (has: {', '.join(self.columns)})") from None
-
-    def has(self, *names: str) -> bool:
-        return all(n in self.columns for n in names)
-
-    @property
-    def name(self) -> str:
-        return str(self.scenario.get("name", "?"))
-
-    @property
-    def plant_type(self) -> str | None:
-        return (self.scenario.get("plant") or {}).get("type")
-
-    @property
-    def path_type(self) -> str | None:
-        return (self.scenario.get("path") or {}).get("type")
-
-
-def load_run_data(run_dir: Path) -> RunData:
-    """Read ``timeseries.csv``, ``metrics.json`` and ``scenario.resolved.yaml`` of a run folder."""
-    run_dir = Path(run_dir)
-    columns = read_csv(run_dir / "timeseries.csv")
-    with open(run_dir / "metrics.json", encoding="utf-8") as f:
-        metrics = json.load(f)
-    with open(run_dir / "scenario.resolved.yaml", encoding="utf-8") as f:
-        scenario = yaml.safe_load(f) or {}
-    return RunData(columns=columns, metrics=metrics, scenario=scenario)
-
-
-def load_runs(run_dirs: Iterable[Path]) -> dict[str, RunData]:
-    """Load several run folders keyed by their ``tracking.method``; two runs of one method is an error."""
-    runs: dict[str, RunData] = {}
-    for d in run_dirs:
-        run = load_run_data(d)
-        method = str((run.scenario.get("tracking") or {}).get("method", Path(d).name))
-        if method in runs:
-            raise ValueError(f"{d}: a second run of method {method!r}; give one run per method")
-        runs[method] = run
-    return runs
 
 
 # --------------------------------------------------------------------------- styles

@@ -7,7 +7,6 @@ come from ``metrics.json`` (computed once, by :mod:`eatrun.metrics`, when the ru
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import Any
@@ -15,7 +14,8 @@ from typing import Any
 import yaml
 
 from .errors import OutputError
-from .output import read_csv, write_text
+from .output import write_text
+from .rundata import load_run_data
 
 # Direction of "better" for the metrics marked in comparison.md (None: no ranking).
 BETTER: dict[str, str | None] = {
@@ -40,23 +40,6 @@ def find_runs(folder: Path) -> dict[str, Path]:
     if not runs:
         raise OutputError(f"{folder}: no run folders (with metrics.json) inside")
     return runs
-
-
-def load_columns(run_dir: Path) -> dict[str, Any]:
-    if (run_dir / "timeseries.csv").exists():
-        return read_csv(run_dir / "timeseries.csv")
-    if (run_dir / "log.mcap").exists():
-        from .mcaplog import read_mcap_columns
-
-        return read_mcap_columns(run_dir / "log.mcap")
-    raise OutputError(f"{run_dir}: neither timeseries.csv nor log.mcap")
-
-
-def load_run(run_dir: Path) -> Any:
-    from .plots import RunData
-
-    return RunData(columns=load_columns(run_dir), metrics=json.loads((run_dir / "metrics.json").read_text()),
-                   scenario=yaml.safe_load((run_dir / "scenario.resolved.yaml").read_text()))
 
 
 def table_rows(metrics: dict[str, dict[str, Any]]) -> tuple[list[str], list[list[Any]]]:
@@ -130,7 +113,7 @@ def write_report(folder: Path, formats: tuple[str, ...] = ("png", "svg"), figure
     """Write comparison.csv/.md, figures/ and report.md into ``folder``; returns the metrics."""
     folder = Path(folder)
     runs = find_runs(folder)
-    data = {m: load_run(p) for m, p in runs.items()}
+    data = {m: load_run_data(p) for m, p in runs.items()}
     metrics = {m: d.metrics for m, d in data.items()}
     write_text(folder / "comparison.csv", comparison_csv(metrics))
     table = comparison_markdown(metrics)

@@ -13,11 +13,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import yaml
+
 from . import __version__, claims
 from .compare import compare
 from .errors import OutputError, ScenarioError
 from .output import write_json, write_text
-from .report import find_runs, load_run
+from .report import find_runs, modelling_choices
+from .rundata import load_run_data
 from .scenario import load_scenario
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
@@ -73,7 +76,7 @@ def run_experiments(out: Path, only: str | None, progress: bool = True) -> dict[
 
 
 def evaluate(folders: dict[str, Path]) -> list[claims.Verdict]:
-    data = {name: {m: load_run(p) for m, p in find_runs(f).items()} for name, f in folders.items()}
+    data = {name: {m: load_run_data(p) for m, p in find_runs(f).items()} for name, f in folders.items()}
     v: list[claims.Verdict] = []
     for form in ("section1", "lyapunov"):
         if f"fig3_{form}" in data:
@@ -126,9 +129,8 @@ def write_paper_report(out: Path, folders: dict[str, Path], verdicts: list[claim
         f = folders[e.name]
         lines += [f"### {e.name}", "", f"`{e.command()}`", ""]
         lines.append((f / "comparison.md").read_text())
-        scen = next(iter(load_run(p) for p in find_runs(f).values())).scenario
-        from .report import modelling_choices
-
+        first_run = next(iter(find_runs(f).values()))
+        scen = yaml.safe_load((first_run / "scenario.resolved.yaml").read_text())
         lines += [f"- {c}" for c in modelling_choices(scen)] + [""]
         if (f / "figures").exists():
             for png in sorted((f / "figures").glob("*.png")):

@@ -15,8 +15,6 @@ from __future__ import annotations
 
 import copy
 import difflib
-import hashlib
-import re
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
@@ -172,10 +170,6 @@ class LoadedScenario:
         self.source = source
         self.text = text
         self.overrides = overrides
-
-    @property
-    def sha256(self) -> str:
-        return hashlib.sha256(self.text.encode()).hexdigest()
 
     def resolved_yaml(self) -> str:
         return dump_scenario(self.scenario)
@@ -380,4 +374,4 @@ def with_overrides(loaded: LoadedScenario, overrides: list[str]) -> LoadedScenar
 
 
 __all__ = ["Scenario", "LoadedScenario", "load_scenario", "load_scenario_text", "resolve", "dump_scenario",
-           "with_overrides", "deep_merge", "re"]
+           "with_overrides", "deep_merge"]

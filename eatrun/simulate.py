@@ -83,9 +83,7 @@ def _check(loop: ClosedLoop, y: np.ndarray, bound: float) -> str | None:
     if np.any(big):
         name = loop.plant.state_names[int(np.argmax(big))]
         return f"state {name} = {y[int(np.argmax(big))]:.3g} beyond the divergence bound {bound:g}"
-    why = loop.controller.singular_reason(tuple(y[: loop.n_states].tolist())) \
-        if hasattr(loop.controller, "singular_reason") else None
-    return why
+    return loop.controller.singular_reason(tuple(y[: loop.n_states].tolist()))
 
 
 def _refine(loop: ClosedLoop, sol: Any, t0: float, t1: float, bound: float) -> float:

@@ -82,6 +82,10 @@ class ProportionalController:
         u = X[1] - self.config.k_p * e
         return ControlOutput(u=(u,), V=0.5 * e * e, g=-e * X[1], singular=False)
 
+    def singular_reason(self, q: tuple[float, ...]) -> str | None:
+        """The proportional law is defined everywhere."""
+        return None
+
 
 DEFAULTS: dict[str, Any] = {
     "controller": {"type": "proportional"},

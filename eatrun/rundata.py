@@ -1,0 +1,86 @@
+"""One run's data as read back from its folder: the input of figures, tables and claims.
+
+Reading only: nothing here simulates or plots, so claims and reports can load runs without
+importing matplotlib.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from .errors import OutputError
+from .output import read_csv
+
+
+def load_columns(run_dir: Path) -> dict[str, np.ndarray]:
+    """The run's time-series columns from ``timeseries.csv`` or, when absent, ``log.mcap``."""
+    if (run_dir / "timeseries.csv").exists():
+        return read_csv(run_dir / "timeseries.csv")
+    if (run_dir / "log.mcap").exists():
+        from .mcaplog import read_mcap_columns
+
+        return read_mcap_columns(run_dir / "log.mcap")
+    raise OutputError(f"{run_dir}: neither timeseries.csv nor log.mcap")
+
+
+
+
+@dataclass(frozen=True)
+class RunData:
+    """One run: its time-series columns, its metrics and its resolved scenario."""
+
+    columns: dict[str, np.ndarray]
+    metrics: dict[str, Any]
+    scenario: dict[str, Any]
+
+    def col(self, name: str) -> np.ndarray:
+        try:
+            return np.asarray(self.columns[name], dtype=float)
+        except KeyError:
+            raise KeyError(f"run {self.name!r} has no column {name!r} (has: {', '.join(self.columns)})") from None
+
+    def has(self, *names: str) -> bool:
+        return all(n in self.columns for n in names)
+
+    @property
+    def name(self) -> str:
+        return str(self.scenario.get("name", "?"))
+
+    @property
+    def plant_type(self) -> str | None:
+        return (self.scenario.get("plant") or {}).get("type")
+
+    @property
+    def path_type(self) -> str | None:
+        return (self.scenario.get("path") or {}).get("type")
+
+
+def load_run_data(run_dir: Path) -> RunData:
+    """Read a run folder: its time series (``timeseries.csv``, else ``log.mcap``), ``metrics.json``
+    and ``scenario.resolved.yaml``."""
+    run_dir = Path(run_dir)
+    columns = load_columns(run_dir)
+    with open(run_dir / "metrics.json", encoding="utf-8") as f:
+        metrics = json.load(f)
+    with open(run_dir / "scenario.resolved.yaml", encoding="utf-8") as f:
+        scenario = yaml.safe_load(f) or {}
+    return RunData(columns=columns, metrics=metrics, scenario=scenario)
+
+
+def load_runs(run_dirs: Iterable[Path]) -> dict[str, RunData]:
+    """Load several run folders keyed by their ``tracking.method``; two runs of one method is an error."""
+    runs: dict[str, RunData] = {}
+    for d in run_dirs:
+        run = load_run_data(d)
+        method = str((run.scenario.get("tracking") or {}).get("method", Path(d).name))
+        if method in runs:
+            raise ValueError(f"{d}: a second run of method {method!r}; give one run per method")
+        runs[method] = run
+    return runs
