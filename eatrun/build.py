@@ -49,7 +49,7 @@ def solver_settings(s: Scenario) -> SolverSettings:
     sim = s.simulation
     return SolverSettings(method=sim.solver, rtol=sim.rtol, atol=sim.atol,
                           max_step=sim.max_step if sim.max_step is not None else math.inf,
-                          divergence_bound=sim.divergence_bound)
+                          divergence_bound=sim.divergence_bound, rhs=sim.rhs)
 
 
 def run(s: Scenario) -> SimulationResult:

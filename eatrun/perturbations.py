@@ -42,14 +42,24 @@ class Saturation:
 
     def apply(self, a: tuple[Any, ...], q: tuple[Any, ...], xp: Any) -> tuple[Any, ...]:
         out = list(a)
+        if xp.is_array:
+            for sig, inp, lo, hi in self.anti_windup:
+                s, u = a[sig], a[inp]
+                out[inp] = xp.where(((s >= hi) & (u > 0)) | ((s <= lo) & (u < 0)), 0.0 * u, u)
+            for i, lo, hi in self.limits:
+                out[i] = xp.minimum(xp.maximum(out[i], lo), hi)
+            return tuple(out)
+        # Scalar path (inside the solver): plain comparisons, no function calls.
         for sig, inp, lo, hi in self.anti_windup:
             s, u = a[sig], a[inp]
-            if xp.is_array:
-                out[inp] = xp.where(((s >= hi) & (u > 0)) | ((s <= lo) & (u < 0)), 0.0 * u, u)
-            elif (s >= hi and u > 0) or (s <= lo and u < 0):
+            if (s >= hi and u > 0) or (s <= lo and u < 0):
                 out[inp] = 0.0
         for i, lo, hi in self.limits:
-            out[i] = xp.minimum(xp.maximum(out[i], lo), hi)
+            v = out[i]
+            if v < lo:
+                out[i] = lo
+            elif v > hi:
+                out[i] = hi
         return tuple(out)
 
 

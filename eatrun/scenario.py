@@ -104,6 +104,9 @@ class SimulationConfig(Strict):
     max_step: float | None = Field(None, gt=0, description="largest step, s (null: unlimited)")
     divergence_bound: float = Field(1e6, gt=0, description="|state| above this ends the run")
 
+    rhs: Literal["auto", "python", "compiled"] = Field(
+        "auto", description="right-hand side inside LSODA: python, compiled (numba, where the loop is "
+                            "covered), or auto (compiled once the process has loaded the kernels)")
     @model_validator(mode="after")
     def _steps(self) -> SimulationConfig:
         if self.output_dt > self.duration:

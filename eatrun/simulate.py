@@ -1,26 +1,38 @@
 """Integrate a closed loop and return a :class:`SimulationResult` (no I/O here).
 
-The solver is stepped explicitly (scipy's ``OdeSolver`` classes) so every step can be checked:
-a non-finite state, a state beyond ``simulation.divergence_bound`` or a singular linearising
-map ends the run with status ``diverged`` and the time it happened (refined inside the step by
-bisection on the solver's dense output). Output samples come from the dense output of each
-step at the fixed grid ``k * output_dt``; nothing is logged inside the right-hand side.
+Two engines, one contract:
+
+- ``LSODA`` (the default) runs ODEPACK's LSODA through :func:`scipy.integrate.odeint`, whose
+  Fortran loop calls the Python right-hand side with no per-step Python overhead (about 8x
+  faster than stepping ``scipy.integrate.LSODA``: benchmarks/bench_simulate.py). Output
+  samples are LSODA's own interpolant at the grid ``k * output_dt``. Every sample is then
+  checked; from the first sample that fails a check (or where the right-hand-side guard fired,
+  or LSODA stopped), the run is continued by the stepped engine below, which finds the time.
+- Every other name (``RK45``, ``DOP853``, ``Radau``, ``BDF``, ``RK23``, and ``LSODA_stepped``)
+  steps a scipy ``OdeSolver`` explicitly so every step can be checked: a non-finite state, a
+  state beyond ``simulation.divergence_bound`` or a singular linearising map ends the run with
+  status ``diverged`` and the time it happened (refined inside the step by bisection on the
+  solver's dense output). Output samples come from the dense output of each step.
+
+Nothing is logged inside the right-hand side.
 """
 
 from __future__ import annotations
 
 import math
+import sys
 import time
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy.integrate import BDF, DOP853, LSODA, RK23, RK45, Radau
+from scipy.integrate import BDF, DOP853, LSODA, RK23, RK45, Radau, odeint
 
 from .system import ClosedLoop, LoopSignals
 
 SOLVERS: dict[str, type] = {
     "LSODA": LSODA,
+    "LSODA_stepped": LSODA,
     "RK45": RK45,
     "DOP853": DOP853,
     "RK23": RK23,
@@ -29,7 +41,8 @@ SOLVERS: dict[str, type] = {
 }
 """Tolerance-controlled scipy integrators. LSODA is the default: on the Table 1 runs it needs
 about 1,000-2,000 right-hand-side calls at rtol = 1e-8, against 8,000 for RK45 / DOP853
-(benchmarks/bench_simulate.py)."""
+(benchmarks/bench_simulate.py). ``LSODA`` runs through ``odeint``; ``LSODA_stepped`` is the
+same method stepped from Python (slower, checked at every step)."""
 
 
 @dataclass(frozen=True)
@@ -41,6 +54,12 @@ class SolverSettings:
     """Largest solver step, s."""
     divergence_bound: float = 1e6
     """Any |state| above this (SI units) counts as divergence."""
+    rhs: str = "auto"
+    """Right-hand side inside ``LSODA``: ``python``; ``compiled`` (numba kernels, where the loop
+    is covered); ``auto``: compiled once this process has loaded the kernels
+    (:func:`eatrun.compiled.warm_up`; loading them costs about 1 s, so a single ``eatrun
+    simulate`` stays with Python, while sweeps and benchmarks warm up once and then run
+    3-4x faster)."""
 
 
 @dataclass
@@ -76,14 +95,27 @@ class SimulationResult:
 
 
 def _check(loop: ClosedLoop, y: np.ndarray, bound: float) -> str | None:
-    """Why the state ``y`` is unacceptable, or None."""
+    """Why the state ``y`` (plant state, then r) is unacceptable, or None."""
     if not np.all(np.isfinite(y)):
         return "non-finite state"
-    big = np.abs(y[: loop.n_states]) > bound
+    big = np.abs(y) > bound
     if np.any(big):
-        name = loop.plant.state_names[int(np.argmax(big))]
-        return f"state {name} = {y[int(np.argmax(big))]:.3g} beyond the divergence bound {bound:g}"
+        i = int(np.argmax(big))
+        name = loop.plant.state_names[i] if i < loop.n_states else "r"
+        return f"state {name} = {y[i]:.3g} beyond the divergence bound {bound:g}"
     return loop.controller.singular_reason(tuple(y[: loop.n_states].tolist()))
+
+
+def _bad_samples(loop: ClosedLoop, t: np.ndarray, Y: np.ndarray, bound: float) -> tuple[np.ndarray, LoopSignals | None]:
+    """Mask over samples (columns of Y) that :func:`_check` would reject, and the signals at
+    every sample when none is rejected (so they are computed once)."""
+    with np.errstate(all="ignore"):
+        bad = ~np.all(np.isfinite(Y), axis=0) | np.any(np.abs(Y) > bound, axis=0)
+        if bad.any():
+            return bad, None
+        sig = loop.signals(t, Y)
+        bad = np.broadcast_to(np.asarray(sig.singular, dtype=bool), bad.shape)
+    return bad, (None if bad.any() else sig)
 
 
 def _refine(loop: ClosedLoop, sol: Any, t0: float, t1: float, bound: float) -> float:
@@ -113,18 +145,122 @@ def simulate(loop: ClosedLoop, y0: np.ndarray, duration: float, output_dt: float
     wall0 = time.perf_counter()
     n_out = int(math.floor(duration / output_dt + 1e-9)) + 1
     t_out = np.round(t0 + output_dt * np.arange(n_out), 12)
-    t_end = t0 + duration
+    y0 = np.asarray(y0, dtype=float)
+    signals = None
+    if settings.method == "LSODA":
+        t, Y, status, message, t_event, nfev, n_steps, signals = _run_odeint(loop, y0, t_out, settings)
+    else:
+        t, Y, status, message, t_event, nfev, n_steps = _run_stepped(loop, y0, t_out, settings)
+    if signals is None:
+        signals = loop.signals(t, Y)
+    return SimulationResult(loop=loop, t=t, y=Y, signals=signals, status=status, message=message,
+                            t_event=t_event, duration=duration, nfev=nfev, n_steps=n_steps,
+                            wall_time=time.perf_counter() - wall0)
+
+
+_Run = tuple[np.ndarray, np.ndarray, str, str, "float | None", int, int]
+
+
+def _odeint_rhs(loop: ClosedLoop, settings: SolverSettings) -> tuple[Any, tuple[Any, ...], np.ndarray]:
+    """The right-hand side for ``odeint(f, ..., args=args, tfirst=True)`` and its guard array.
+
+    Guard: a state that is non-finite or beyond the bound (or a right-hand side that fails)
+    gives dy/dt = 0 and lowers ``guard[0]`` to that time, so the Fortran loop never sees an
+    exception and the stepped engine can take over from there. A non-finite dy/dt from the
+    Python right-hand side needs no test: LSODA's error test then fails and it stops.
+    The compiled right-hand side (:mod:`eatrun.compiled`, see ``SolverSettings.rhs``) implements
+    the same guard.
+    """
+    guard = np.array([math.inf])
+    warm = getattr(sys.modules.get("eatrun.compiled"), "WARM", False)
+    if settings.rhs == "compiled" or (settings.rhs == "auto" and warm):
+        from . import compiled
+
+        spec = compiled.kernel_spec(loop, settings.divergence_bound) if compiled.HAVE_NUMBA else None
+        if spec is not None:
+            return compiled.rhs, (spec.I, spec.F, guard), guard
+    rhs = loop.scalar_rhs()
+    bound = settings.divergence_bound
+    isfinite = math.isfinite
+
+    def f(t: float, y: np.ndarray) -> list[float]:
+        yl = y.tolist()
+        if not (isfinite(sum(yl)) and max(map(abs, yl)) <= bound):
+            guard[0] = min(guard[0], t)
+            return [0.0] * len(yl)
+        try:
+            return rhs(t, yl)
+        except (ArithmeticError, ValueError):
+            guard[0] = min(guard[0], t)
+            return [0.0] * len(yl)
+
+    return f, (), guard
+
+
+def _run_odeint(loop: ClosedLoop, y0: np.ndarray, t_out: np.ndarray,
+                settings: SolverSettings) -> tuple[Any, ...]:
+    """LSODA through ``odeint``; hands over to :func:`_run_stepped` at the first bad sample."""
+    bound = settings.divergence_bound
+    f, args, guard = _odeint_rhs(loop, settings)
+
+    if len(t_out) == 1:
+        Y = y0[:, None].copy()
+        nfev = n_steps = 0
+        ok = True
+    else:
+        import warnings
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            sol, info = odeint(f, y0, t_out, args=args, tfirst=True, rtol=settings.rtol, atol=settings.atol,
+                               full_output=True, hmax=0.0 if math.isinf(settings.max_step) else settings.max_step,
+                               mxstep=50_000)
+        Y = sol.T
+        ok = info["message"].startswith("Integration successful")
+        reached = len(t_out)
+        if not ok:
+            # Rows after LSODA stopped are not written: keep the prefix whose times were reached.
+            tcur = np.asarray(info["tcur"])
+            valid = np.concatenate([[True], (tcur >= t_out[1:] - 1e-12) & (tcur <= t_out[-1] + 1.0)])
+            reached = int(np.argmin(valid)) if not valid.all() else len(t_out)
+        nst = np.asarray(info["nst"])
+        nfe = np.asarray(info["nfe"])
+        last = max(reached - 2, 0)
+        n_steps = int(nst[last]) if len(nst) else 0
+        nfev = int(nfe[last]) if len(nfe) else 0
+        bad, signals = _bad_samples(loop, t_out[:reached], Y[:, :reached], bound)
+        first_bad = int(np.argmax(bad)) if bad.any() else reached
+        first_guard = int(np.searchsorted(t_out, guard[0], side="left"))
+        handover = min(first_bad, first_guard, reached)
+        if handover >= len(t_out):
+            return t_out, Y, "completed", f"integrated to t = {t_out[-1]:g} s", None, nfev, n_steps, signals
+        if handover == 0:
+            return (*_run_stepped(loop, y0, t_out, settings), None)
+        # Continue from the last good sample with the stepped engine (it finds the time).
+        k = handover - 1
+        t2, Y2, status, message, t_event, nfev2, steps2 = _run_stepped(loop, Y[:, k].copy(), t_out[k:],
+                                                                        settings)
+        return (np.concatenate([t_out[:k], t2]), np.concatenate([Y[:, :k], Y2], axis=1), status, message,
+                t_event, nfev + nfev2, n_steps + steps2, None)
+    return t_out, Y, "completed", f"integrated to t = {t_out[-1]:g} s", None, nfev, n_steps, None
+
+
+def _run_stepped(loop: ClosedLoop, y0: np.ndarray, t_out: np.ndarray, settings: SolverSettings) -> _Run:
+    """Step a scipy ``OdeSolver`` from t_out[0], checking every step; samples at ``t_out``."""
+    t0, t_end = float(t_out[0]), float(t_out[-1])
+    n_out = len(t_out)
     Y = np.empty((len(y0), n_out))
     Y[:, 0] = y0
     k = 1
     status, message, t_event = "completed", f"integrated to t = {t_end:g} s", None
+    why = _check(loop, np.asarray(y0, float), settings.divergence_bound)
+    if why is not None:
+        return t_out[:1], Y[:, :1], "diverged", f"initial state rejected: {why}", t0, 0, 0
+    if n_out == 1:
+        return t_out, Y, status, message, None, 0, 0
     solver_cls = SOLVERS[settings.method]
     solver = solver_cls(loop.rhs, t0, np.asarray(y0, dtype=float), t_end, rtol=settings.rtol,
                         atol=settings.atol, max_step=settings.max_step)
-    why = _check(loop, np.asarray(y0, float), settings.divergence_bound)
-    if why is not None:
-        status, message, t_event = "diverged", f"initial state rejected: {why}", t0
-        n_out = 1
     n_steps = 0
     while status == "completed" and solver.status == "running":
         t_prev = solver.t
@@ -150,9 +286,4 @@ def simulate(loop: ClosedLoop, y0: np.ndarray, duration: float, output_dt: float
         if j > k:
             Y[:, k:j] = sol(t_out[k:j])
             k = j
-    n_out = k
-    t_out, Y = t_out[:n_out], Y[:, :n_out]
-    signals = loop.signals(t_out, Y)
-    return SimulationResult(loop=loop, t=t_out, y=Y, signals=signals, status=status, message=message,
-                            t_event=t_event, duration=duration, nfev=int(solver.nfev), n_steps=n_steps,
-                            wall_time=time.perf_counter() - wall0)
+    return t_out[:k], Y[:, :k], status, message, t_event, int(solver.nfev), n_steps

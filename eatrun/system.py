@@ -8,8 +8,8 @@ what is logged is exactly what was integrated.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any
+from dataclasses import dataclass, field
+from typing import Any, Callable
 
 import numpy as np
 
@@ -44,11 +44,15 @@ class ClosedLoop:
     pre: tuple[Any, ...]
     sat: tuple[Any, ...]
 
-    @property
-    def n_states(self) -> int:
-        return len(self.plant.state_names)
+    n_states: int = field(init=False, repr=False, compare=False)
+    """Number of plant states (the augmented state adds r)."""
 
-    def evaluate(self, t: Any, y: Any, xp: Any) -> LoopSignals:
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "n_states", len(self.plant.state_names))
+
+    def _core(self, t: Any, y: Any, xp: Any) -> tuple[Any, ...]:
+        """The loop's signals at (t, y) as a plain tuple (no object construction: the solver's
+        right-hand side calls this ~1,500 times per run)."""
         n = self.n_states
         q = tuple(y[:n])
         r = y[n]
@@ -62,11 +66,36 @@ class ClosedLoop:
         for w in self.sat:
             a = w.apply(a, q, xp)
         dq = self.plant.rhs(q, a, xp)
+        return q, r, ref, out, sigma, a_pre, a, dq
+
+    def evaluate(self, t: Any, y: Any, xp: Any) -> LoopSignals:
+        q, r, ref, out, sigma, a_pre, a, dq = self._core(t, y, xp)
         return LoopSignals(q, r, ref, sigma, out.V, out.g, out.u, a_pre, a, out.singular, (*dq, sigma))
 
     def rhs(self, t: float, y: np.ndarray) -> list[float]:
         """dy/dt for scalar solvers (y a 1-D array)."""
-        return list(self.evaluate(t, y.tolist(), SCALAR).dy)
+        c = self._core(t, y.tolist(), SCALAR)
+        return [*c[7], c[4]]
+
+    def scalar_rhs(self) -> Callable[[float, list[float]], list[float]]:
+        """dy/dt as a closure over lists of floats: the same chain as :meth:`_core` with every
+        attribute looked up once (the fast path inside ``odeint``, ~1.5 us less per call)."""
+        flat, order = self.path.flat, self.plant.path_order
+        control, rate, actuators = self.controller.evaluate, self.rate.sigma, self.plant.actuators
+        wrappers = tuple(w.apply for w in (*self.pre, *self.sat))
+        plant_rhs, n, xp = self.plant.rhs, self.n_states, SCALAR
+
+        def rhs(t: float, y: list[float]) -> list[float]:
+            q = y[:n]
+            r = y[n]
+            ref = flat(r, order, xp)
+            out = control(q, r, t, ref, xp)
+            a = actuators(q, out.u)
+            for apply in wrappers:
+                a = apply(a, q, xp)
+            return [*plant_rhs(q, a, xp), rate(out, r, t, ref, xp)]
+
+        return rhs
 
     def rhs_batch(self, t: Any, Y: np.ndarray) -> np.ndarray:
         """dy/dt with y along axis 0 and samples or runs along axis 1."""

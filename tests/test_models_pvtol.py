@@ -93,3 +93,29 @@ def test_controller_scalar_and_array_agree() -> None:
         assert sc.u[1] == pytest.approx(arr.u[1][k], rel=1e-12)
         assert sc.V == pytest.approx(arr.V[k], rel=1e-12)
         assert sc.g == pytest.approx(arr.g[k], rel=1e-12)
+
+
+def test_fused_controller_equals_the_reference_functions() -> None:
+    """evaluate() fuses eq. (4)-(6); hold it against state_to_flat / inputs_from_flat_input / P."""
+    p = PVTOLConfig()
+    c = FlatLinearController(FlatLinearConfig(), p)
+    K = np.array(FlatLinearConfig().K_o)
+    P = lyapunov_P(FlatLinearConfig().K_o)
+    q = _random_states(6, seed=11)
+    rng = np.random.default_rng(3)
+    for k in range(6):
+        qk = tuple(float(v) for v in q[:, k])
+        X = tuple(float(v) for v in rng.normal(size=5))
+        Y = tuple(float(v) for v in rng.normal(size=5))
+        zx, zy = state_to_flat(qk, p, SCALAR)
+        ex = np.array(zx) - np.array(X[:4])
+        ey = np.array(zy) - np.array(Y[:4])
+        vx, vy = X[4] + K @ ex, Y[4] + K @ ey
+        u1, u2 = inputs_from_flat_input(qk, vx, vy, p, SCALAR)
+        V = ex @ P @ ex + ey @ P @ ey
+        g = -2.0 * (np.array(X[1:]) @ P @ ex + np.array(Y[1:]) @ P @ ey)
+        out = c.evaluate(qk, 0.0, 0.0, (X, Y), SCALAR)
+        assert out.u[0] == pytest.approx(u1, rel=1e-11, abs=1e-9)
+        assert out.u[1] == pytest.approx(u2, rel=1e-11, abs=1e-9)
+        assert out.V == pytest.approx(V, rel=1e-11)
+        assert out.g == pytest.approx(g, rel=1e-11, abs=1e-9)

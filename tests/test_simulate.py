@@ -107,3 +107,30 @@ def test_runaway_state_stops_at_the_divergence_bound() -> None:
     assert "divergence bound" in res.message
     assert res.t_event is not None and 0 < res.t_event < 7.5
     assert abs(res.y[7, -1]) <= 30 + 1e-6
+
+
+@pytest.mark.parametrize("method", ["tt", "sdeat"])
+def test_odeint_engine_agrees_with_the_stepped_engine(method: str) -> None:
+    """LSODA through odeint (the default) and stepped from Python integrate the same loop."""
+    fast = simulate(PVTOL, f"tracking.method={method}", "simulation.duration=3")
+    stepped = simulate(PVTOL, f"tracking.method={method}", "simulation.duration=3",
+                       "simulation.solver=LSODA_stepped")
+    assert fast.status == stepped.status == "completed"
+    assert np.array_equal(fast.t, stepped.t)
+    assert np.max(np.abs(fast.y[[0, 2]] - stepped.y[[0, 2]])) < 1e-6
+
+
+@pytest.mark.parametrize("case", [
+    ("tracking.method=tt", "simulation.divergence_bound=30"),
+    ("tracking.method=tt", "initial.error.x=0", "initial.error.y=40", "perturbations.saturation.enabled=false",
+     "simulation.duration=5", "controller.thrust_min=1.0"),
+])
+def test_failure_time_is_the_same_under_both_engines(case: tuple[str, ...]) -> None:
+    """The odeint engine hands over to the stepped engine at the first bad sample."""
+    fast = simulate(PVTOL, *case)
+    stepped = simulate(PVTOL, *case, "simulation.solver=LSODA_stepped")
+    assert fast.status == stepped.status == "diverged"
+    assert fast.t_event == pytest.approx(stepped.t_event, abs=1e-5)
+    assert fast.t[-1] <= fast.t_event + 1e-9
+    assert np.all(np.diff(fast.t) > 0)
+    assert fast.y.shape[1] == fast.t.shape[0]

@@ -134,6 +134,11 @@ class PVTOLPlant:
     actuator_names: tuple[str, ...] = ("u1", "T_d", "u2")
     position_names: tuple[str, ...] = ("x", "y")
     path_order: int = 4
+    _constants: tuple[float, ...] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        p = self.config
+        object.__setattr__(self, "_constants", (p.m, p.g, p.omega_n * p.omega_n, p.k_s, p.k_t))
 
     @property
     def windup(self) -> dict[str, str]:
@@ -143,17 +148,17 @@ class PVTOLPlant:
         return (u[0], q[7], u[1])
 
     def rhs(self, q: tuple[Any, ...], a: tuple[Any, ...], xp: Any) -> tuple[Any, ...]:
-        p = self.config
+        m, grav, wn2, k_s, k_t = self._constants
         _, xd, _, yd, th, w, T, _ = q
         s, c = xp.sin(th), xp.cos(th)
         return (
             xd,
-            -s * T / p.m,
+            -s * T / m,
             yd,
-            -p.g + c * T / p.m,
+            -grav + c * T / m,
             w,
-            -p.omega_n * p.omega_n * s + p.k_s * T * a[2],
-            -p.k_t * (T - a[1]),
+            -wn2 * s + k_s * T * a[2],
+            -k_t * (T - a[1]),
             a[0],
         )
 
@@ -187,42 +192,63 @@ class FlatLinearController:
     """The controller's model of the plant (nominal parameters)."""
     e_rt_gain: float | None = None
     P: tuple[tuple[float, ...], ...] = field(init=False)
+    _constants: tuple[Any, ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         P = lyapunov_P(self.config.K_o, self.config.q_scale)
-        object.__setattr__(self, "P", tuple(tuple(float(v) for v in row) for row in P))
+        P_t = tuple(tuple(float(v) for v in row) for row in P)
+        object.__setattr__(self, "P", P_t)
+        p = self.plant
+        object.__setattr__(self, "_constants", (
+            p.m, p.g, p.k_t, p.k_s, p.omega_n * p.omega_n, tuple(float(k) for k in self.config.K_o), P_t,
+            self.config.thrust_min))
 
     def evaluate(self, q: tuple[Any, ...], r: Any, t: Any, ref: Any, xp: Any) -> ControlOutput:
-        p = self.plant
-        K = self.config.K_o
-        P = self.P
+        # One pass over eq. (4)-(6), fused for speed (the solver calls this ~1,500 times per
+        # run): the same algebra as state_to_flat, drift_and_decoupling and
+        # inputs_from_flat_input, which tests hold this against.
+        m, grav, k_t, k_s, wn2, K, P, thrust_min = self._constants
+        K0, K1, K2, K3 = K
+        x, xd, y, yd, th, w, T, T_d = q
         X, Y = ref
-        zx, zy = state_to_flat(q, p, xp)
-        ex = [zx[i] - X[i] for i in range(4)]
-        ey = [zy[i] - Y[i] for i in range(4)]
-        vx = X[4] + K[0] * ex[0] + K[1] * ex[1] + K[2] * ex[2] + K[3] * ex[3]
-        vy = Y[4] + K[0] * ey[0] + K[1] * ey[1] + K[2] * ey[2] + K[3] * ey[3]
-        u1, u2 = inputs_from_flat_input(q, vx, vy, p, xp) if not _tiny(q[6], self.config.thrust_min, xp) \
-            else (0.0, 0.0)
-        V = 0.0
-        g = 0.0
-        for i in range(4):
-            Pex = P[i][0] * ex[0] + P[i][1] * ex[1] + P[i][2] * ex[2] + P[i][3] * ex[3]
-            Pey = P[i][0] * ey[0] + P[i][1] * ey[1] + P[i][2] * ey[2] + P[i][3] * ey[3]
-            V = V + ex[i] * Pex + ey[i] * Pey
-            g = g + X[i + 1] * Pex + Y[i + 1] * Pey
-        return ControlOutput(u=(u1, u2), V=V, g=-2.0 * g, singular=xp.abs(q[6]) < self.config.thrust_min)
+        s, c = xp.sin(th), xp.cos(th)
+        Tdot = -k_t * (T - T_d)
+        sT, cT = s * T, c * T
+        ex0, ex1 = x - X[0], xd - X[1]
+        ex2, ex3 = -sT / m - X[2], -(cT * w + s * Tdot) / m - X[3]
+        ey0, ey1 = y - Y[0], yd - Y[1]
+        ey2, ey3 = -grav + cT / m - Y[2], (-sT * w + c * Tdot) / m - Y[3]
+        vx = X[4] + K0 * ex0 + K1 * ex1 + K2 * ex2 + K3 * ex3
+        vy = Y[4] + K0 * ey0 + K1 * ey1 + K2 * ey2 + K3 * ey3
+        if xp.is_array or abs(T) >= thrust_min:
+            # u = M^-1 (v - b) with b as in drift_and_decoupling.
+            w2 = w * w
+            wx = vx - (sT * w2 - 2.0 * c * w * Tdot + k_t * s * Tdot + wn2 * s * cT) / m
+            wy = vy - (-cT * w2 + wn2 * s * sT - 2.0 * s * w * Tdot - k_t * c * Tdot) / m
+            u1 = m * (-s * wx + c * wy) / k_t
+            u2 = -m * (c * wx + s * wy) / (k_s * T * T)
+        else:
+            u1, u2 = 0.0, 0.0
+        (p00, p01, p02, p03), (_, p11, p12, p13), (_, _, p22, p23), (_, _, _, p33) = P
+        px0 = p00 * ex0 + p01 * ex1 + p02 * ex2 + p03 * ex3
+        px1 = p01 * ex0 + p11 * ex1 + p12 * ex2 + p13 * ex3
+        px2 = p02 * ex0 + p12 * ex1 + p22 * ex2 + p23 * ex3
+        px3 = p03 * ex0 + p13 * ex1 + p23 * ex2 + p33 * ex3
+        py0 = p00 * ey0 + p01 * ey1 + p02 * ey2 + p03 * ey3
+        py1 = p01 * ey0 + p11 * ey1 + p12 * ey2 + p13 * ey3
+        py2 = p02 * ey0 + p12 * ey1 + p22 * ey2 + p23 * ey3
+        py3 = p03 * ey0 + p13 * ey1 + p23 * ey2 + p33 * ey3
+        V = (ex0 * px0 + ex1 * px1 + ex2 * px2 + ex3 * px3
+             + ey0 * py0 + ey1 * py1 + ey2 * py2 + ey3 * py3)
+        g = -2.0 * (X[1] * px0 + X[2] * px1 + X[3] * px2 + X[4] * px3
+                    + Y[1] * py0 + Y[2] * py1 + Y[3] * py2 + Y[4] * py3)
+        return ControlOutput(u=(u1, u2), V=V, g=g, singular=xp.abs(T) < thrust_min)
 
     def singular_reason(self, q: tuple[float, ...]) -> str | None:
         """Why the linearising map is singular at state q (det M = k_t k_s T^2 / m^2), or None."""
         if abs(q[6]) < self.config.thrust_min:
             return f"singular linearising map: thrust T = {q[6]:.3g} N below {self.config.thrust_min:g} N"
         return None
-
-
-def _tiny(T: Any, thrust_min: float, xp: Any) -> bool:
-    """Scalar guard only: with arrays the division is left to produce inf where T = 0."""
-    return (not xp.is_array) and abs(T) < thrust_min
 
 
 DEFAULTS: dict[str, Any] = {

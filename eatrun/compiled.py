@@ -1,0 +1,504 @@
+"""Compiled (numba) kernels of the closed loop: the engine behind sweeps and ``engine: compiled``.
+
+The reference implementation of every model is the namespace-generic Python code in
+:mod:`eatrun.models`, :mod:`eatrun.paths`, :mod:`eatrun.tracking` and
+:mod:`eatrun.perturbations`. This module is a second, independent implementation of the same
+equations for the combinations that sweeps run thousands of times, compiled with numba and
+cached on disk (``cache=True``: the first use compiles for a few seconds, later processes load
+the machine code). Tests hold it against the reference to 1e-12 (right-hand side) and 1e-5 m
+(whole Table 1 runs).
+
+Covered: plants ``integrator`` (controller ``proportional``) and ``pvtol`` (``flat_linear``);
+paths ``sine``, ``circle``, ``line``; methods ``tt``, ``ndeat``, ``sdeat`` in the Lyapunov form;
+perturbations ``delta`` and ``saturation`` (with anti-windup). :func:`kernel_spec` returns None
+for anything else, and callers fall back to the Python right-hand side (single runs) or refuse
+with a clear message (sweeps).
+
+A loop is described by two arrays: ``I`` (int64 codes and counts) and ``F`` (float64
+parameters at the fixed offsets below), so one compiled function serves every scenario and
+the parameters of a sweep can differ run by run (``F`` per run).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+try:  # numba is a declared dependency; without it the Python engine still works.
+    import numba
+    from numba import njit, prange
+
+    HAVE_NUMBA = True
+except ImportError:  # pragma: no cover - exercised only where numba is missing
+    HAVE_NUMBA = False
+
+    def njit(*args: Any, **kwargs: Any) -> Any:  # type: ignore[no-redef]
+        if args and callable(args[0]):
+            return args[0]
+        return lambda f: f
+
+    prange = range  # type: ignore[assignment]
+
+WARM = False
+"""True once :func:`warm_up` has loaded the kernels in this process (``simulation.rhs: auto``)."""
+
+# I: codes and counts
+I_PLANT, I_PATH, I_METHOD, I_NQ, I_NACT, I_NAW, I_NIN = 0, 1, 2, 3, 4, 5, 6
+N_I = 7
+PLANT_INTEGRATOR, PLANT_PVTOL = 0, 1
+PATH_SINE, PATH_CIRCLE, PATH_LINE = 0, 1, 2
+METHOD_TT, METHOD_NDEAT, METHOD_SDEAT = 0, 1, 2
+
+# F: parameter offsets
+F_PATH = 0          # 8 slots
+F_CTRL = 8          # 26 slots: m, g, k_t, k_s, omega_n^2, K0..K3, P (16, row-major), thrust_min
+                    # (the controller's model of the plant) | integrator: k_p
+F_PLANT = 34        # 5 slots: m, g, omega_n^2, k_s, k_t (the true plant)
+F_METHOD = 39       # k_sigma, a_rt
+F_GAIN = 41         # 4 slots: 1 + delta per actuator signal
+F_LO = 45           # 4 slots: lower limit per actuator signal (-inf: none)
+F_HI = 49           # 4 slots: upper limit per actuator signal (+inf: none)
+F_AW = 53           # 2 pairs x 4: (signal index, input index, lo, hi)
+F_BOUND = 61        # divergence bound on |y|
+N_F = 62
+MAX_ACT = 4
+
+
+@dataclass(frozen=True)
+class KernelSpec:
+    """A loop as kernel arrays, plus what is needed to name the kernel's outputs."""
+
+    I: np.ndarray
+    F: np.ndarray
+    n_y: int
+    actuator_names: tuple[str, ...]
+    clipped_signals: tuple[int, ...]
+    """Actuator indices whose clipping is counted (limited signals and anti-windup inputs)."""
+
+
+def kernel_spec(loop: Any, divergence_bound: float) -> KernelSpec | None:
+    """The kernel arrays of ``loop`` (a :class:`eatrun.system.ClosedLoop`), or None if the
+    loop uses a model, path, method or perturbation the kernels do not cover."""
+    from .models.integrator import IntegratorPlant, ProportionalController
+    from .models.pvtol import FlatLinearController, PVTOLPlant
+    from .paths import CirclePath, LinePath, SinePath
+    from .perturbations import InputScale, Saturation
+    from .tracking import NDEAT, SDEAT, TT
+
+    I = np.zeros(N_I, dtype=np.int64)
+    F = np.zeros(N_F, dtype=np.float64)
+    plant, ctrl, path, rate = loop.plant, loop.controller, loop.path, loop.rate
+    if type(plant) is PVTOLPlant and type(ctrl) is FlatLinearController:
+        I[I_PLANT] = PLANT_PVTOL
+        m, g, k_t, k_s, wn2, K, P, thrust_min = ctrl._constants
+        F[F_CTRL:F_CTRL + 9] = (m, g, k_t, k_s, wn2, *K)
+        F[F_CTRL + 9:F_CTRL + 25] = np.asarray(P, dtype=float).ravel()
+        F[F_CTRL + 25] = thrust_min
+        F[F_PLANT:F_PLANT + 5] = plant._constants
+    elif type(plant) is IntegratorPlant and type(ctrl) is ProportionalController and ctrl.e_rt_gain is None:
+        I[I_PLANT] = PLANT_INTEGRATOR
+        F[F_CTRL] = ctrl.config.k_p
+    else:
+        return None
+    c = path.config
+    if type(path) is SinePath:
+        I[I_PATH] = PATH_SINE
+        F[F_PATH:F_PATH + 5] = (c.amplitude, c.omega, c.offset[0], c.offset[1], 0.0 if c.axis == "x" else 1.0)
+    elif type(path) is CirclePath:
+        I[I_PATH] = PATH_CIRCLE
+        w = (c.speed / c.radius) * (1.0 if c.direction == "ccw" else -1.0)
+        F[F_PATH:F_PATH + 5] = (c.center[0], c.center[1], c.radius, w, c.start_angle)
+    elif type(path) is LinePath:
+        I[I_PATH] = PATH_LINE
+        F[F_PATH:F_PATH + 4] = (c.start[0], c.start[1], c.velocity[0], c.velocity[1])
+    else:
+        return None
+    if type(rate) is TT:
+        I[I_METHOD] = METHOD_TT
+    elif type(rate) is NDEAT:
+        I[I_METHOD] = METHOD_NDEAT
+    elif type(rate) is SDEAT:
+        I[I_METHOD] = METHOD_SDEAT
+    else:
+        return None
+    F[F_METHOD:F_METHOD + 2] = (rate.k_sigma, rate.a_rt)
+    n_act = len(plant.actuator_names)
+    if n_act > MAX_ACT:
+        return None
+    I[I_NQ] = len(plant.state_names)
+    I[I_NACT] = n_act
+    I[I_NIN] = len(plant.input_names)
+    F[F_GAIN:F_GAIN + MAX_ACT] = 1.0
+    F[F_LO:F_LO + MAX_ACT] = -math.inf
+    F[F_HI:F_HI + MAX_ACT] = math.inf
+    clipped: list[int] = []
+    for w in loop.pre:
+        if type(w) is not InputScale:
+            return None
+        F[F_GAIN:F_GAIN + n_act] *= np.asarray(w.gains, dtype=float)
+    for w in loop.sat:
+        if type(w) is not Saturation or len(w.anti_windup) > 2:
+            return None
+        for i, lo, hi in w.limits:
+            F[F_LO + i], F[F_HI + i] = lo, hi
+            clipped.append(i)
+        for k, (sig, inp, lo, hi) in enumerate(w.anti_windup):
+            F[F_AW + 4 * k:F_AW + 4 * k + 4] = (sig, inp, lo, hi)
+            clipped.append(inp)
+        I[I_NAW] = len(w.anti_windup)
+    if len(loop.sat) > 1:
+        return None
+    F[F_BOUND] = divergence_bound
+    return KernelSpec(I=I, F=F, n_y=len(plant.state_names) + 1, actuator_names=tuple(plant.actuator_names),
+                      clipped_signals=tuple(dict.fromkeys(clipped)))
+
+
+@njit(cache=True, error_model="numpy")
+def _flat(I: np.ndarray, F: np.ndarray, r: float, X: np.ndarray, Y: np.ndarray) -> None:
+    """Path derivatives 0..4 into X, Y (see eatrun.paths)."""
+    kind = I[I_PATH]
+    if kind == PATH_SINE:
+        A, w, x0, y0, axis = F[F_PATH], F[F_PATH + 1], F[F_PATH + 2], F[F_PATH + 3], F[F_PATH + 4]
+        s, c = math.sin(w * r), math.cos(w * r)
+        m0, m1, m2, m3, m4 = A * s, A * w * c, -A * w * w * s, -A * w * w * w * c, A * w * w * w * w * s
+        if axis == 0.0:
+            X[0], X[1], X[2], X[3], X[4] = m0 + x0, m1, m2, m3, m4
+            Y[0], Y[1], Y[2], Y[3], Y[4] = y0, 0.0, 0.0, 0.0, 0.0
+        else:
+            Y[0], Y[1], Y[2], Y[3], Y[4] = m0 + y0, m1, m2, m3, m4
+            X[0], X[1], X[2], X[3], X[4] = x0, 0.0, 0.0, 0.0, 0.0
+    elif kind == PATH_CIRCLE:
+        cx, cy, R, w, phi0 = F[F_PATH], F[F_PATH + 1], F[F_PATH + 2], F[F_PATH + 3], F[F_PATH + 4]
+        phi = phi0 + w * r
+        s, c = math.sin(phi), math.cos(phi)
+        w2 = w * w
+        X[0], X[1], X[2], X[3], X[4] = cx + R * c, -R * w * s, -R * w2 * c, R * w2 * w * s, R * w2 * w2 * c
+        Y[0], Y[1], Y[2], Y[3], Y[4] = cy + R * s, R * w * c, -R * w2 * s, -R * w2 * w * c, R * w2 * w2 * s
+    else:
+        X[0], X[1], X[2], X[3], X[4] = F[F_PATH] + F[F_PATH + 2] * r, F[F_PATH + 2], 0.0, 0.0, 0.0
+        Y[0], Y[1], Y[2], Y[3], Y[4] = F[F_PATH + 1] + F[F_PATH + 3] * r, F[F_PATH + 3], 0.0, 0.0, 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def _eval(t: float, y: np.ndarray, I: np.ndarray, F: np.ndarray, X: np.ndarray, Y: np.ndarray,
+          u: np.ndarray, a_pre: np.ndarray, a: np.ndarray, dy: np.ndarray) -> tuple[float, float, float, bool]:
+    """One evaluation of the loop: fills u, a_pre, a, dy; returns (V, g, sigma, singular)."""
+    nq = I[I_NQ]
+    r = y[nq]
+    _flat(I, F, r, X, Y)
+    singular = False
+    if I[I_PLANT] == PLANT_PVTOL:
+        c0 = F_CTRL
+        m, grav, k_t, k_s, wn2 = F[c0], F[c0 + 1], F[c0 + 2], F[c0 + 3], F[c0 + 4]
+        K0, K1, K2, K3 = F[c0 + 5], F[c0 + 6], F[c0 + 7], F[c0 + 8]
+        thrust_min = F[c0 + 25]
+        x, xd, yy, yd, th, w, T, T_d = y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7]
+        s, c = math.sin(th), math.cos(th)
+        Tdot = -k_t * (T - T_d)
+        sT, cT = s * T, c * T
+        ex0, ex1, ex2, ex3 = x - X[0], xd - X[1], -sT / m - X[2], -(cT * w + s * Tdot) / m - X[3]
+        ey0, ey1 = yy - Y[0], yd - Y[1]
+        ey2, ey3 = -grav + cT / m - Y[2], (-sT * w + c * Tdot) / m - Y[3]
+        vx = X[4] + K0 * ex0 + K1 * ex1 + K2 * ex2 + K3 * ex3
+        vy = Y[4] + K0 * ey0 + K1 * ey1 + K2 * ey2 + K3 * ey3
+        if abs(T) >= thrust_min:
+            w2 = w * w
+            wx = vx - (sT * w2 - 2.0 * c * w * Tdot + k_t * s * Tdot + wn2 * s * cT) / m
+            wy = vy - (-cT * w2 + wn2 * s * sT - 2.0 * s * w * Tdot - k_t * c * Tdot) / m
+            u[0] = m * (-s * wx + c * wy) / k_t
+            u[1] = -m * (c * wx + s * wy) / (k_s * T * T)
+        else:
+            u[0], u[1] = 0.0, 0.0
+            singular = True
+        o = c0 + 9  # P, row-major
+        px0 = F[o] * ex0 + F[o + 1] * ex1 + F[o + 2] * ex2 + F[o + 3] * ex3
+        px1 = F[o + 4] * ex0 + F[o + 5] * ex1 + F[o + 6] * ex2 + F[o + 7] * ex3
+        px2 = F[o + 8] * ex0 + F[o + 9] * ex1 + F[o + 10] * ex2 + F[o + 11] * ex3
+        px3 = F[o + 12] * ex0 + F[o + 13] * ex1 + F[o + 14] * ex2 + F[o + 15] * ex3
+        py0 = F[o] * ey0 + F[o + 1] * ey1 + F[o + 2] * ey2 + F[o + 3] * ey3
+        py1 = F[o + 4] * ey0 + F[o + 5] * ey1 + F[o + 6] * ey2 + F[o + 7] * ey3
+        py2 = F[o + 8] * ey0 + F[o + 9] * ey1 + F[o + 10] * ey2 + F[o + 11] * ey3
+        py3 = F[o + 12] * ey0 + F[o + 13] * ey1 + F[o + 14] * ey2 + F[o + 15] * ey3
+        V = ex0 * px0 + ex1 * px1 + ex2 * px2 + ex3 * px3 + ey0 * py0 + ey1 * py1 + ey2 * py2 + ey3 * py3
+        g = -2.0 * (X[1] * px0 + X[2] * px1 + X[3] * px2 + X[4] * px3
+                    + Y[1] * py0 + Y[2] * py1 + Y[3] * py2 + Y[4] * py3)
+        a_pre[0], a_pre[1], a_pre[2] = u[0], T_d, u[1]
+    else:
+        e = y[0] - X[0]
+        u[0] = X[1] - F[F_CTRL] * e
+        V = 0.5 * e * e
+        g = -e * X[1]
+        a_pre[0] = u[0]
+    method = I[I_METHOD]
+    if method == METHOD_TT:
+        sigma = 1.0
+    elif method == METHOD_NDEAT:
+        sigma = 1.0 - F[F_METHOD] * g
+    else:
+        sigma = 1.0 - F[F_METHOD] * (g + F[F_METHOD + 1] * (r - t))
+    n_act = I[I_NACT]
+    for i in range(n_act):
+        a_pre[i] = a_pre[i] * F[F_GAIN + i]
+        a[i] = a_pre[i]
+    for k in range(I[I_NAW]):
+        sig, inp = int(F[F_AW + 4 * k]), int(F[F_AW + 4 * k + 1])
+        lo, hi = F[F_AW + 4 * k + 2], F[F_AW + 4 * k + 3]
+        sv, uv = a_pre[sig], a_pre[inp]
+        if (sv >= hi and uv > 0.0) or (sv <= lo and uv < 0.0):
+            a[inp] = 0.0
+    for i in range(n_act):
+        lo, hi = F[F_LO + i], F[F_HI + i]
+        if a[i] < lo:
+            a[i] = lo
+        elif a[i] > hi:
+            a[i] = hi
+    if I[I_PLANT] == PLANT_PVTOL:
+        m, grav, wn2, k_s, k_t = F[F_PLANT], F[F_PLANT + 1], F[F_PLANT + 2], F[F_PLANT + 3], F[F_PLANT + 4]
+        th, T = y[4], y[6]
+        s, c = math.sin(th), math.cos(th)
+        dy[0] = y[1]
+        dy[1] = -s * T / m
+        dy[2] = y[3]
+        dy[3] = -grav + c * T / m
+        dy[4] = y[5]
+        dy[5] = -wn2 * s + k_s * T * a[2]
+        dy[6] = -k_t * (T - a[1])
+        dy[7] = a[0]
+    else:
+        dy[0] = a[0]
+    dy[nq] = sigma
+    return V, g, sigma, singular
+
+
+
+@njit(cache=True, error_model="numpy")
+def rhs(t: float, y: np.ndarray, I: np.ndarray, F: np.ndarray, G: np.ndarray) -> np.ndarray:
+    """dy/dt for ``odeint(rhs, y0, t, args=(I, F, G), tfirst=True)``.
+
+    Guard: a non-finite state or one beyond the divergence bound, or a non-finite dy/dt,
+    returns dy/dt = 0 and lowers ``G[0]`` to the time it happened (see eatrun.simulate).
+    """
+    n = y.shape[0]
+    dy = np.zeros(n)
+    bound = F[F_BOUND]
+    for i in range(n):
+        if not abs(y[i]) <= bound:
+            if t < G[0]:
+                G[0] = t
+            return dy
+    X, Y = np.empty(5), np.empty(5)
+    u, a_pre, a = np.empty(2), np.empty(MAX_ACT), np.empty(MAX_ACT)
+    _eval(t, y, I, F, X, Y, u, a_pre, a, dy)
+    for i in range(n):
+        if not math.isfinite(dy[i]):
+            if t < G[0]:
+                G[0] = t
+            dy[:] = 0.0
+            break
+    return dy
+
+
+# Columns of the batch engine's metrics array (one row per run).
+M_STATUS, M_T_EVENT, M_T_END, M_IAE, M_ISE, M_MAX_ERR, M_FINAL_ERR, M_CONV = 0, 1, 2, 3, 4, 5, 6, 7
+M_V0, M_VF, M_T1PCT, M_FINAL_R, M_FINAL_RMT, M_SIG_MIN, M_SIG_MAX, M_CLIP_ANY = 8, 9, 10, 11, 12, 13, 14, 15
+M_CLIP = 16          # MAX_ACT columns: clipped-sample count per actuator signal
+M_PEAK_U = 20        # 2 columns: max |u| per demanded input
+M_MIN_Y, M_MAX_TD, M_MIN_TD, M_N_SAMPLES, M_REASON = 22, 23, 24, 25, 26
+N_M = 27
+REASON_NONFINITE, REASON_BOUND, REASON_SINGULAR = 1, 2, 3
+
+
+@njit(cache=True, error_model="numpy")
+def _rk4_step(t: float, dt: float, y: np.ndarray, k1: np.ndarray, I: np.ndarray, F: np.ndarray,
+              W: np.ndarray, Z: np.ndarray) -> None:
+    """One classical RK4 step of the loop, in place on y; k1 = f(t, y) given; scratch W (4, n)
+    and Z (5, 5) (rows X, Y, u, a_pre, a)."""
+    n = y.shape[0]
+    k2, k3, k4, yt = W[0], W[1], W[2], W[3]
+    X, Y, u, a_pre, a = Z[0], Z[1], Z[2], Z[3], Z[4]
+    h2 = 0.5 * dt
+    for i in range(n):
+        yt[i] = y[i] + h2 * k1[i]
+    _eval(t + h2, yt, I, F, X, Y, u, a_pre, a, k2)
+    for i in range(n):
+        yt[i] = y[i] + h2 * k2[i]
+    _eval(t + h2, yt, I, F, X, Y, u, a_pre, a, k3)
+    for i in range(n):
+        yt[i] = y[i] + dt * k3[i]
+    _eval(t + dt, yt, I, F, X, Y, u, a_pre, a, k4)
+    for i in range(n):
+        y[i] = y[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+
+
+@njit(cache=True, error_model="numpy")
+def _bad(y: np.ndarray, bound: float) -> int:
+    for i in range(y.shape[0]):
+        v = y[i]
+        if not math.isfinite(v):
+            return REASON_NONFINITE
+    for i in range(y.shape[0]):
+        if abs(y[i]) > bound:
+            return REASON_BOUND
+    return 0
+
+
+@njit(cache=True, error_model="numpy")
+def run_one(y0: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float, dt: float, n_steps: int,
+            sample_every: int, tol: float, M: np.ndarray, Yout: np.ndarray) -> None:
+    """Fixed-step RK4 from y0 for n_steps steps of dt; metrics over every ``sample_every``-th
+    state into M (columns M_*, definitions as eatrun.metrics), final state into Yout.
+
+    A state that is non-finite, beyond F[F_BOUND], or where the controller is singular ends
+    the run: status 1 and the time of that step (resolution dt); metrics cover the samples
+    before it.
+    """
+    n = y0.shape[0]
+    nq = I[I_NQ]
+    n_act, n_in = I[I_NACT], I[I_NIN]
+    pvtol = I[I_PLANT] == PLANT_PVTOL
+    bound = F[F_BOUND]
+    y = y0.copy()
+    k1, W, Z = np.empty(n), np.empty((4, n)), np.empty((5, 5))
+    X, Y, u, a_pre, a = Z[0], Z[1], Z[2], Z[3], Z[4]
+    for j in range(N_M):
+        M[j] = 0.0
+    M[M_CONV] = np.nan
+    M[M_T1PCT] = np.nan
+    M[M_SIG_MIN] = np.inf
+    M[M_SIG_MAX] = -np.inf
+    M[M_MIN_Y] = np.inf if pvtol else np.nan
+    M[M_MAX_TD] = -np.inf if pvtol else np.nan
+    M[M_MIN_TD] = np.inf if pvtol else np.nan
+    e_prev, t_prev = 0.0, t0
+    last_above = -1
+    n_samples = 0
+    V0 = 0.0
+    t = t0
+    status, t_event, reason = 0, np.nan, 0
+    for step in range(n_steps + 1):
+        t = t0 + step * dt
+        reason = _bad(y, bound)
+        if reason == 0:
+            V, g, sigma, singular = _eval(t, y, I, F, X, Y, u, a_pre, a, k1)
+            if singular:
+                reason = REASON_SINGULAR
+        if reason != 0:
+            status, t_event = 1, t
+            break
+        if step % sample_every == 0:
+            if pvtol:
+                e = math.sqrt((y[0] - X[0]) ** 2 + (y[2] - Y[0]) ** 2)
+            else:
+                e = abs(y[0] - X[0])
+            if n_samples == 0:
+                V0 = V
+                M[M_V0] = V
+            else:
+                h = t - t_prev
+                M[M_IAE] += 0.5 * (e_prev + e) * h
+                M[M_ISE] += 0.5 * (e_prev * e_prev + e * e) * h
+            if e > M[M_MAX_ERR] or n_samples == 0:
+                M[M_MAX_ERR] = e
+            if not e < tol:
+                last_above = n_samples
+            elif last_above == n_samples - 1:
+                M[M_CONV] = t  # first sample of the final stretch below tolerance
+            if V0 > 0.0 and V < 0.01 * V0 and math.isnan(M[M_T1PCT]):
+                M[M_T1PCT] = t
+            M[M_SIG_MIN] = min(M[M_SIG_MIN], sigma)
+            M[M_SIG_MAX] = max(M[M_SIG_MAX], sigma)
+            any_clip = False
+            for i in range(n_act):
+                if a_pre[i] != a[i]:
+                    M[M_CLIP + i] += 1.0
+                    any_clip = True
+            if any_clip:
+                M[M_CLIP_ANY] += 1.0
+            for i in range(n_in):
+                M[M_PEAK_U + i] = max(M[M_PEAK_U + i], abs(u[i]))
+            if pvtol:
+                M[M_MIN_Y] = min(M[M_MIN_Y], y[2])
+                M[M_MAX_TD] = max(M[M_MAX_TD], y[7])
+                M[M_MIN_TD] = min(M[M_MIN_TD], y[7])
+            M[M_VF] = V
+            M[M_FINAL_ERR] = e
+            M[M_FINAL_R] = y[nq]
+            M[M_FINAL_RMT] = y[nq] - t
+            M[M_T_END] = t
+            e_prev, t_prev = e, t
+            n_samples += 1
+        if step == n_steps:
+            break
+        _rk4_step(t, dt, y, k1, I, F, W, Z)  # k1 is the evaluation above
+    if status != 0 or last_above == n_samples - 1:
+        M[M_CONV] = np.nan
+    M[M_STATUS] = status
+    M[M_T_EVENT] = t_event
+    M[M_REASON] = reason
+    M[M_N_SAMPLES] = n_samples
+    for i in range(n):
+        Yout[i] = y[i]
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def run_batch(Y0: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float, dt: float, n_steps: int,
+              sample_every: int, tol: np.ndarray, M: np.ndarray, Yout: np.ndarray) -> None:
+    """:func:`run_one` for every row of Y0 / F / tol, in parallel threads over runs."""
+    for k in prange(Y0.shape[0]):
+        run_one(Y0[k], I, F[k], t0, dt, n_steps, sample_every, tol[k], M[k], Yout[k])
+
+
+@njit(cache=True, error_model="numpy")
+def run_one_samples(y0: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float, dt: float, n_steps: int,
+                    sample_every: int, Ys: np.ndarray) -> int:
+    """Fixed-step RK4 keeping every ``sample_every``-th state in Ys (n_y, n_samples); returns
+    the number of samples written (fewer if the run failed: see :func:`run_one`)."""
+    n = y0.shape[0]
+    bound = F[F_BOUND]
+    y = y0.copy()
+    k1, W, Z = np.empty(n), np.empty((4, n)), np.empty((5, 5))
+    X, Y, u, a_pre, a = Z[0], Z[1], Z[2], Z[3], Z[4]
+    n_samples = 0
+    for step in range(n_steps + 1):
+        t = t0 + step * dt
+        if _bad(y, bound) != 0:
+            break
+        _, _, _, singular = _eval(t, y, I, F, X, Y, u, a_pre, a, k1)
+        if singular:
+            break
+        if step % sample_every == 0:
+            Ys[:, n_samples] = y
+            n_samples += 1
+        if step == n_steps:
+            break
+        _rk4_step(t, dt, y, k1, I, F, W, Z)
+    return n_samples
+
+
+def warm_up() -> bool:
+    """Load (or compile, the first time on a machine) every kernel in this process.
+
+    Returns True when the kernels are available. Takes about 1 s with a warm on-disk cache.
+    """
+    global WARM
+    if not HAVE_NUMBA:
+        return False
+    from .build import build_loop, initial_state
+    from .scenario import load_scenario_text
+
+    for text in ("name: w\nplant: {type: pvtol}\n", "name: w\nplant: {type: integrator}\n"):
+        s = load_scenario_text(text, "<warm-up>", []).scenario
+        loop = build_loop(s)
+        spec = kernel_spec(loop, 1e6)
+        if spec is None:
+            continue
+        y0 = initial_state(s, loop)
+        rhs(0.0, y0, spec.I, spec.F, np.array([math.inf]))
+        M, Yout = np.zeros((1, N_M)), np.zeros((1, spec.n_y))
+        run_batch(y0[None, :], spec.I, spec.F[None, :], 0.0, 1e-3, 2, 1, np.array([0.05]), M, Yout)
+        run_one_samples(y0, spec.I, spec.F, 0.0, 1e-3, 2, 1, np.zeros((spec.n_y, 3)))
+    WARM = True
+    return True
