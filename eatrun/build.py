@@ -40,7 +40,7 @@ def initial_state(s: Scenario, loop: ClosedLoop) -> np.ndarray:
     """(q0, r0) for the scenario's ``initial`` section."""
     r0 = s.initial.r0
     ref = loop.path.flat(r0, loop.plant.path_order, SCALAR)
-    err = {"x": s.initial.error.x, "y": s.initial.error.y}
+    err = s.initial.error.model_dump()  # x, y (m), theta (rad); the plant uses the keys it accepts
     q0 = loop.plant.initial_state(ref, err, s.initial.mode)
     return np.array([*q0, r0], dtype=float)
 

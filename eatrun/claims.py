@@ -267,7 +267,34 @@ def claims_not_built() -> list[Verdict]:
         Verdict("C12", "EAT is more robust than TT against input saturation, path curvature discontinuities and a "
                 "scale between demanded and real inputs.", "needs the robustness sweeps (issue: sweeps)", "-", NA,
                 ["sweeps over delta, thrust limit, actuator lag and a corner path are not built yet"]),
-        Verdict("C13", "Unicycle: with the printed e_sigma the same TT controller stays convergent under NDEAT and "
-                "converges at least as fast as under TT.", "needs the unicycle plant (issue: unicycle)", "-", NA,
-                ["the unicycle plant is not built yet"]),
     ]
+
+
+# --- unicycle -------------------------------------------------------------------------------
+
+C13_TEXT = ("Unicycle: with the printed e_sigma the same TT controller stays convergent under NDEAT and "
+            "converges at least as fast as under TT.")
+C13_RULE = ("on each shipped unicycle scenario: NDEAT completes and converges (convergence_time not null: the "
+            "position-error norm below metrics.tolerance for good); convergence_time of NDEAT <= TT's; "
+            "time_to_1pct_V of NDEAT <= TT's (V falls at least as fast, Remark 1). SDEAT is shown, not judged "
+            "(C13 is stated for NDEAT).")
+
+
+def _num(v: Any, fmt: str) -> str:
+    return "-" if v is None else format(float(v), fmt)
+
+
+def claim_c13(runs: dict[str, Any], variant: str) -> Verdict:
+    """C13 on one unicycle scenario: ``runs`` has at least ``tt`` and ``ndeat`` (``sdeat`` optional)."""
+    ev, flags = [], []
+    conv = {m: _conv(r.metrics) for m, r in runs.items()}
+    v1 = {m: _t1pct(r.metrics) for m, r in runs.items()}
+    ev.append("status " + ", ".join(f"{m} {r.metrics['status']}" for m, r in runs.items()))
+    ev.append("convergence_time " + ", ".join(f"{m} {v:.3f}" for m, v in conv.items()) + " s")
+    ev.append("time_to_1pct_V " + ", ".join(f"{m} {v:.3f}" for m, v in v1.items()) + " s")
+    ev.append("IAE " + ", ".join(f"{m} {_num(r.metrics.get('iae'), '.4f')}" for m, r in runs.items()) + " m s")
+    nd = runs["ndeat"].metrics
+    flags.append(nd["status"] == "completed" and nd.get("convergence_time") is not None)
+    flags.append(conv["ndeat"] <= conv["tt"])
+    flags.append(v1["ndeat"] <= v1["tt"])
+    return Verdict("C13", C13_TEXT, C13_RULE, variant, _ok(flags), ev)

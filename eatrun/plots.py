@@ -18,6 +18,9 @@ Figures:
 - :func:`fig_inputs` (Figure 7): the demanded inputs vs t, one row per input, with the early
   transient clipped by :func:`input_clip_time` and the clip stated in a caption.
 - :func:`fig_xy_sigma` (Figure 8): desired and real XY trajectories (equal aspect), sigma vs t.
+- :func:`fig_unicycle_comparison` (unicycle, Section 2): Y vs X with the desired path, the heading
+  error theta - theta_des(r) vs t, V vs t (log), sigma vs t, the position-error norm vs t and
+  r - t vs t.
 - :func:`figures_for` picks the set for the runs' plant type.
 """
 
@@ -48,6 +51,8 @@ __all__ = [
     "fig_integrator_comparison",
     "fig_inputs",
     "fig_xy_sigma",
+    "fig_unicycle_comparison",
+    "heading_error",
     "figures_for",
     "save_figure",
     "CLIP_FACTOR",
@@ -126,8 +131,10 @@ def _format_error(run: RunData) -> str:
     err = (run.scenario.get("initial") or {}).get("error")
     if not isinstance(err, Mapping):
         return ""
-    known = [k for k in err if f"e_{k}" in run.columns] or list(err)
-    return ", ".join(f"e_{k}(0) = {float(err[k]):g} m" for k in known)
+    known = [k for k in err if f"e_{k}" in run.columns] or [k for k in err if k != "theta"]
+    if float(err.get("theta") or 0.0) != 0.0:
+        known.append("theta")  # a heading error (unicycle), in rad
+    return ", ".join(f"e_{k}(0) = {float(err[k]):g} {'rad' if k == 'theta' else 'm'}" for k in known)
 
 
 def _new_figure(runs: Mapping[str, RunData], what: str, nrows: int, ncols: int,
@@ -275,7 +282,8 @@ def fig_integrator_comparison(runs: Mapping[str, RunData]) -> Figure:
     return fig
 
 
-_INPUT_UNITS = {"pvtol": {"u1": "N/s", "u2": "-"}, "integrator": {"u": "m/s"}}
+_INPUT_UNITS = {"pvtol": {"u1": "N/s", "u2": "-"}, "integrator": {"u": "m/s"},
+                "unicycle": {"u1": "m/s", "u2": "rad/s"}}
 
 
 def _input_names(runs: Mapping[str, RunData]) -> list[str]:
@@ -384,9 +392,66 @@ def fig_xy_sigma(runs: Mapping[str, RunData]) -> Figure:
     return fig
 
 
+def heading_error(run: RunData) -> np.ndarray | None:
+    """theta - theta_des(r) wrapped to [-pi, pi) rad, with theta_des = atan2(y_des', x_des') from the
+    run's path (rebuilt from its resolved scenario, evaluated at the logged r); None when the run has
+    no ``theta`` and ``r`` columns or its scenario has no valid path."""
+    from .errors import EatrunError
+    from .paths import PATHS
+    from .xp import ARRAY
+
+    path = run.scenario.get("path")
+    if not run.has("theta", "r") or not isinstance(path, Mapping) or path.get("type") not in PATHS:
+        return None
+    cls = PATHS.get(path["type"])
+    try:
+        X, Y = cls(cls.Config.model_validate(dict(path))).flat(run.col("r"), 1, ARRAY)
+    except (ValueError, OSError, EatrunError):  # invalid path data, or a waypoint file not found from here
+        return None
+    th_des = np.arctan2(np.broadcast_to(Y[1], run.col("r").shape), np.broadcast_to(X[1], run.col("r").shape))
+    d = run.col("theta") - th_des
+    return (d + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def fig_unicycle_comparison(runs: Mapping[str, RunData]) -> Figure:
+    """Unicycle (Section 2) layout (2x3): Y/X with the desired path, heading error/t, V/t (log),
+    sigma/t, position-error norm/t, r - t/t. NDEAT solid, SDEAT dashed, TT dash-dotted."""
+    fig, ax = _new_figure(runs, "unicycle", 2, 3, (15.0, 8.5))
+
+    _draw_desired_path(ax[0], runs)
+    _plot_methods(ax[0], runs, lambda r: (r.col("x"), r.col("y")))
+    _mark_start(ax[0], runs, "x", "y")
+    ax[0].set_aspect("equal", adjustable="datalim")
+    _finish(ax[0], "X [m]", "Y [m]", "Y vs X (o: robot start)", legend=True)
+
+    def heading(run: RunData) -> tuple[np.ndarray, np.ndarray] | None:
+        h = heading_error(run)
+        return None if h is None else (run.col("t"), h)
+
+    _plot_methods(ax[1], runs, heading)
+    ax[1].axhline(0.0, color="0.5", linewidth=0.8, linestyle=":", zorder=1)
+    _finish(ax[1], "t [s]", "theta - theta_des(r) [rad]", "heading error")
+
+    _plot_methods(ax[2], runs, lambda r: (r.col("t"), _positive(r.col("V"))))
+    ax[2].set_yscale("log")
+    _finish(ax[2], "t [s]", "V [m^2]", "Lyapunov function V = (z1^2 + z2^2 + z3^2/k2)/2")
+
+    _plot_methods(ax[3], runs, _vs_t("sigma"))
+    _finish(ax[3], "t [s]", "sigma = dr/dt [-]", "tracking rate sigma", unit_line=True)
+
+    _plot_methods(ax[4], runs, lambda r: (r.col("t"), _error_norm(r)))
+    _finish(ax[4], "t [s]", "||e|| = sqrt(e_x^2 + e_y^2) [m]", "position error norm")
+
+    _plot_methods(ax[5], runs, lambda r: (r.col("t"), r.col("r") - r.col("t")))
+    ax[5].axhline(0.0, color="0.5", linewidth=0.8, linestyle=":", zorder=1)
+    _finish(ax[5], "t [s]", "r - t [s]", "reference lag r - t")
+    return fig
+
+
 def figures_for(runs: Mapping[str, RunData]) -> dict[str, Figure]:
     """The figure set for the runs' plant: pvtol -> pvtol_comparison, inputs (and xy_sigma on a
-    circle path); integrator -> integrator_comparison. Mixed or unknown plants are an error."""
+    circle path); integrator -> integrator_comparison; unicycle -> unicycle_comparison, inputs.
+    Mixed or unknown plants are an error."""
     _check(runs)
     plants = {run.plant_type for run in runs.values()}
     if len(plants) != 1:
@@ -399,6 +464,8 @@ def figures_for(runs: Mapping[str, RunData]) -> dict[str, Figure]:
         return figs
     if plant == "integrator":
         return {"integrator_comparison": fig_integrator_comparison(runs)}
+    if plant == "unicycle":
+        return {"unicycle_comparison": fig_unicycle_comparison(runs), "inputs": fig_inputs(runs)}
     raise ValueError(f"no figures defined for plant type {plant!r}")
 
 

@@ -98,7 +98,8 @@ def modelling_choices(scenario: dict[str, Any]) -> list[str]:
     sat = scenario["perturbations"]["saturation"]
     sim = scenario["simulation"]
     return [
-        f"initial state mode: `{scenario['initial']['mode']}`; initial error {scenario['initial']['error']} m",
+        f"initial state mode: `{scenario['initial']['mode']}`; "
+        f"initial error {scenario['initial']['error']} (x, y in m, theta in rad)",
         f"saturation: {'on' if sat['enabled'] else 'off'}, limits {sat['limits']}, "
         f"anti-windup {'on' if sat['anti_windup'] else 'off'}",
         f"input scale delta: {scenario['perturbations']['delta']}",

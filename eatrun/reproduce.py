@@ -27,6 +27,7 @@ SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 DELTAS = (-0.3, -0.1, 0.1, 0.2, 0.5)
 CASES = ("delayed", "ahead", "neither")
 MODES = ("reference", "hover")
+UNICYCLE_CASES = ("circle", "figure8")
 
 
 @dataclass(frozen=True)
@@ -53,10 +54,12 @@ def experiments() -> list[Experiment]:
     ex += [Experiment(f"table1_{c}_{m}", "table1", f"pvtol_{c}.yaml", ("tt", "ndeat", "sdeat"), (f"initial.mode={m}",))
            for m in MODES for c in CASES]
     ex += [Experiment("test2_equidistant", "test2", "pvtol_equidistant.yaml", ("tt", "ndeat", "sdeat"))]
+    ex += [Experiment(f"unicycle_{c}", "unicycle", f"unicycle_{c}.yaml", ("tt", "ndeat", "sdeat"))
+           for c in UNICYCLE_CASES]
     return ex
 
 
-GROUPS = ("fig3", "delta", "table1", "test2")
+GROUPS = ("fig3", "delta", "table1", "test2", "unicycle")
 
 
 def run_experiments(out: Path, only: str | None, progress: bool = True) -> dict[str, Path]:
@@ -94,6 +97,9 @@ def evaluate(folders: dict[str, Path]) -> list[claims.Verdict]:
                   claims.claim_c9(cases["neither"], var), claims.claim_c10(cases["delayed"], var)]
     if "test2_equidistant" in data:
         v.append(claims.claim_c11(data["test2_equidistant"], "initial.mode=hover"))
+    for c in UNICYCLE_CASES:
+        if f"unicycle_{c}" in data:
+            v.append(claims.claim_c13(data[f"unicycle_{c}"], f"unicycle_{c}"))
     v += claims.claims_not_built()
     order = {f"C{i}": i for i in range(1, 14)}
     return sorted(v, key=lambda x: (order[x.claim], x.variant))

@@ -54,6 +54,7 @@ class TrackingConfig(Strict):
 class InitialError(Strict):
     x: float = Field(0.0, description="initial x - x_des(r0), m")
     y: float = Field(0.0, description="initial y - y_des(r0), m")
+    theta: float = Field(0.0, description="initial heading theta - theta_des(r0), rad (unicycle only)")
 
 
 class InitialConfig(Strict):
@@ -103,10 +104,10 @@ class SimulationConfig(Strict):
     atol: float = Field(1e-10, gt=0, description="absolute tolerance")
     max_step: float | None = Field(None, gt=0, description="largest step, s (null: unlimited)")
     divergence_bound: float = Field(1e6, gt=0, description="|state| above this ends the run")
-
     rhs: Literal["auto", "python", "compiled"] = Field(
         "auto", description="right-hand side inside LSODA: python, compiled (numba, where the loop is "
                             "covered), or auto (compiled once the process has loaded the kernels)")
+
     @model_validator(mode="after")
     def _steps(self) -> SimulationConfig:
         if self.output_dt > self.duration:
@@ -242,6 +243,8 @@ def resolve(data: Any, locs: Locations) -> Scenario:
     except ValidationError as exc:
         raise _pydantic_error(exc, merged, locs) from None
     _cross_checks(scenario, locs)
+    from .feasibility import refuse_infeasible_path  # PVTOL input limits vs the path (paths with a duration)
+    refuse_infeasible_path(scenario, locs)
     return scenario
 
 
@@ -262,8 +265,14 @@ def _cross_checks(s: Scenario, locs: Locations) -> None:
                 exc = UnknownNameError("actuator signal", name, list(plant.actuator_names))
                 raise _err(locs, ("perturbations", "delta", name), f"{exc.message} for plant '{s.plant.type}'",
                            exc.allowed_text)
-    if "y" not in plant.position_names and s.initial.error.y != 0.0:
-        raise _err(locs, ("initial", "error", "y"), f"plant '{s.plant.type}' has no y coordinate", "0 or omit")
+    for key, value in s.initial.error.model_dump().items():
+        if value != 0.0 and key not in spec.initial_error_keys:
+            if key in ("x", "y"):
+                raise _err(locs, ("initial", "error", key), f"plant '{s.plant.type}' has no {key} coordinate",
+                           "0 or omit")
+            raise _err(locs, ("initial", "error", key), f"plant '{s.plant.type}' takes no initial {key} error "
+                       "(its initial state follows initial.mode)",
+                       f"0 or omit; initial.error keys of this plant: {', '.join(spec.initial_error_keys)}")
 
 
 def _walk_model(model: Any, data: Any, loc: tuple[Any, ...]) -> tuple[tuple[Any, ...], Any]:

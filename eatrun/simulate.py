@@ -29,6 +29,7 @@ import numpy as np
 from scipy.integrate import BDF, DOP853, LSODA, RK23, RK45, Radau, odeint
 
 from .system import ClosedLoop, LoopSignals
+from .xp import SCALAR
 
 SOLVERS: dict[str, type] = {
     "LSODA": LSODA,
@@ -103,7 +104,8 @@ def _check(loop: ClosedLoop, y: np.ndarray, bound: float) -> str | None:
         i = int(np.argmax(big))
         name = loop.plant.state_names[i] if i < loop.n_states else "r"
         return f"state {name} = {y[i]:.3g} beyond the divergence bound {bound:g}"
-    return loop.controller.singular_reason(tuple(y[: loop.n_states].tolist()))
+    ref = loop.path.flat(float(y[loop.n_states]), loop.plant.path_order, SCALAR)
+    return loop.controller.singular_reason(tuple(y[: loop.n_states].tolist()), ref)
 
 
 def _bad_samples(loop: ClosedLoop, t: np.ndarray, Y: np.ndarray, bound: float) -> tuple[np.ndarray, LoopSignals | None]:
@@ -259,8 +261,11 @@ def _run_stepped(loop: ClosedLoop, y0: np.ndarray, t_out: np.ndarray, settings: 
     if n_out == 1:
         return t_out, Y, status, message, None, 0, 0
     solver_cls = SOLVERS[settings.method]
-    solver = solver_cls(loop.rhs, t0, np.asarray(y0, dtype=float), t_end, rtol=settings.rtol,
-                        atol=settings.atol, max_step=settings.max_step)
+    try:  # the constructors evaluate the right-hand side (initial step selection)
+        solver = solver_cls(loop.rhs, t0, np.asarray(y0, dtype=float), t_end, rtol=settings.rtol,
+                            atol=settings.atol, max_step=settings.max_step)
+    except (ArithmeticError, ValueError) as exc:
+        return t_out[:1], Y[:, :1], "diverged", f"right-hand side failed: {exc}", t0, 0, 0
     n_steps = 0
     while status == "completed" and solver.status == "running":
         t_prev = solver.t

@@ -26,7 +26,7 @@ BAD = [
     ("bad_method", HEAD + "tracking:\n  method: nedat\n",
      "{f}:4:11: tracking.method: unknown tracking method 'nedat' (did you mean 'ndeat'?); allowed: one of: tt, ndeat, sdeat"),
     ("bad_path", HEAD + "path: {type: sinus}\n",
-     "{f}:3:14: path.type: unknown path type 'sinus' (did you mean 'sine'?); allowed: one of: sine, circle, line"),
+     "{f}:3:14: path.type: unknown path type 'sinus' (did you mean 'sine'?); allowed: one of: sine, circle, line, arc, lemniscate, corner, waypoints"),
     ("reversed", HEAD + "perturbations:\n  saturation:\n    limits: {T_d: [16, 0]}\n",
      "{f}:5:13: perturbations.saturation.limits: limits of 'T_d' are reversed or empty: [16, 0]; give [lo, hi] with lo < hi"),
     ("duplicate", HEAD + "simulation:\n  duration: 7.5\n  duration: 8\n",

@@ -52,6 +52,7 @@ class Plant(Protocol):
 class Controller(Protocol):
     def evaluate(self, q: tuple[Any, ...], r: Any, t: Any, ref: Any, xp: Any) -> ControlOutput: ...
 
-    def singular_reason(self, q: tuple[float, ...]) -> str | None:
-        """Why u(q) is undefined at the state q (the run then ends ``diverged``), or None."""
+    def singular_reason(self, q: tuple[float, ...], ref: Any = None) -> str | None:
+        """Why u(q, r) is undefined at the state q and the path's flat output ``ref`` at r (the
+        run then ends ``diverged``), or None."""
         ...

@@ -82,7 +82,7 @@ class ProportionalController:
         u = X[1] - self.config.k_p * e
         return ControlOutput(u=(u,), V=0.5 * e * e, g=-e * X[1], singular=False)
 
-    def singular_reason(self, q: tuple[float, ...]) -> str | None:
+    def singular_reason(self, q: tuple[float, ...], ref: Any = None) -> str | None:
         """The proportional law is defined everywhere."""
         return None
 

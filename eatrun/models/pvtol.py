@@ -244,7 +244,7 @@ class FlatLinearController:
                     + Y[1] * py0 + Y[2] * py1 + Y[3] * py2 + Y[4] * py3)
         return ControlOutput(u=(u1, u2), V=V, g=g, singular=xp.abs(T) < thrust_min)
 
-    def singular_reason(self, q: tuple[float, ...]) -> str | None:
+    def singular_reason(self, q: tuple[float, ...], ref: Any = None) -> str | None:
         """Why the linearising map is singular at state q (det M = k_t k_s T^2 / m^2), or None."""
         if abs(q[6]) < self.config.thrust_min:
             return f"singular linearising map: thrust T = {q[6]:.3g} N below {self.config.thrust_min:g} N"
