@@ -5,7 +5,8 @@
 
 The scenario is simulated once; each writer then runs ``--repeat`` times into a temporary
 folder and the median wall time is printed (with min and max: a loaded machine shows as a
-wide spread). A breakdown of the MCAP writer (JSON text, container) follows.
+wide spread). A breakdown of the MCAP writer (JSON text, container) follows, then the sum of
+the two medians against the 0.5 s budget.
 """
 
 from __future__ import annotations
@@ -28,6 +29,10 @@ from eatrun.metrics import compute_metrics  # noqa: E402
 from eatrun.output import write_csv  # noqa: E402
 from eatrun.scenario import load_scenario  # noqa: E402
 from eatrun.timeseries import columns  # noqa: E402
+
+
+BUDGET_S = 0.5
+"""Writing both logs of this run must take less than this (issue 3)."""
 
 
 def timed(fn: Callable[[], Any], repeat: int) -> list[float]:
@@ -80,7 +85,9 @@ def main() -> None:
     show("  JSON text + message list", timed(lambda: mcaplog._build_log(run_), args.repeat))
     log = mcaplog._build_log(run_)
     show("  MCAP container (to memory)", timed(lambda: mcaplog._write_container(io.BytesIO(), log), args.repeat))
+    total = statistics.median(csv_times) + statistics.median(mcap_times)
     print(f"ratio write_mcap / write_csv: {statistics.median(mcap_times) / statistics.median(csv_times):.2f}")
+    print(f"both logs: {total * 1e3:.1f} ms (budget {BUDGET_S * 1e3:.0f} ms, issue 3)")
 
 
 if __name__ == "__main__":

@@ -6,6 +6,7 @@ Errors are caught here and nowhere else.
 from __future__ import annotations
 
 import sys
+from enum import Enum
 from pathlib import Path
 from typing import Annotated, Optional
 
@@ -29,27 +30,75 @@ def _fail(exc: Exception) -> None:
 
 @app.command()
 def simulate(
-    scenario: Annotated[Path, typer.Argument(help="Scenario YAML file.")],
+    scenario: Annotated[Path, typer.Argument(help="Scenario YAML file; with --rerun, a log.mcap or a run folder.")],
     set_: SetOpt = None,
     out: Annotated[Optional[Path], typer.Option("--out", help="Run folder (default results/runs/<name>/<method>-<UTC>).")] = None,  # noqa: UP045
     force: Annotated[bool, typer.Option("--force", help="Replace an existing run folder.")] = False,
     no_mcap: Annotated[bool, typer.Option("--no-mcap", help="Do not write log.mcap.")] = False,
+    rerun: Annotated[bool, typer.Option("--rerun", help="Replay the resolved scenario stored in a log.mcap or a run "
+                                                       "folder (--set still applies).")] = False,
 ) -> None:
     """Run one scenario and write its run folder."""
-    from .runs import simulate_to_folder
-    from .scenario import load_scenario
+    from .runs import load_run_input, simulate_to_folder
 
     try:
-        loaded = load_scenario(scenario, set_ or [])
-        outcome = simulate_to_folder(loaded, out, force=force, mcap=False if no_mcap else None)
+        loaded, provenance = load_run_input(scenario, set_ or [], rerun=rerun)
+        outcome = simulate_to_folder(loaded, out, force=force, mcap=False if no_mcap else None,
+                                     provenance=provenance)
     except EatrunError as exc:
         _fail(exc)
         return
     m = outcome.metrics
-    typer.echo(f"{outcome.folder}: {m['status']} ({m['message']}); convergence_time={m['convergence_time']} s, "
-               f"iae={m['iae']:.4g} m s, final_r-t={m['final_r_minus_t']:.4g} s")
+    conv = "never" if m["convergence_time"] is None else f"{m['convergence_time']:.4g} s"
+    iae = "n/a" if m["iae"] is None else f"{m['iae']:.4g} m s"
+    rmt = "n/a" if m["final_r_minus_t"] is None else f"{m['final_r_minus_t']:.4g} s"
+    typer.echo(f"{outcome.folder}: {m['status']} ({m['message']}); convergence_time={conv}, iae={iae}, "
+               f"final_r-t={rmt}")
     if m["status"] != "completed":
         raise typer.Exit(EXIT_INCOMPLETE)
+
+
+class LogFormat(str, Enum):
+    """The two logs of a run folder."""
+
+    csv = "csv"
+    mcap = "mcap"
+
+
+@app.command()
+def export(
+    run_dir: Annotated[Path, typer.Argument(help="Run folder.")],
+    to: Annotated[LogFormat, typer.Option("--to", help="csv: timeseries.csv from log.mcap; mcap: log.mcap from "
+                                                       "timeseries.csv, metrics.json, scenario.resolved.yaml "
+                                                       "and manifest.json.")],
+    force: Annotated[bool, typer.Option("--force", help="Replace the target file if it exists.")] = False,
+) -> None:
+    """Rebuild one log of a run folder from the other (nothing is simulated)."""
+    from .mcaplog import export_run
+
+    try:
+        written = export_run(run_dir, to.value, force=force)
+    except EatrunError as exc:
+        _fail(exc)
+        return
+    typer.echo(f"{written} written")
+
+
+@app.command()
+def inspect(
+    path: Annotated[Path, typer.Argument(help="A log.mcap (or a run folder holding one).")],
+    scenario: Annotated[bool, typer.Option("--scenario", help="Print only the embedded resolved scenario YAML.")] = False,
+) -> None:
+    """Channels, message counts, time range, attachments and metadata of an MCAP log."""
+    from .mcaplog import format_inspection, inspect_mcap, mcap_scenario_text
+
+    log = path / "log.mcap" if path.is_dir() else path
+    try:
+        text = mcap_scenario_text(log) if scenario else format_inspection(inspect_mcap(log))
+    except EatrunError as exc:
+        _fail(exc)
+        return
+    typer.echo(text, nl=False)
 
 
 @app.command()

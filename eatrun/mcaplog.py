@@ -24,9 +24,11 @@ here from the same record classes (:mod:`mcap.records`) with the message records
 indexes packed in bulk. The output is byte-for-byte what ``mcap.writer.Writer`` (defaults:
 chunked, 1 MiB chunks, zstd, all indexes, statistics, summary offsets, CRCs) writes for the
 same calls, except that chunks are compressed at zstd level 1 (the Writer uses level 3, which
-here is slower and larger); ``tests/test_mcaplog.py`` checks that. The JSON text is made by
-filling a template per channel with the ``repr`` of each value (what ``json.dumps`` writes),
-each column formatted once and reused wherever the same bits recur.
+here is slower and larger); ``tests/test_mcaplog.py`` checks that. The chunks are compressed
+in threads when there are several. The JSON text of the per-sample messages is made by one
+``orjson`` serialisation of all their values (shortest round-trip text, the same formatter
+as ``timeseries.csv``: :func:`eatrun.output.float_texts`) and one fill of a per-sample
+template, not by formatting value by value (Python's ``repr`` costs ~1 us a float here).
 """
 
 from __future__ import annotations
@@ -35,15 +37,18 @@ import hashlib
 import itertools
 import json
 import math
+import os
 import struct
 import zlib
 from collections.abc import Iterable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import SimpleNamespace
 from typing import IO, Any
 
 import numpy as np
+import orjson
 import zstandard
 from mcap.data_stream import RecordBuilder
 from mcap.exceptions import McapError
@@ -68,7 +73,7 @@ from mcap.records import (
 from . import __version__
 from .errors import EatrunError
 from .metrics import clipped_mask
-from .output import atomic_write, command_line, read_csv
+from .output import atomic_write, command_line, float_texts, read_csv
 
 LIBRARY = f"eatrun {__version__}"
 METADATA_NAME = "eatrun"
@@ -325,55 +330,37 @@ def _finite(obj: Any) -> Any:
     return obj
 
 
-def _one(x: float) -> str:
-    return repr(x) if math.isfinite(x) else "null"
+def _sample_messages(topics: list[_Topic]) -> list[bytes]:
+    """The JSON text of every per-sample message, in file order.
 
-
-class _Formatter:
-    """JSON text of float columns; a column formatted before (or mostly the same bits) is reused."""
-
-    def __init__(self) -> None:
-        self.done: list[tuple[np.ndarray, list[str]]] = []
-
-    def __call__(self, a: np.ndarray) -> list[str]:
-        a = np.ascontiguousarray(a, dtype=np.float64)
-        n = len(a)
-        bits = a.view(np.uint64)
-        if n and bool((bits == bits[0]).all()):
-            return [_one(float(a[0]))] * n
-        best: tuple[int, np.ndarray, list[str]] | None = None
-        for b, strings in self.done:
-            same = b == bits
-            c = int(np.count_nonzero(same))
-            if c == n:
-                return strings
-            if 2 * c > n and (best is None or c > best[0]):
-                best = (c, same, strings)
-        values = a.tolist()
-        if best is not None:
-            out = list(best[2])
-            for i in np.flatnonzero(~best[1]).tolist():
-                out[i] = _one(values[i])
-        else:
-            out = list(map(repr, values))
-            for i in np.flatnonzero(~np.isfinite(a)).tolist():
-                out[i] = "null"
-        self.done.append((bits, out))
-        return out
-
-
-def _sample_messages(tp: _Topic, fmt: _Formatter) -> list[bytes]:
-    names = list(tp.fields)
-    tmpl = "{" + ",".join(f"{json.dumps(n)}:%s" for n in names) + "}"
-    strings = [fmt(values) for values, _ in tp.fields.values()]
-    msgs = list(map(str.encode, map(tmpl.__mod__, zip(*strings))))
-    bad = np.zeros(len(msgs), bool)
-    for values, _ in tp.fields.values():
-        bad |= ~np.isfinite(values)
-    for i in np.flatnonzero(bad).tolist():
-        nf = {name: _NONFINITE_TEXT[repr(float(values[i]))]
-              for name, (values, _) in tp.fields.items() if not math.isfinite(values[i])}
-        msgs[i] = msgs[i][:-1] + b',"nonfinite":' + _dumps(nf) + b"}"
+    Sample 0's message of each topic (in ``topics`` order), then sample 1's, and so on. All the
+    values go through one :func:`eatrun.output.float_texts` call (the CSV's formatter, so a
+    value has the same text in both files) and one ``%`` fill of a per-sample template; a
+    message with a non-finite value gets ``null`` there and a ``nonfinite`` member naming it.
+    """
+    if not topics:
+        return []
+    names = [name for tp in topics for name in tp.fields]
+    table = np.column_stack([np.asarray(values, dtype=np.float64) for tp in topics
+                             for values, _ in tp.fields.values()])
+    n = table.shape[0]
+    if n == 0:
+        return []
+    values = float_texts(table.reshape(-1))[1:-1].split(b",")
+    tmpl = b"\n".join(
+        b"{" + b",".join(json.dumps(name).replace("%", "%%").encode() + b":%b" for name in tp.fields) + b"}"
+        for tp in topics) + b"\n"
+    msgs = ((tmpl * n) % tuple(values)).split(b"\n")
+    del msgs[-1]
+    bad = ~np.isfinite(table)
+    if bad.any():
+        topic_of = np.repeat(np.arange(len(topics)), [len(tp.fields) for tp in topics])
+        per_msg: dict[int, dict[str, str]] = {}
+        for k, j in np.argwhere(bad).tolist():
+            per_msg.setdefault(k * len(topics) + int(topic_of[j]), {})[names[j]] = \
+                _NONFINITE_TEXT[repr(float(table[k, j]))]
+        for i, nf in per_msg.items():
+            msgs[i] = msgs[i][:-1] + b',"nonfinite":' + _dumps(nf) + b"}"
     return msgs
 
 
@@ -439,24 +426,36 @@ def _build_log(run: _Run) -> _Log:
     if run.source_text is not None:
         log.attachments.append((SOURCE_ATTACHMENT, YAML_MEDIA_TYPE, run.source_text.encode()))
 
-    fmt = _Formatter()
-    per_topic = [_sample_messages(tp, fmt) for tp in topics]
+    msgs = _sample_messages(topics)
     times = np.rint(np.asarray(t, float) * 1e9)  # = round(t * 1e9): both round half to even
     if n and times[0] < 0:
         raise McapLogError(f"time {t[0]!r} s is negative: MCAP log times start at 0")
-    groups: list[Any] = list(zip(*per_topic))
-    id_groups: list[Any] = [tuple(ids)] * n
+    lt = times.astype(np.int64)
+    per = len(topics)
+    chan = np.tile(np.asarray(ids, np.int64), n)
+    stamps = np.repeat(lt, per)
     tl = t.tolist()
-    for k, event, signal in _events(t, run.clipped):
-        if not isinstance(groups[k], list):
-            groups[k], id_groups[k] = list(groups[k]), list(id_groups[k])
-        what = "starts being clipped" if event == "saturation_on" else "stops being clipped"
-        groups[k].append(_dumps({"t": tl[k], "event": event, "signal": signal, "status": None,
+    events = _events(t, run.clipped)
+    if events:  # each after the messages of its sample, in _events order
+        at = [(k + 1) * per for k, _, _ in events]
+        texts = []
+        for k, event, signal in events:
+            what = "starts being clipped" if event == "saturation_on" else "stops being clipped"
+            texts.append(_dumps({"t": tl[k], "event": event, "signal": signal, "status": None,
                                  "message": f"{signal} {what}"}))
-        id_groups[k].append(ev_id)
-    log.data = list(itertools.chain.from_iterable(groups))
-    log.channel_ids = list(itertools.chain.from_iterable(id_groups))
-    log.log_times = np.repeat(times.astype(np.int64), [len(g) for g in id_groups]).tolist()
+        merged: list[bytes] = []
+        prev = 0
+        for pos, text in zip(at, texts):
+            merged += msgs[prev:pos]
+            merged.append(text)
+            prev = pos
+        merged += msgs[prev:]
+        msgs = merged
+        chan = np.insert(chan, at, ev_id)
+        stamps = np.insert(stamps, at, lt[[k for k, _, _ in events]])
+    log.data = msgs
+    log.channel_ids = chan.tolist()
+    log.log_times = stamps.tolist()
     last = int(times[-1]) if n else 0
     t_end = float(tl[-1]) if n else 0.0
     if run.status != "completed":
@@ -486,6 +485,29 @@ _MESSAGE_INDEX_HEADER = struct.Struct("<BQHI")
 def _compress(data: bytes) -> bytes:
     """zstd level 1: on this JSON it is both faster and smaller than the default level 3."""
     return zstandard.ZstdCompressor(level=1).compress(data)
+
+
+_PARALLEL_BYTES = 2 * CHUNK_SIZE
+"""Below this much chunk data, compressing in threads costs more than it saves."""
+
+
+def _compress_all(payloads: list[bytes]) -> list[tuple[bytes, int]]:
+    """(zstd frame, CRC-32) of each chunk's data, in order.
+
+    Each frame is exactly what :func:`_compress` makes of its chunk alone; with two or more
+    cores and a few MiB of data the chunks are shared out to threads in contiguous runs (zstd
+    and zlib release the GIL while they work).
+    """
+    def work(group: list[bytes]) -> list[tuple[bytes, int]]:
+        return [(_compress(p), zlib.crc32(p)) for p in group]
+
+    workers = min(os.cpu_count() or 1, len(payloads), 4)
+    if workers < 2 or sum(map(len, payloads)) < _PARALLEL_BYTES:
+        return work(payloads)
+    cuts = np.linspace(0, len(payloads), workers + 1).round().astype(int).tolist()
+    with ThreadPoolExecutor(workers) as pool:
+        parts = list(pool.map(work, [payloads[a:b] for a, b in itertools.pairwise(cuts)]))
+    return list(itertools.chain.from_iterable(parts))
 
 
 def _write_container(f: IO[bytes], log: _Log, profile: str = "", library: str = LIBRARY,
@@ -532,21 +554,24 @@ def _write_container(f: IO[bytes], log: _Log, profile: str = "", library: str = 
     ends = np.cumsum(lengths + size)  # end of message i, counted from the first message
     lts = head["log_time"]
     chans = head["channel"]
-    chunk_indexes = []
+    heads = np.frombuffer(hb, dtype=f"V{size}").tolist() if m else []  # one bytes object per header
+    spans = []  # (start, stop, offsets of the messages in the chunk's data) of each chunk
     start, base = 0, len(prelude)
     while start < m:
         before = int(ends[start - 1]) if start else 0
         # mcap's Writer closes a chunk after the message that takes it past chunk_size
         last = max(int(np.searchsorted(ends, chunk_size - base + before, side="right")), start)
         stop = min(last + 1, m)
-        offsets = base + np.concatenate(([0], ends[start:stop - 1] - before))
-        heads = [hb[i:i + size] for i in range(start * size, stop * size, size)]
-        chunk_data = (prelude if start == 0 else b"") + b"".join(
-            itertools.chain.from_iterable(zip(heads, log.data[start:stop])))
-        compressed = _compress(chunk_data)
+        spans.append((start, stop, base + np.concatenate(([0], ends[start:stop - 1] - before))))
+        start, base = stop, 0
+    payloads = [(prelude if i == 0 else b"") + b"".join(
+        itertools.chain.from_iterable(zip(heads[a:b], log.data[a:b]))) for i, (a, b, _) in enumerate(spans)]
+    del heads
+    chunk_indexes = []
+    for (start, stop, offsets), chunk_data, (compressed, crc) in zip(spans, payloads, _compress_all(payloads)):
         t_lo, t_hi = int(lts[start:stop].min()), int(lts[start:stop].max())
         rec = record(Chunk(compression="zstd", data=compressed, message_start_time=t_lo, message_end_time=t_hi,
-                           uncompressed_crc=zlib.crc32(chunk_data), uncompressed_size=len(chunk_data)))
+                           uncompressed_crc=crc, uncompressed_size=len(chunk_data)))
         chunk_start = pos
         out(rec)
         index_start = pos
@@ -567,7 +592,6 @@ def _write_container(f: IO[bytes], log: _Log, profile: str = "", library: str = 
             message_start_time=t_lo, message_end_time=t_hi, chunk_start_offset=chunk_start, chunk_length=len(rec),
             message_index_offsets=index_offsets, message_index_length=mi_len, compression="zstd",
             compressed_size=len(compressed), uncompressed_size=len(chunk_data)))
-        start, base = stop, 0
 
     out(record(DataEnd(0)))
     counts: dict[int, int] = {}
@@ -628,22 +652,40 @@ def _write(path: Path, run: _Run) -> None:
 
 
 def write_mcap(path: Path, loaded: Any, res: Any, cols: dict[str, np.ndarray], metrics: dict[str, Any],
-               command: list[str] | None = None) -> None:
+               command: list[str] | None = None, provenance: dict[str, Any] | None = None) -> None:
     """Write the MCAP log of a run to ``path`` (atomically: a temporary sibling, then rename).
 
-    ``cols`` are the ``timeseries.csv`` columns (:func:`eatrun.timeseries.columns`), ``metrics``
-    the metrics dict; ``loaded`` and ``res`` supply the provenance, reference derivatives and
-    the events. ``command`` (recorded in the metadata) defaults to this process's command line.
+    Parameters
+    ----------
+    path
+        The file to write.
+    loaded
+        The :class:`eatrun.scenario.LoadedScenario` that was run (provenance, attachments).
+    res
+        Its :class:`eatrun.simulate.SimulationResult` (reference derivatives, events).
+    cols
+        The ``timeseries.csv`` columns (:func:`eatrun.timeseries.columns`).
+    metrics
+        The metrics dict of ``metrics.json``.
+    command
+        The command line recorded in the metadata (default: this process's).
+    provenance
+        More metadata entries, each JSON-encoded (``{"rerun_of": {...}}`` also sets
+        ``origin`` to ``rerun``).
     """
-    _write(path, _run_from_result(loaded, res, cols, metrics, command))
+    _write(path, _run_from_result(loaded, res, cols, metrics, command, provenance))
 
 
 def _run_from_result(loaded: Any, res: Any, cols: dict[str, np.ndarray], metrics: dict[str, Any],
-                     command: list[str] | None = None) -> _Run:
+                     command: list[str] | None = None, provenance: dict[str, Any] | None = None) -> _Run:
     s = loaded.scenario
+    origin = "rerun" if provenance and "rerun_of" in provenance else "simulate"
+    meta = _meta(loaded, command or command_line(), res.status, origin)
+    for key, value in (provenance or {}).items():
+        meta[key] = json.dumps(value)
     return _Run(
         scenario=s, resolved_yaml=loaded.resolved_yaml(), source_text=loaded.text,
-        meta=_meta(loaded, command or command_line(), res.status, "simulate"), cols=cols,
+        meta=meta, cols=cols,
         extra=_extras(s, res.loop.plant, cols, res.signals.ref), clipped=clipped_mask(res), status=res.status,
         message=res.message, t_event=res.t_event, metrics=metrics)
 
@@ -682,8 +724,11 @@ def write_mcap_from_folder(run_dir: Path, out: Path | None = None) -> Path:
     source_text = None
     src = manifest.get("scenario_file")
     if isinstance(src, str) and Path(src).is_file():  # the original file, if it is still the same
-        text = Path(src).read_text(encoding="utf-8")
-        if hashlib.sha256(text.encode()).hexdigest() == manifest.get("scenario_sha256"):
+        try:
+            text = Path(src).read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError):
+            text = None
+        if text is not None and hashlib.sha256(text.encode()).hexdigest() == manifest.get("scenario_sha256"):
             source_text = text
     s = loaded.scenario
     plant = _plant(s)
@@ -702,9 +747,11 @@ def write_mcap_from_folder(run_dir: Path, out: Path | None = None) -> Path:
     loaded.source = manifest.get("scenario_file", loaded.source)
     loaded.overrides = list(manifest.get("overrides", []))
     status = str(metrics.get("status", "completed"))
+    meta = _meta(loaded, list(manifest.get("command", [])), status, "export")
+    if "rerun_of" in manifest:
+        meta["rerun_of"] = json.dumps(manifest["rerun_of"])
     run = _Run(
-        scenario=s, resolved_yaml=resolved, source_text=source_text,
-        meta=_meta(loaded, list(manifest.get("command", [])), status, "export"), cols=cols,
+        scenario=s, resolved_yaml=resolved, source_text=source_text, meta=meta, cols=cols,
         extra=_extras(s, plant, cols), clipped=clipped, status=status, message=str(metrics.get("message", "")),
         t_event=metrics.get("t_event"), metrics=metrics)
     target = Path(out) if out is not None else run_dir / "log.mcap"
@@ -724,15 +771,30 @@ class _Reader:
         except OSError as exc:
             raise McapLogError(f"{self.path}: cannot open: {exc.strerror}") from None
         try:
+            size = os.fstat(self.f.fileno()).st_size
+            if self.f.read(len(_MAGIC)) != _MAGIC:
+                raise McapLogError(f"{self.path}: not an MCAP file (it does not start with the MCAP magic bytes)")
+            self.f.seek(max(size - len(_MAGIC), 0))
+            if size < 2 * len(_MAGIC) or self.f.read(len(_MAGIC)) != _MAGIC:
+                raise McapLogError(f"{self.path}: truncated MCAP file (it does not end with the MCAP magic bytes: "
+                                   "its writer did not finish)")
+            self.f.seek(0)
             return make_reader(self.f)
-        except (McapError, ValueError, struct.error, EOFError) as exc:
+        except McapLogError:
+            self.f.close()
+            raise
+        except (McapError, ValueError, struct.error, EOFError, OSError) as exc:
             self.f.close()
             raise McapLogError(f"{self.path}: not an MCAP file ({exc})") from None
 
     def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> None:
         self.f.close()
-        if exc_type is not None and issubclass(exc_type, (McapError, struct.error, EOFError, UnicodeDecodeError)):
+        if exc_type is not None and issubclass(exc_type, _DAMAGED):
             raise McapLogError(f"{self.path}: damaged MCAP file ({exc})") from None
+
+
+_DAMAGED = (McapError, struct.error, EOFError, UnicodeDecodeError, ValueError, OSError, zstandard.ZstdError)
+"""What the mcap reader, zstd and the JSON parser raise on a damaged file."""
 
 
 def _eatrun_metadata(reader: Any, path: Path) -> dict[str, str]:
@@ -740,6 +802,79 @@ def _eatrun_metadata(reader: Any, path: Path) -> dict[str, str]:
         if rec.name == METADATA_NAME:
             return dict(rec.metadata)
     raise McapLogError(f"{path}: not an eatrun log (no '{METADATA_NAME}' metadata record)")
+
+
+def is_mcap_file(path: Path) -> bool:
+    """Whether ``path`` is a file that starts with the MCAP magic bytes (complete or not).
+
+    Parameters
+    ----------
+    path
+        Any path; a missing or unreadable one gives False.
+    """
+    try:
+        with open(path, "rb") as f:
+            return f.read(len(_MAGIC)) == _MAGIC
+    except OSError:
+        return False
+
+
+def mcap_eatrun_metadata(path: Path) -> dict[str, str]:
+    """The ``eatrun`` metadata record of a log (provenance, column order; values are strings).
+
+    Raises
+    ------
+    McapLogError
+        The file cannot be read as MCAP, or has no such record.
+    """
+    with _Reader(path) as reader:
+        return _eatrun_metadata(reader, path)
+
+
+EXPORT_FORMATS = ("csv", "mcap")
+
+
+def export_run(run_dir: Path, to: str, force: bool = False) -> Path:
+    """Rebuild one log of a run folder from the other (``eatrun export``); returns the file written.
+
+    Parameters
+    ----------
+    run_dir
+        The run folder.
+    to
+        ``csv``: ``timeseries.csv`` from ``log.mcap`` (the same columns, values and text as the
+        CSV the run wrote); ``mcap``: ``log.mcap`` from ``timeseries.csv``, ``metrics.json``,
+        ``scenario.resolved.yaml`` and ``manifest.json`` (:func:`write_mcap_from_folder`).
+    force
+        Replace the target if it exists (otherwise that is an error and nothing is written).
+
+    Raises
+    ------
+    OutputError
+        ``run_dir`` is not a folder, or the target exists without ``force``.
+    McapLogError
+        The source is missing or cannot be read.
+    """
+    from .errors import OutputError
+    from .output import write_csv
+
+    run_dir = Path(run_dir)
+    if to not in EXPORT_FORMATS:
+        raise OutputError(f"unknown export format '{to}'; allowed: {', '.join(EXPORT_FORMATS)}")
+    if not run_dir.exists():
+        raise OutputError(f"{run_dir}: no such run folder")
+    if not run_dir.is_dir():
+        raise OutputError(f"{run_dir}: not a folder; give the run folder (the one holding log.mcap and timeseries.csv)")
+    target = run_dir / ("timeseries.csv" if to == "csv" else "log.mcap")
+    if target.exists() and not force:
+        raise OutputError(f"{target}: exists; pass --force to replace it")
+    if to == "mcap":
+        return write_mcap_from_folder(run_dir, target)
+    source = run_dir / "log.mcap"
+    if not source.is_file():
+        raise McapLogError(f"{source}: no such file; cannot build timeseries.csv without it")
+    write_csv(target, read_mcap_columns(source))
+    return target
 
 
 def read_mcap_columns(path: Path) -> dict[str, np.ndarray]:
@@ -758,7 +893,7 @@ def read_mcap_columns(path: Path) -> dict[str, np.ndarray]:
         patches: list[tuple[str, int, float]] = []
         for _, channel, message in reader.iter_messages(topics=list(by_topic), log_time_order=False):
             tp = channel.topic
-            d = json.loads(message.data)
+            d = orjson.loads(message.data)
             try:
                 rows[tp].append(tuple(d[c] for c in by_topic[tp]))
             except KeyError as exc:
@@ -824,6 +959,41 @@ def inspect_mcap(path: Path) -> dict[str, Any]:
     }
 
 
+def format_inspection(info: dict[str, Any]) -> str:
+    """The text ``eatrun inspect`` prints for :func:`inspect_mcap`'s result.
+
+    Channels (topic, schema, encoding, message count), the total, the time range (s and ns),
+    attachments and every metadata record with its keys and values.
+    """
+    lines = [f"{info['path']}: MCAP, profile {info['profile']!r}, library {info['library']!r}"]
+    chans = info["channels"]
+    wt = max([len("topic"), *(len(c["topic"]) for c in chans)])
+    ws = max([len("schema"), *(len(str(c["schema"])) for c in chans)])
+    lines.append(f"channels ({len(chans)}):")
+    lines.append(f"  {'topic':<{wt}}  {'schema':<{ws}}  {'encoding':<8}  messages")
+    for c in chans:
+        lines.append(f"  {c['topic']:<{wt}}  {c['schema'] or '-':<{ws}}  {c['message_encoding']:<8}  "
+                     f"{c['message_count']:>8}")
+    chunks = info.get("chunk_count")
+    lines.append(f"messages: {info['message_count']}" + (f" in {chunks} chunks" if chunks is not None else ""))
+    tr = info["time_range"]
+    if tr["start_ns"] is None:
+        lines.append("time range: (no messages)")
+    else:
+        lines.append(f"time range: {tr['start_s']:.9g} s .. {tr['end_s']:.9g} s "
+                     f"({tr['start_ns']} .. {tr['end_ns']} ns, log time)")
+    lines.append(f"attachments ({len(info['attachments'])}):")
+    for a in info["attachments"]:
+        lines.append(f"  {a['name']}  {a['media_type']}  {a['size']} bytes")
+    lines.append(f"metadata ({len(info['metadata'])}):")
+    for name, md in info["metadata"].items():
+        lines.append(f"  {name}:")
+        wk = max([0, *(len(k) for k in md)])
+        for k, v in md.items():
+            lines.append(f"    {k:<{wk}}  {v}")
+    return "\n".join(lines) + "\n"
+
+
 def mcap_attachment(path: Path, name: str) -> bytes:
     """The data of the attachment called ``name``."""
     with _Reader(path) as reader:
@@ -847,4 +1017,5 @@ def iter_mcap_json(path: Path, topics: Iterable[str] | None = None) -> Iterable[
 
 
 __all__ = ["McapLogError", "write_mcap", "write_mcap_from_folder", "read_mcap_columns", "inspect_mcap",
-           "mcap_scenario_text", "mcap_attachment", "iter_mcap_json", "SAMPLE_TOPICS"]
+           "mcap_scenario_text", "mcap_attachment", "mcap_eatrun_metadata", "iter_mcap_json", "is_mcap_file",
+           "export_run", "EXPORT_FORMATS", "format_inspection", "SAMPLE_TOPICS"]

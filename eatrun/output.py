@@ -8,6 +8,7 @@ from __future__ import annotations
 import datetime as _dt
 import hashlib
 import json
+import math
 import os
 import platform
 import shutil
@@ -18,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import orjson
 
 from . import __version__
 from .errors import OutputError
@@ -48,20 +50,84 @@ def write_json(path: Path, obj: Any) -> None:
 
 
 def format_float(x: float) -> str:
-    """Shortest text that reads back to the same double (``repr``)."""
-    return repr(float(x))
+    """Shortest text that reads back to the same double (what :func:`float_texts` writes).
+
+    Parameters
+    ----------
+    x
+        The value; NaN and infinities give ``nan``, ``inf`` and ``-inf`` (as in the CSV).
+    """
+    x = float(x)
+    return orjson.dumps(x).decode() if math.isfinite(x) else repr(x)
+
+
+def float_texts(values: np.ndarray) -> bytes:
+    """The shortest round-trip decimal text of every value of a float array, as one JSON array.
+
+    Parameters
+    ----------
+    values
+        Any float array; it is converted to C-contiguous float64.
+
+    Returns
+    -------
+    bytes
+        ``orjson``'s serialisation (``[[1.5,0.001],[...]]`` for a 2-D array): every finite value
+        as the shortest decimal text that reads back to the same double (Ryu), NaN and
+        infinities as ``null``. This is the one float formatter of the CSV and the MCAP log,
+        so the two files hold the same text for the same value.
+    """
+    a = np.ascontiguousarray(values, dtype=np.float64)
+    return orjson.dumps(a, option=orjson.OPT_SERIALIZE_NUMPY)
+
+
+def csv_bytes(cols: dict[str, np.ndarray]) -> bytes:
+    """The text of ``timeseries.csv``: a header line, then one line per sample.
+
+    Parameters
+    ----------
+    cols
+        Equal-length float columns, in file order.
+
+    Returns
+    -------
+    bytes
+        UTF-8 text with ``\n`` line ends; finite values in the shortest round-trip text,
+        non-finite ones as ``nan``, ``inf`` and ``-inf`` (which :func:`read_csv` reads back).
+    """
+    names = list(cols)
+    head = (",".join(names) + "\n").encode()
+    if not names:
+        return head
+    table = np.column_stack([np.asarray(cols[n], dtype=np.float64) for n in names])
+    if table.shape[0] == 0:
+        return head
+    # [[a,b],[c,d]] -> a,b\nc,d: the values contain no brackets or commas
+    body = float_texts(table)[2:-2].replace(b"],[", b"\n") + b"\n"
+    bad = ~np.isfinite(table)
+    if not bad.any():
+        return head + body
+    lines = body.split(b"\n")
+    for i in np.flatnonzero(bad.any(axis=1)).tolist():
+        cells = lines[i].split(b",")
+        for j in np.flatnonzero(bad[i]).tolist():
+            cells[j] = repr(float(table[i, j])).encode()
+        lines[i] = b",".join(cells)
+    return head + b"\n".join(lines)
 
 
 def write_csv(path: Path, cols: dict[str, np.ndarray]) -> None:
-    names = list(cols)
-    data = [cols[n].tolist() for n in names]
+    """Write ``timeseries.csv`` (atomically) from equal-length float columns.
 
-    def write(f: Any) -> None:
-        f.write(",".join(names) + "\n")
-        for row in zip(*data):
-            f.write(",".join(map(repr, row)) + "\n")
-
-    atomic_write(path, write)
+    Parameters
+    ----------
+    path
+        The file to write; a temporary sibling is renamed onto it when complete.
+    cols
+        The columns, in file order (:func:`eatrun.timeseries.columns`).
+    """
+    data = csv_bytes(cols)
+    atomic_write(path, lambda f: f.write(data), mode="wb")
 
 
 def read_csv(path: Path) -> dict[str, np.ndarray]:
