@@ -78,12 +78,14 @@ def compare(loaded: LoadedScenario, methods: list[str], out: Path | None = None,
         else:
             with ProcessPoolExecutor(max_workers=n_jobs) as pool:
                 futures = [pool.submit(_run_one, *t) for t in tasks]
+                if figures:
+                    from . import plots  # noqa: F401  (import matplotlib while the runs go)
                 for i, fut in enumerate(as_completed(futures), 1):
                     f, m, dt = fut.result()
                     _progress(progress, i, len(tasks), Path(f).name, m, dt)
                     metrics[Path(f).name] = m
         metrics = {m: metrics[m] for m in methods}
-        write_report(folder.tmp, formats=formats, figures=figures)
+        write_report(folder.tmp, formats=formats, figures=figures, jobs=n_jobs)
         final = folder.commit()
     return CompareOutcome(final, metrics)
 

@@ -36,6 +36,7 @@ import matplotlib
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
+from matplotlib.layout_engine import PlaceHolderLayoutEngine
 
 from .output import atomic_write
 from .rundata import RunData, load_run_data, load_runs
@@ -448,7 +449,17 @@ def fig_unicycle_comparison(runs: Mapping[str, RunData]) -> Figure:
     return fig
 
 
-def figures_for(runs: Mapping[str, RunData]) -> dict[str, Figure]:
+FIGURES: dict[str, Callable[[Mapping[str, RunData]], Figure]] = {
+    "pvtol_comparison": fig_pvtol_comparison,
+    "inputs": fig_inputs,
+    "xy_sigma": fig_xy_sigma,
+    "integrator_comparison": fig_integrator_comparison,
+    "unicycle_comparison": fig_unicycle_comparison,
+}
+"""Every figure by name (the file stem under ``figures/``)."""
+
+
+def figure_names(runs: Mapping[str, RunData]) -> list[str]:
     """The figure set for the runs' plant: pvtol -> pvtol_comparison, inputs (and xy_sigma on a
     circle path); integrator -> integrator_comparison; unicycle -> unicycle_comparison, inputs.
     Mixed or unknown plants are an error."""
@@ -458,15 +469,20 @@ def figures_for(runs: Mapping[str, RunData]) -> dict[str, Figure]:
         raise ValueError(f"runs of different plant types cannot share a figure: {sorted(map(str, plants))}")
     plant = plants.pop()
     if plant == "pvtol":
-        figs = {"pvtol_comparison": fig_pvtol_comparison(runs), "inputs": fig_inputs(runs)}
+        names = ["pvtol_comparison", "inputs"]
         if any(run.path_type == "circle" for run in runs.values()):
-            figs["xy_sigma"] = fig_xy_sigma(runs)
-        return figs
+            names.append("xy_sigma")
+        return names
     if plant == "integrator":
-        return {"integrator_comparison": fig_integrator_comparison(runs)}
+        return ["integrator_comparison"]
     if plant == "unicycle":
-        return {"unicycle_comparison": fig_unicycle_comparison(runs), "inputs": fig_inputs(runs)}
+        return ["unicycle_comparison", "inputs"]
     raise ValueError(f"no figures defined for plant type {plant!r}")
+
+
+def figures_for(runs: Mapping[str, RunData]) -> dict[str, Figure]:
+    """Every figure of :func:`figure_names`, built."""
+    return {name: FIGURES[name](runs) for name in figure_names(runs)}
 
 
 # --------------------------------------------------------------------------- saving
@@ -480,11 +496,17 @@ def save_figure(fig: Figure, out_base: Path, formats: Sequence[str] = ("png", "s
     """Write ``out_base.<fmt>`` for each format (PNG at 150 dpi; SVG/PDF vector), atomically.
 
     The files carry no date or software stamp and SVG ids use a fixed hash salt, so saving the
-    same figure twice gives identical bytes.
+    same figure twice gives identical bytes. The figure's layout is computed once and frozen.
     """
     out_base = Path(out_base)
     out_base.parent.mkdir(parents=True, exist_ok=True)
     paths = []
+    engine = fig.get_layout_engine()
+    if engine is not None and not isinstance(engine, PlaceHolderLayoutEngine):
+        # Lay the figure out once and freeze it: every format then shares one layout (about
+        # 0.4 s less per extra format) and saving the figure again gives the same bytes.
+        engine.execute(fig)
+        fig.set_layout_engine("none")
     for fmt in formats:
         fmt = fmt.lower().lstrip(".")
         if fmt not in _METADATA:

@@ -110,8 +110,23 @@ def modelling_choices(scenario: dict[str, Any]) -> list[str]:
     ]
 
 
-def write_report(folder: Path, formats: tuple[str, ...] = ("png", "svg"), figures: bool = True) -> dict[str, Any]:
-    """Write comparison.csv/.md, figures/ and report.md into ``folder``; returns the metrics."""
+def _render_figure(name: str, folder: str, formats: tuple[str, ...]) -> list[str]:
+    """Build and save one figure of the runs in ``folder`` (a process-pool task)."""
+    from .plots import FIGURES, save_figure
+
+    folder_p = Path(folder)
+    data = {m: load_run_data(p) for m, p in find_runs(folder_p).items()}
+    return [str(p.relative_to(folder_p)) for p in save_figure(FIGURES[name](data), folder_p / "figures" / name,
+                                                                formats)]
+
+
+def write_report(folder: Path, formats: tuple[str, ...] = ("png", "svg"), figures: bool = True,
+                 jobs: int = 1) -> dict[str, Any]:
+    """Write comparison.csv/.md, figures/ and report.md into ``folder``; returns the metrics.
+
+    With ``jobs > 1`` the figures are drawn in that many processes (matplotlib is
+    single-threaded; a 2x3 comparison figure costs 1-2 s per format here).
+    """
     folder = Path(folder)
     runs = find_runs(folder)
     data = {m: load_run_data(p) for m, p in runs.items()}
@@ -121,12 +136,21 @@ def write_report(folder: Path, formats: tuple[str, ...] = ("png", "svg"), figure
     write_text(folder / "comparison.md", table)
     fig_files: list[str] = []
     if figures:
-        from .plots import figures_for, save_figure
+        from .plots import FIGURES, figure_names, save_figure
 
         (folder / "figures").mkdir(exist_ok=True)
-        for name, fig in figures_for(data).items():
-            for p in save_figure(fig, folder / "figures" / name, formats):
-                fig_files.append(str(p.relative_to(folder)))
+        names = figure_names(data)
+        if jobs > 1 and len(names) > 1:
+            from concurrent.futures import ProcessPoolExecutor
+
+            with ProcessPoolExecutor(max_workers=min(jobs, len(names))) as pool:
+                for files in pool.map(_render_figure, names, [str(folder)] * len(names),
+                                      [formats] * len(names)):
+                    fig_files += files
+        else:
+            for name in names:
+                for p in save_figure(FIGURES[name](data), folder / "figures" / name, formats):
+                    fig_files.append(str(p.relative_to(folder)))
     scen = next(iter(data.values())).scenario
     lines = [f"# {scen['name']}", "", scen.get("description", ""), "",
              f"Plant `{scen['plant']['type']}`, controller `{scen['controller']['type']}`, "
