@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -16,6 +17,15 @@ from .tracking import METHODS
 from .xp import SCALAR
 
 
+_RATE_KEYS = {"k_sigma": "k_sigma", "a_rt": "a_rt", "k_pf": "k_pf", "window": "pf_window", "metric": "pf_metric"}
+"""Rate-law field -> ``tracking`` key."""
+
+
+def _rate_parameters(cls: type, s: Scenario) -> dict[str, object]:
+    names = {f.name for f in dataclasses.fields(cls)}
+    return {f: getattr(s.tracking, key) for f, key in _RATE_KEYS.items() if f in names}
+
+
 def build_loop(s: Scenario) -> ClosedLoop:
     """The closed loop the scenario describes."""
     spec = PLANTS.get(s.plant.type)
@@ -27,7 +37,7 @@ def build_loop(s: Scenario) -> ClosedLoop:
         if method == "sdeat":
             e_rt_gain = s.tracking.a_rt
     else:
-        rate = METHODS.get(method)(k_sigma=s.tracking.k_sigma, a_rt=s.tracking.a_rt)
+        rate = METHODS.get(method)(**_rate_parameters(METHODS.get(method), s))
     controller_cls = spec.controllers[s.controller.type]
     controller = controller_cls(s.controller, s.plant, e_rt_gain=e_rt_gain)
     path = PATHS.get(s.path.type)(s.path)
@@ -42,6 +52,9 @@ def initial_state(s: Scenario, loop: ClosedLoop) -> np.ndarray:
     ref = loop.path.flat(r0, loop.plant.path_order, SCALAR)
     err = s.initial.error.model_dump()  # x, y (m), theta (rad); the plant uses the keys it accepts
     q0 = loop.plant.initial_state(ref, err, s.initial.mode)
+    initial_r = getattr(loop.rate, "initial_r", None)
+    if initial_r is not None:  # PF: r(0) is the projection of the initial state, near r0
+        r0 = initial_r(loop, q0, r0, 0.0)
     return np.array([*q0, r0], dtype=float)
 
 

@@ -249,16 +249,24 @@ def claim_c10(runs: dict[str, Any], variant: str) -> Verdict:
 
 C11_TEXT = ("Fig. 8, equidistant path: EAT has no tracking problem; NDEAT converges slightly better than SDEAT, "
             "SDEAT better than TT; the projection-based path follower is undefined there.")
-C11_RULE = ("NDEAT and SDEAT converge (convergence_time not null); IAE NDEAT < SDEAT < TT. The PF part needs the "
-            "path-following baseline (not built yet) and is not evaluated.")
+C11_RULE = ("NDEAT and SDEAT converge (convergence_time not null); IAE NDEAT < SDEAT < TT; the PF run "
+            "(tracking.method=pf, r minimising the controller's V) ends with status projection_undefined.")
 
 
 def claim_c11(runs: dict[str, Any], variant: str) -> Verdict:
-    iae = {m: r.metrics["iae"] for m, r in runs.items()}
-    conv = {m: r.metrics["convergence_time"] for m, r in runs.items()}
+    eat = {m: r for m, r in runs.items() if m != "pf"}
+    iae = {m: r.metrics["iae"] for m, r in eat.items()}
+    conv = {m: r.metrics["convergence_time"] for m, r in eat.items()}
     ev = ["IAE " + ", ".join(f"{m} {v:.4f}" for m, v in iae.items()) + " m s",
           "convergence_time " + ", ".join(f"{m} {v}" for m, v in conv.items()) + " s"]
     flags = [conv["ndeat"] is not None, conv["sdeat"] is not None, iae["ndeat"] < iae["sdeat"] < iae["tt"]]
+    pf = runs.get("pf")
+    if pf is None:
+        ev.append("PF: not run")
+        flags.append(False)
+    else:
+        ev.append(f"PF: status {pf.metrics['status']} at t = {pf.metrics.get('t_event')} s ({pf.metrics['message']})")
+        flags.append(pf.metrics["status"] == "projection_undefined")
     return Verdict("C11", C11_TEXT, C11_RULE, variant, _ok(flags), ev)
 
 

@@ -65,24 +65,27 @@ def _fmt(v: Any) -> str:
 
 def comparison_markdown(metrics: dict[str, dict[str, Any]]) -> str:
     header, rows = table_rows(metrics)
+    # Only completed runs compete for "best": a run that stopped early has short integrals.
+    done = [r for r in rows if r[header.index("status")] == "completed"] if "status" in header else rows
     best: dict[int, Any] = {}
     for j, name in enumerate(header):
         key = "abs_final_r_minus_t" if name == "final_r_minus_t" else name
         direction = BETTER.get(key) or ("min" if name.startswith("peak_") else None)
-        vals = [(abs(r[j]) if key.startswith("abs_") else r[j]) for r in rows if isinstance(r[j], (int, float))
+        vals = [(abs(r[j]) if key.startswith("abs_") else r[j]) for r in done if isinstance(r[j], (int, float))
                 and not isinstance(r[j], bool) and math.isfinite(r[j])]
         if direction and len(vals) > 1:
             best[j] = min(vals) if direction == "min" else max(vals)
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for r in rows:
         cells = []
+        competes = any(r is d for d in done)
         for j, v in enumerate(r):
             key_v = abs(v) if (header[j] == "final_r_minus_t" and isinstance(v, float)) else v
-            cells.append(f"**{_fmt(v)}**" if j in best and key_v == best[j] else _fmt(v))
+            cells.append(f"**{_fmt(v)}**" if competes and j in best and key_v == best[j] else _fmt(v))
         lines.append("| " + " | ".join(cells) + " |")
     lines.append("")
-    lines.append("Bold: best value in the column (smallest error, time, saturation, |r - t| or peak input; "
-                 "highest min_y). Times in s, errors in m, IAE in m s, ISE in m^2 s.")
+    lines.append("Bold: best value in the column among the completed runs (smallest error, time, saturation, "
+                 "|r - t| or peak input; highest min_y). Times in s, errors in m, IAE in m s, ISE in m^2 s.")
     return "\n".join(lines) + "\n"
 
 

@@ -53,7 +53,7 @@ def experiments() -> list[Experiment]:
                       (f"perturbations.delta={d}",), figures=False) for d in DELTAS]
     ex += [Experiment(f"table1_{c}_{m}", "table1", f"pvtol_{c}.yaml", ("tt", "ndeat", "sdeat"), (f"initial.mode={m}",))
            for m in MODES for c in CASES]
-    ex += [Experiment("test2_equidistant", "test2", "pvtol_equidistant.yaml", ("tt", "ndeat", "sdeat"))]
+    ex += [Experiment("test2_equidistant", "test2", "pvtol_equidistant.yaml", ("tt", "ndeat", "sdeat", "pf"))]
     ex += [Experiment(f"unicycle_{c}", "unicycle", f"unicycle_{c}.yaml", ("tt", "ndeat", "sdeat"))
            for c in UNICYCLE_CASES]
     return ex

@@ -46,6 +46,12 @@ class TrackingConfig(Strict):
     method: str = Field("tt", description="one of the tracking-method registry names")
     k_sigma: float = Field(0.001, gt=0, description="K_sigma (paper: 0.001 for the PVTOL)")
     a_rt: float = Field(400.0, gt=0, description="A_rt of SDEAT (paper: 400 m^2/s^2 for the PVTOL)")
+    k_pf: float = Field(20.0, gt=0, description="PF: rate k_pf (1/s) at which r is pulled back onto the "
+                                                 "minimiser (dD/dr decays as exp(-k_pf t))")
+    pf_window: float = Field(1.0, gt=0, description="PF: half-width of the local search around r, units of r "
+                                                    "(s of reference)")
+    pf_metric: Literal["lyapunov", "distance"] = Field(
+        "lyapunov", description="PF: r minimises the controller's V (lyapunov) or the position distance")
     form: Literal["lyapunov", "section1"] = Field(
         "lyapunov", description="lyapunov: the general rate laws; section1: the paper's Section 1 "
                                 "forms (integrator only)")

@@ -72,7 +72,7 @@ class SimulationResult:
     t : (n,) sample times, s.
     y : (n_y, n) augmented state (plant state then r) at the samples.
     signals : every loop signal at the samples (see :class:`eatrun.system.LoopSignals`).
-    status : ``completed``, ``diverged`` or ``solver_failed``.
+    status : ``completed``, ``diverged``, ``solver_failed`` or ``projection_undefined`` (PF).
     message : plain-words account of how the run ended.
     t_event : time of the failure (s), or None when completed.
     """
@@ -95,17 +95,34 @@ class SimulationResult:
         return self.status == "completed"
 
 
-def _check(loop: ClosedLoop, y: np.ndarray, bound: float) -> str | None:
-    """Why the state ``y`` (plant state, then r) is unacceptable, or None."""
+def _check(loop: ClosedLoop, y: np.ndarray, bound: float, t: float) -> tuple[str, str] | None:
+    """(status, why) when the state ``y`` (plant state, then r) at time t is unacceptable, or None.
+
+    ``diverged``: non-finite, beyond the bound, or the controller singular there; a rate law's
+    own ``check`` (the PF projection) names its status (``projection_undefined``).
+    """
     if not np.all(np.isfinite(y)):
-        return "non-finite state"
+        return "diverged", "non-finite state"
     big = np.abs(y) > bound
     if np.any(big):
         i = int(np.argmax(big))
         name = loop.plant.state_names[i] if i < loop.n_states else "r"
-        return f"state {name} = {y[i]:.3g} beyond the divergence bound {bound:g}"
+        return "diverged", f"state {name} = {y[i]:.3g} beyond the divergence bound {bound:g}"
     ref = loop.path.flat(float(y[loop.n_states]), loop.plant.path_order, SCALAR)
-    return loop.controller.singular_reason(tuple(y[: loop.n_states].tolist()), ref)
+    why = loop.controller.singular_reason(tuple(y[: loop.n_states].tolist()), ref)
+    if why is not None:
+        return "diverged", why
+    rate_check = getattr(loop.rate, "check", None)
+    if rate_check is not None:
+        why = rate_check(loop, t, y)
+        if why is not None:
+            return getattr(loop.rate, "failure_status", "diverged"), why
+    return None
+
+
+RATE_CHECK_STRIDE = 10
+"""A rate law's ``check`` (a scan along the path) runs on every 10th output sample of the odeint
+engine; from the first failing one, the stepped engine (which checks every step) takes over."""
 
 
 def _bad_samples(loop: ClosedLoop, t: np.ndarray, Y: np.ndarray, bound: float) -> tuple[np.ndarray, LoopSignals | None]:
@@ -116,7 +133,16 @@ def _bad_samples(loop: ClosedLoop, t: np.ndarray, Y: np.ndarray, bound: float) -
         if bad.any():
             return bad, None
         sig = loop.signals(t, Y)
-        bad = np.broadcast_to(np.asarray(sig.singular, dtype=bool), bad.shape)
+        bad = np.array(np.broadcast_to(np.asarray(sig.singular, dtype=bool), bad.shape))
+        sing = bad | ~np.isfinite(np.broadcast_to(np.asarray(sig.sigma, dtype=float), bad.shape))
+    rate_check = getattr(loop.rate, "check", None)
+    if rate_check is not None:
+        last = int(np.argmax(sing)) if sing.any() else len(t)
+        for k in range(0, last, RATE_CHECK_STRIDE):
+            if rate_check(loop, float(t[k]), Y[:, k]) is not None:
+                bad[max(k - RATE_CHECK_STRIDE + 1, 0):k + 1] = True
+                break
+    bad |= sing
     return bad, (None if bad.any() else sig)
 
 
@@ -125,7 +151,7 @@ def _refine(loop: ClosedLoop, sol: Any, t0: float, t1: float, bound: float) -> f
     lo, hi = t0, t1
     for _ in range(40):
         mid = 0.5 * (lo + hi)
-        if _check(loop, sol(mid), bound) is None:
+        if _check(loop, sol(mid), bound, mid) is None:
             lo = mid
         else:
             hi = mid
@@ -255,9 +281,9 @@ def _run_stepped(loop: ClosedLoop, y0: np.ndarray, t_out: np.ndarray, settings: 
     Y[:, 0] = y0
     k = 1
     status, message, t_event = "completed", f"integrated to t = {t_end:g} s", None
-    why = _check(loop, np.asarray(y0, float), settings.divergence_bound)
-    if why is not None:
-        return t_out[:1], Y[:, :1], "diverged", f"initial state rejected: {why}", t0, 0, 0
+    fail = _check(loop, np.asarray(y0, float), settings.divergence_bound, t0)
+    if fail is not None:
+        return t_out[:1], Y[:, :1], fail[0], f"initial state rejected: {fail[1]}", t0, 0, 0
     if n_out == 1:
         return t_out, Y, status, message, None, 0, 0
     solver_cls = SOLVERS[settings.method]
@@ -265,26 +291,30 @@ def _run_stepped(loop: ClosedLoop, y0: np.ndarray, t_out: np.ndarray, settings: 
         solver = solver_cls(loop.rhs, t0, np.asarray(y0, dtype=float), t_end, rtol=settings.rtol,
                             atol=settings.atol, max_step=settings.max_step)
     except (ArithmeticError, ValueError) as exc:
-        return t_out[:1], Y[:, :1], "diverged", f"right-hand side failed: {exc}", t0, 0, 0
+        message = f"stopped at t = {t0:.6g} s: {exc}" if hasattr(exc, "status") else f"right-hand side failed: {exc}"
+        return t_out[:1], Y[:, :1], getattr(exc, "status", "diverged"), message, t0, 0, 0
     n_steps = 0
     while status == "completed" and solver.status == "running":
         t_prev = solver.t
         try:
             msg = solver.step()
         except (ArithmeticError, ValueError) as exc:
-            status, message, t_event = "diverged", f"right-hand side failed: {exc}", t_prev
+            status, t_event = getattr(exc, "status", "diverged"), t_prev
+            message = (f"stopped at t = {t_prev:.6g} s: {exc}" if hasattr(exc, "status")
+                       else f"right-hand side failed: {exc}")
             break
         n_steps += 1
         if solver.status == "failed":
             status, message, t_event = "solver_failed", f"solver {settings.method}: {msg}", solver.t
             break
         sol = solver.dense_output()
-        why = _check(loop, solver.y, settings.divergence_bound)
+        fail = _check(loop, solver.y, settings.divergence_bound, solver.t)
         t_stop = solver.t
-        if why is not None:
+        if fail is not None:
             t_stop = _refine(loop, sol, t_prev, solver.t, settings.divergence_bound)
-            status, t_event = "diverged", t_stop
-            message = f"diverged at t = {t_stop:.6g} s: {why}"
+            status, t_event = fail[0], t_stop
+            word = "diverged" if fail[0] == "diverged" else "stopped"
+            message = f"{word} at t = {t_stop:.6g} s: {fail[1]}"
         j = k
         while j < n_out and t_out[j] <= t_stop + 1e-12 * max(1.0, abs(t_stop)):
             j += 1

@@ -47,8 +47,12 @@ class ClosedLoop:
     n_states: int = field(init=False, repr=False, compare=False)
     """Number of plant states (the augmented state adds r)."""
 
+    uses_loop: bool = field(init=False, repr=False, compare=False)
+    """The rate law needs the loop (q', other (q, r)): see :mod:`eatrun.tracking`."""
+
     def __post_init__(self) -> None:
         object.__setattr__(self, "n_states", len(self.plant.state_names))
+        object.__setattr__(self, "uses_loop", bool(getattr(self.rate, "uses_loop", False)))
 
     def _core(self, t: Any, y: Any, xp: Any) -> tuple[Any, ...]:
         """The loop's signals at (t, y) as a plain tuple (no object construction: the solver's
@@ -58,7 +62,6 @@ class ClosedLoop:
         r = y[n]
         ref = self.path.flat(r, self.plant.path_order, xp)
         out = self.controller.evaluate(q, r, t, ref, xp)
-        sigma = self.rate.sigma(out, r, t, ref, xp)
         a = self.plant.actuators(q, out.u)
         for w in self.pre:
             a = w.apply(a, q, xp)
@@ -66,6 +69,10 @@ class ClosedLoop:
         for w in self.sat:
             a = w.apply(a, q, xp)
         dq = self.plant.rhs(q, a, xp)
+        if self.uses_loop:  # a projection (PF) needs q' and evaluations at other (q, r)
+            sigma = self.rate.sigma_loop(self, q, r, t, ref, out, dq, xp)
+        else:
+            sigma = self.rate.sigma(out, r, t, ref, xp)
         return q, r, ref, out, sigma, a_pre, a, dq
 
     def evaluate(self, t: Any, y: Any, xp: Any) -> LoopSignals:
@@ -84,6 +91,14 @@ class ClosedLoop:
         control, rate, actuators = self.controller.evaluate, self.rate.sigma, self.plant.actuators
         wrappers = tuple(w.apply for w in (*self.pre, *self.sat))
         plant_rhs, n, xp = self.plant.rhs, self.n_states, SCALAR
+        if self.uses_loop:
+            core = self._core
+
+            def rhs_loop(t: float, y: list[float]) -> list[float]:
+                c = core(t, y, xp)
+                return [*c[7], c[4]]
+
+            return rhs_loop
 
         def rhs(t: float, y: list[float]) -> list[float]:
             q = y[:n]

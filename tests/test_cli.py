@@ -22,7 +22,7 @@ BAD = [
     ("bad_plant", "name: x\nplant: {type: pvtl}\n",
      "{f}:2:15: plant.type: unknown plant type 'pvtl' (did you mean 'pvtol'?); allowed: one of: integrator, pvtol"),
     ("misspelt", HEAD + "tracking:\n  methd: ndeat\n",
-     "{f}:4:10: tracking.methd: unknown key (did you mean 'method'?); allowed: keys here: method, k_sigma, a_rt, form"),
+     "{f}:4:10: tracking.methd: unknown key (did you mean 'method'?); allowed: keys here: method, k_sigma, a_rt, k_pf, pf_window, pf_metric, form"),
     ("bad_method", HEAD + "tracking:\n  method: nedat\n",
      "{f}:4:11: tracking.method: unknown tracking method 'nedat' (did you mean 'ndeat'?); allowed: one of: tt, ndeat, sdeat"),
     ("bad_path", HEAD + "path: {type: sinus}\n",
