@@ -9,7 +9,7 @@ import numpy as np
 
 from .models import PLANTS
 from .paths import PATHS
-from .perturbations import build_wrappers
+from .perturbations import build_dynamic, build_wrappers
 from .scenario import Scenario
 from .simulate import SimulationResult, SolverSettings, simulate
 from .system import ClosedLoop
@@ -29,7 +29,9 @@ def _rate_parameters(cls: type, s: Scenario) -> dict[str, object]:
 def build_loop(s: Scenario) -> ClosedLoop:
     """The closed loop the scenario describes."""
     spec = PLANTS.get(s.plant.type)
-    plant = spec.plant(s.plant)
+    mismatch = s.perturbations.parameter_mismatch
+    true_config = s.plant.model_copy(update={k: getattr(s.plant, k) * (1.0 + v) for k, v in mismatch.items()})
+    plant = spec.plant(true_config)  # the controller keeps the nominal s.plant
     method = s.tracking.method
     e_rt_gain = None
     if s.tracking.form == "section1" and method in spec.section1_methods:
@@ -43,11 +45,11 @@ def build_loop(s: Scenario) -> ClosedLoop:
     path = PATHS.get(s.path.type)(s.path)
     sat = s.perturbations.saturation
     pre, clip = build_wrappers(plant, s.perturbations.delta, dict(sat.limits), sat.enabled, sat.anti_windup)
-    return ClosedLoop(plant, controller, path, rate, tuple(pre), tuple(clip))
+    return ClosedLoop(plant, controller, path, rate, tuple(pre), tuple(clip), **build_dynamic(s, plant))
 
 
 def initial_state(s: Scenario, loop: ClosedLoop) -> np.ndarray:
-    """(q0, r0) for the scenario's ``initial`` section."""
+    """(q0, w0, r0) for the scenario's ``initial`` section (w0: perturbation states)."""
     r0 = s.initial.r0
     ref = loop.path.flat(r0, loop.plant.path_order, SCALAR)
     err = s.initial.error.model_dump()  # x, y (m), theta (rad); the plant uses the keys it accepts
@@ -55,7 +57,11 @@ def initial_state(s: Scenario, loop: ClosedLoop) -> np.ndarray:
     initial_r = getattr(loop.rate, "initial_r", None)
     if initial_r is not None:  # PF: r(0) is the projection of the initial state, near r0
         r0 = initial_r(loop, q0, r0, 0.0)
-    return np.array([*q0, r0], dtype=float)
+    w0: list[float] = []
+    if loop.lag is not None:  # each lag starts in equilibrium with its input at t = 0
+        a0 = loop._front(0.0, tuple(q0), r0, SCALAR)[3]
+        w0 = [float(a0[i]) for i in loop.lag.index]
+    return np.array([*q0, *w0, r0], dtype=float)
 
 
 def solver_settings(s: Scenario) -> SolverSettings:

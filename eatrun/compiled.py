@@ -88,6 +88,8 @@ def kernel_spec(loop: Any, divergence_bound: float) -> KernelSpec | None:
     from .perturbations import InputScale, Saturation
     from .tracking import NDEAT, SDEAT, TT
 
+    if not getattr(loop, "plain", True):  # actuator lag, delay, sensor noise or wind
+        return None
     I = np.zeros(N_I, dtype=np.int64)
     F = np.zeros(N_F, dtype=np.float64)
     plant, ctrl, path, rate = loop.plant, loop.controller, loop.path, loop.rate

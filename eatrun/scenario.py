@@ -87,11 +87,75 @@ class SaturationConfig(Strict):
         return v
 
 
+class WindConfig(Strict):
+    force: tuple[float, float] = Field((0.0, 0.0), description="constant force (F_x, F_y) on the PVTOL, N")
+    gust_amplitude: tuple[float, float] = Field((0.0, 0.0), description="sinusoidal gust amplitude (x, y), N")
+    gust_period: float = Field(2.0, gt=0, description="gust period, s")
+    random_std: tuple[float, float] = Field((0.0, 0.0), description="std of the random force (x, y), N: "
+                                                                     "filtered white noise, seeded by `seed`")
+    correlation_time: float = Field(0.5, gt=0, description="correlation time of the random force, s")
+    sample_time: float = Field(0.01, gt=0, description="grid of the random force (linear in between), s")
+
+    @field_validator("random_std")
+    @classmethod
+    def _nonnegative(cls, v: tuple[float, float]) -> tuple[float, float]:
+        if min(v) < 0:
+            raise ValueError("a standard deviation must be >= 0")
+        return v
+
+
+class SensorNoiseConfig(Strict):
+    std: dict[str, float] = Field(default_factory=dict, description="state name -> std of its measurement "
+                                                                    "noise (state units), seeded by `seed`")
+    sample_time: float = Field(0.001, gt=0, description="noise sample spacing (linear in between), s")
+
+    @field_validator("std")
+    @classmethod
+    def _nonnegative(cls, v: dict[str, float]) -> dict[str, float]:
+        for name, std in v.items():
+            if std < 0:
+                raise ValueError(f"std of '{name}' must be >= 0")
+        return v
+
+
+def _positive_map(v: dict[str, float], what: str) -> dict[str, float]:
+    for name, x in v.items():
+        if not x > 0:
+            raise ValueError(f"{what} of '{name}' must be > 0 s")
+    return v
+
+
 class PerturbationsConfig(Strict):
     delta: float | dict[str, float] = Field(
         0.0, description="input scale: applied = (1 + delta) demanded; a number for every input, "
                          "or a mapping per actuator signal")
     saturation: SaturationConfig = SaturationConfig()
+    actuator_lag: dict[str, float] = Field(default_factory=dict, description="actuator signal -> time constant "
+                                           "of a first-order lag, s")
+    delay: dict[str, float] = Field(default_factory=dict, description="actuator signal -> transport delay, s")
+    parameter_mismatch: dict[str, float] = Field(
+        default_factory=dict, description="plant parameter -> relative error of the controller's model: the "
+                                          "true plant has (1 + value) x the nominal value")
+    wind: WindConfig | None = Field(None, description="force on the PVTOL: constant + gust + random")
+    sensor_noise: SensorNoiseConfig | None = Field(None, description="Gaussian noise on the measured state")
+
+    @field_validator("actuator_lag")
+    @classmethod
+    def _lag_positive(cls, v: dict[str, float]) -> dict[str, float]:
+        return _positive_map(v, "time constant")
+
+    @field_validator("delay")
+    @classmethod
+    def _delay_positive(cls, v: dict[str, float]) -> dict[str, float]:
+        return _positive_map(v, "delay")
+
+    @field_validator("parameter_mismatch")
+    @classmethod
+    def _mismatch_above_minus_one(cls, v: dict[str, float]) -> dict[str, float]:
+        for name, x in v.items():
+            if not x > -1.0:
+                raise ValueError(f"mismatch of '{name}' must be > -1 (a positive true value)")
+        return v
 
     @field_validator("delta")
     @classmethod
@@ -249,6 +313,8 @@ def resolve(data: Any, locs: Locations) -> Scenario:
     except ValidationError as exc:
         raise _pydantic_error(exc, merged, locs) from None
     _cross_checks(scenario, locs)
+    from .perturbations import check_perturbations  # names in lag, delay, mismatch, noise, wind
+    check_perturbations(scenario, locs, PLANTS.get(scenario.plant.type).plant(scenario.plant))
     from .feasibility import refuse_infeasible_path  # PVTOL input limits vs the path (paths with a duration)
     refuse_infeasible_path(scenario, locs)
     return scenario

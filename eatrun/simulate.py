@@ -8,7 +8,9 @@ Two engines, one contract:
   samples are LSODA's own interpolant at the grid ``k * output_dt``. Every sample is then
   checked; from the first sample that fails a check (or where the right-hand-side guard fired,
   or LSODA stopped), the run is continued by the stepped engine below, which finds the time.
-- Every other name (``RK45``, ``DOP853``, ``Radau``, ``BDF``, ``RK23``, and ``LSODA_stepped``)
+- Every other name (``RK45``, ``DOP853``, ``Radau``, ``BDF``, ``RK23``, and ``LSODA_stepped``),
+  and every loop with a transport delay (whose right-hand side reads the accepted past:
+  the step is then at most the shortest delay),
   steps a scipy ``OdeSolver`` explicitly so every step can be checked: a non-finite state, a
   state beyond ``simulation.divergence_bound`` or a singular linearising map ends the run with
   status ``diverged`` and the time it happened (refined inside the step by bisection on the
@@ -19,6 +21,7 @@ Nothing is logged inside the right-hand side.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 import time
@@ -106,9 +109,10 @@ def _check(loop: ClosedLoop, y: np.ndarray, bound: float, t: float) -> tuple[str
     big = np.abs(y) > bound
     if np.any(big):
         i = int(np.argmax(big))
-        name = loop.plant.state_names[i] if i < loop.n_states else "r"
+        name = (loop.plant.state_names[i] if i < loop.n_states else
+                "r" if i == len(y) - 1 else f"perturbation state {i - loop.n_states}")
         return "diverged", f"state {name} = {y[i]:.3g} beyond the divergence bound {bound:g}"
-    ref = loop.path.flat(float(y[loop.n_states]), loop.plant.path_order, SCALAR)
+    ref = loop.path.flat(float(y[-1]), loop.plant.path_order, SCALAR)
     why = loop.controller.singular_reason(tuple(y[: loop.n_states].tolist()), ref)
     if why is not None:
         return "diverged", why
@@ -175,7 +179,11 @@ def simulate(loop: ClosedLoop, y0: np.ndarray, duration: float, output_dt: float
     t_out = np.round(t0 + output_dt * np.arange(n_out), 12)
     y0 = np.asarray(y0, dtype=float)
     signals = None
-    if settings.method == "LSODA":
+    if loop.history is not None:
+        loop.history.reset(t0, y0)
+    if loop.max_step < settings.max_step:  # a delay reads only the accepted past
+        settings = dataclasses.replace(settings, max_step=loop.max_step)
+    if settings.method == "LSODA" and loop.history is None:
         t, Y, status, message, t_event, nfev, n_steps, signals = _run_odeint(loop, y0, t_out, settings)
     else:
         t, Y, status, message, t_event, nfev, n_steps = _run_stepped(loop, y0, t_out, settings)
@@ -308,6 +316,8 @@ def _run_stepped(loop: ClosedLoop, y0: np.ndarray, t_out: np.ndarray, settings: 
             status, message, t_event = "solver_failed", f"solver {settings.method}: {msg}", solver.t
             break
         sol = solver.dense_output()
+        if loop.history is not None:
+            loop.history.append(t_prev, sol)
         fail = _check(loop, solver.y, settings.divergence_bound, solver.t)
         t_stop = solver.t
         if fail is not None:

@@ -200,7 +200,7 @@ class PF:
         grid's resolution when the robot is on the path, D(q, r) = 0).
         """
         n = loop.n_states
-        q, r = tuple(float(v) for v in y[:n]), float(y[n])
+        q, r = tuple(float(v) for v in y[:n]), float(y[-1])
         grid, D = self._scan(loop, q, r, t)
         c = len(grid) // 2  # grid[c] == r
         lb, rb = c, c

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 from typing import Any, ClassVar, Literal
 
 import numpy as np
-from pydantic import Field
+from pydantic import Field, field_validator
 
 from ..schema_base import Strict
 from scipy.linalg import solve_continuous_lyapunov
@@ -55,6 +55,19 @@ class FlatLinearConfig(Strict):
     thrust_min: float = Field(
         1e-3, gt=0, description="T below this (N) makes the linearising map singular: run ends"
     )
+
+    @field_validator("K_o")
+    @classmethod
+    def _hurwitz(cls, v: tuple[float, float, float, float]) -> tuple[float, float, float, float]:
+        """A_c = A_o + B_o K_o must be Hurwitz: only then does A_c^T P + P A_c + Q = 0 give the
+        P > 0 of the Lyapunov function V = e_z^T P e_z that the rate laws use."""
+        with np.errstate(all="ignore"):
+            eig = np.linalg.eigvals(closed_loop_matrix(v)) if all(map(math.isfinite, v)) else None
+        if eig is None or not np.all(np.isfinite(eig)) or np.max(eig.real) >= 0:
+            worst = "" if eig is None else f" (largest real part of an eigenvalue: {np.max(eig.real):.3g})"
+            raise ValueError(f"K_o {list(v)} does not make A_c = A_o + B_o K_o stable{worst}; the Lyapunov "
+                             "function V = e_z^T P e_z needs A_c Hurwitz")
+        return v
 
 
 def closed_loop_matrix(K_o: tuple[float, ...]) -> np.ndarray:
@@ -134,6 +147,8 @@ class PVTOLPlant:
     actuator_names: tuple[str, ...] = ("u1", "T_d", "u2")
     position_names: tuple[str, ...] = ("x", "y")
     path_order: int = 4
+    force_states: tuple[int, ...] = (1, 3)
+    """States whose derivative an external force (F_x, F_y) / m enters (x_dot, y_dot): wind."""
     _constants: tuple[float, ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
