@@ -37,14 +37,18 @@ def simulate(
     no_mcap: Annotated[bool, typer.Option("--no-mcap", help="Do not write log.mcap.")] = False,
     rerun: Annotated[bool, typer.Option("--rerun", help="Replay the resolved scenario stored in a log.mcap or a run "
                                                        "folder (--set still applies).")] = False,
+    plot: Annotated[bool, typer.Option("--plot", help="Also write the run's figures and report.md.")] = False,
+    fmt: Annotated[str, typer.Option("--format", help="With --plot: vector figure format besides PNG, svg or "
+                                                      "pdf.")] = "svg",
 ) -> None:
     """Run one scenario and write its run folder."""
     from .runs import load_run_input, simulate_to_folder
 
     try:
+        formats = ("png", _vector(fmt)) if plot else None
         loaded, provenance = load_run_input(scenario, set_ or [], rerun=rerun)
         outcome = simulate_to_folder(loaded, out, force=force, mcap=False if no_mcap else None,
-                                     provenance=provenance)
+                                     provenance=provenance, plot_formats=formats)
     except EatrunError as exc:
         _fail(exc)
         return

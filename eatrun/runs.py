@@ -79,7 +79,8 @@ def write_run(folder: RunFolder, loaded: LoadedScenario, res: SimulationResult, 
 
 def simulate_to_folder(loaded: LoadedScenario, out: Path | None = None, force: bool = False,
                        command: list[str] | None = None, mcap: bool | None = None,
-                       provenance: dict[str, Any] | None = None) -> RunOutcome:
+                       provenance: dict[str, Any] | None = None,
+                       plot_formats: tuple[str, ...] | None = None) -> RunOutcome:
     """Simulate ``loaded`` and write its run folder; returns the folder, result and metrics.
 
     Parameters
@@ -97,6 +98,9 @@ def simulate_to_folder(loaded: LoadedScenario, out: Path | None = None, force: b
         Write ``log.mcap``; None: as ``outputs.mcap`` of the scenario says.
     provenance
         More manifest entries (see :func:`write_run`).
+    plot_formats
+        Also write the run's figures and report (``figures/``, ``report.md``, ``comparison.*``,
+        as ``eatrun report`` would) in these formats, before the folder is put in place.
     """
     started = utc_now()
     wall0 = time.perf_counter()
@@ -105,6 +109,10 @@ def simulate_to_folder(loaded: LoadedScenario, out: Path | None = None, force: b
         res = run(loaded.scenario)
         metrics = compute_metrics(res, loaded.scenario.metrics.tolerance)
         write_run(folder, loaded, res, metrics, started, wall0, command, mcap, provenance)
+        if plot_formats:
+            from .report import write_report
+
+            write_report(folder.tmp, formats=plot_formats, figures=True, jobs=2)
         final = folder.commit()
     return RunOutcome(final, res, metrics)
 

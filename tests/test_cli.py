@@ -164,3 +164,17 @@ def test_default_output_folder_and_exit_3_on_divergence(tmp_path: Path, monkeypa
     assert len(runs) == 1 and runs[0].name.startswith("tt-")
     metrics = json.loads((runs[0] / "metrics.json").read_text())
     assert metrics["status"] == "diverged" and 0 < metrics["t_event"] < 7.5
+
+
+def test_simulate_plot_writes_the_figures_and_report(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    f = tmp_path / "s.yaml"
+    f.write_text("name: p\nplant: {type: pvtol}\nsimulation: {duration: 0.5}\n")
+    out = tmp_path / "run"
+    r = CliRunner().invoke(app, ["simulate", str(f), "--plot", "--format", "pdf", "--out", str(out), "--no-mcap"])
+    assert r.exit_code == 0, r.output
+    names = sorted(p.name for p in (out / "figures").iterdir())
+    assert names == ["inputs.pdf", "inputs.png", "pvtol_comparison.pdf", "pvtol_comparison.png"]
+    assert "![pvtol_comparison](figures/pvtol_comparison.png)" in (out / "report.md").read_text()
+    bad = CliRunner().invoke(app, ["simulate", str(f), "--plot", "--format", "bmp", "--out", str(tmp_path / "x")])
+    assert bad.exit_code == 2 and "unknown figure format 'bmp'" in bad.output
+    assert not (tmp_path / "x").exists()
