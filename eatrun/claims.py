@@ -270,12 +270,39 @@ def claim_c11(runs: dict[str, Any], variant: str) -> Verdict:
     return Verdict("C11", C11_TEXT, C11_RULE, variant, _ok(flags), ev)
 
 
+C12_TEXT = ("EAT is more robust than TT against input saturation, path curvature discontinuities and a scale "
+            "between demanded and real inputs.")
+C12_RULE = ("sweeps of the Table 1 delayed case over delta in [-0.3, 0.3] (7 points), the T_d limit (12, 14, 16, 20, "
+            "30 N) and a first-order lag on u2 (0.01, 0.03, 0.05, 0.1 s), and of a rectangle with sharp corners "
+            "(pvtol_corner, speed 0.5, 1.0, 1.5 m/s): in every family, NDEAT and SDEAT each have a success rate "
+            "(completed and converged, convergence_time not null) >= TT's and a median IAE <= TT's.")
+
+
+def claim_c12(families: dict[str, list[dict[str, Any]]]) -> Verdict:
+    """C12 from sweep rows (``method``, ``status``, ``convergence_time``, ``iae``) per family."""
+    import math
+    import statistics
+
+    ev, flags = [], []
+    for fam, rows in families.items():
+        stats = {}
+        for m in ("tt", "ndeat", "sdeat"):
+            mine = [r for r in rows if r["method"] == m]
+            ok = [r for r in mine if r["status"] == "completed" and r["convergence_time"] is not None
+                  and not (isinstance(r["convergence_time"], float) and math.isnan(r["convergence_time"]))]
+            iae = [float(r["iae"]) for r in mine if r["iae"] is not None and math.isfinite(float(r["iae"]))]
+            stats[m] = (len(ok) / len(mine) if mine else 0.0, statistics.median(iae) if iae else math.inf,
+                        len(mine))
+        ev.append(f"{fam}: " + ", ".join(f"{m} success {k[0]:.0%} of {k[2]}, median IAE {k[1]:.4g} m s"
+                                         for m, k in stats.items()))
+        for m in ("ndeat", "sdeat"):
+            flags.append(stats[m][0] >= stats["tt"][0] and stats[m][1] <= stats["tt"][1])
+    return Verdict("C12", C12_TEXT, C12_RULE, "sweeps", _ok(flags) if families else NA, ev)
+
+
 def claims_not_built() -> list[Verdict]:
-    return [
-        Verdict("C12", "EAT is more robust than TT against input saturation, path curvature discontinuities and a "
-                "scale between demanded and real inputs.", "needs the robustness sweeps (issue: sweeps)", "-", NA,
-                ["sweeps over delta, thrust limit, actuator lag and a corner path are not built yet"]),
-    ]
+    """Claims whose experiments were not run (the ``c12`` group not selected)."""
+    return [Verdict("C12", C12_TEXT, C12_RULE, "sweeps", NA, ["the c12 sweeps were not run (reproduce --only c12)"])]
 
 
 # --- unicycle -------------------------------------------------------------------------------

@@ -168,6 +168,51 @@ def compare(
         raise typer.Exit(EXIT_INCOMPLETE)
 
 
+@app.command()
+def sweep(
+    scenario: Annotated[Path, typer.Argument(help="Scenario YAML file.")],
+    methods: Annotated[str, typer.Option("--methods", help="Comma-separated tracking methods.")] = "tt,ndeat,sdeat",
+    grid: Annotated[Optional[list[str]], typer.Option("--grid", help="KEY=a:b:n (n points, both ends) or KEY=v1,v2,...; repeatable (Cartesian product).")] = None,  # noqa: UP045
+    monte_carlo: Annotated[Optional[int], typer.Option("--monte-carlo", help="Number of Monte Carlo draws (with --draw).")] = None,  # noqa: UP045
+    draw: Annotated[Optional[list[str]], typer.Option("--draw", help="KEY=uniform(a,b), normal(mu,sigma) or choice(v1,v2,...); repeatable.")] = None,  # noqa: UP045
+    seed: Annotated[Optional[int], typer.Option("--seed", help="Seed of the draws (default 0).")] = None,  # noqa: UP045
+    set_: SetOpt = None,
+    out: Annotated[Optional[Path], typer.Option("--out", help="Sweep folder (default results/runs/<name>/sweep-<UTC>).")] = None,  # noqa: UP045
+    resume: Annotated[bool, typer.Option("--resume", help="Continue an interrupted sweep in --out, skipping its saved rows.")] = False,
+    force: Annotated[bool, typer.Option("--force", help="Replace an existing sweep folder.")] = False,
+    keep_logs: Annotated[bool, typer.Option("--keep-logs", help="Also write a full run folder per run (scipy engine; slow).")] = False,
+    scheduler: Annotated[Optional[str], typer.Option("--scheduler", help="Run the blocks on a Dask cluster (tcp://HOST:8786; needs eatrun[dask]).")] = None,  # noqa: UP045
+    jobs: Annotated[int, typer.Option("--jobs", help="Processes for runs on the scipy engine (0: one per core).")] = 0,
+    block: Annotated[int, typer.Option("--block", help="Runs per compiled block.")] = 512,
+    fmt: Annotated[str, typer.Option("--format", help="Vector figure format besides PNG: svg or pdf.")] = "svg",
+) -> None:
+    """Run a scenario over a parameter grid or Monte Carlo draws; one row of metrics per run."""
+    from .compare import parse_methods
+    from .output import utc_stamp
+    from .scenario import load_scenario
+    from .sweep import make_spec, progress_printer, run_sweep
+
+    target = out
+    try:
+        loaded = load_scenario(scenario, set_ or [])
+        spec = make_spec(parse_methods(methods), grid or [], draw or [], monte_carlo, seed)
+        target = out if out is not None else Path("results") / "runs" / loaded.scenario.name / f"sweep-{utc_stamp()}"
+        outcome = run_sweep(loaded, spec, target, resume=resume, force=force, keep_logs=keep_logs,
+                            scheduler=scheduler, jobs=jobs, block=block, progress=progress_printer(sys.stderr),
+                            formats=("png", _vector(fmt)))
+    except EatrunError as exc:
+        _fail(exc)
+        return
+    except KeyboardInterrupt:
+        typer.echo(f"\ninterrupted: the finished rows are saved in {target}/.partial; run the same command with "
+                   "--resume to continue", err=True)
+        raise typer.Exit(130) from None
+    counts = ", ".join(f"{v} {k}" for k, v in outcome.status_counts.items())
+    typer.echo(f"{outcome.folder}: {outcome.n_runs} runs ({counts}) in {outcome.wall_time_s:.1f} s"
+               + (f", {outcome.resumed} resumed" if outcome.resumed else ""))
+    typer.echo((outcome.folder / "summary.md").read_text())
+
+
 def _vector(fmt: str) -> str:
     if fmt not in ("svg", "pdf"):
         from .errors import ScenarioError

@@ -11,8 +11,8 @@ the machine code). Tests hold it against the reference to 1e-12 (right-hand side
 Covered: plants ``integrator`` (controller ``proportional``) and ``pvtol`` (``flat_linear``);
 paths ``sine``, ``circle``, ``line``; methods ``tt``, ``ndeat``, ``sdeat`` in the Lyapunov form;
 perturbations ``delta`` and ``saturation`` (with anti-windup). :func:`kernel_spec` returns None
-for anything else, and callers fall back to the Python right-hand side (single runs) or refuse
-with a clear message (sweeps).
+for anything else, and callers fall back to the Python right-hand side (single runs) or to the
+scipy engine run by run (sweeps, :mod:`eatrun.sweep`).
 
 A loop is described by two arrays: ``I`` (int64 codes and counts) and ``F`` (float64
 parameters at the fixed offsets below), so one compiled function serves every scenario and
@@ -158,7 +158,7 @@ def kernel_spec(loop: Any, divergence_bound: float) -> KernelSpec | None:
                       clipped_signals=tuple(dict.fromkeys(clipped)))
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _flat(I: np.ndarray, F: np.ndarray, r: float, X: np.ndarray, Y: np.ndarray) -> None:
     """Path derivatives 0..4 into X, Y (see eatrun.paths)."""
     kind = I[I_PATH]
@@ -184,7 +184,7 @@ def _flat(I: np.ndarray, F: np.ndarray, r: float, X: np.ndarray, Y: np.ndarray) 
         Y[0], Y[1], Y[2], Y[3], Y[4] = F[F_PATH + 1] + F[F_PATH + 3] * r, F[F_PATH + 3], 0.0, 0.0, 0.0
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _eval(t: float, y: np.ndarray, I: np.ndarray, F: np.ndarray, X: np.ndarray, Y: np.ndarray,
           u: np.ndarray, a_pre: np.ndarray, a: np.ndarray, dy: np.ndarray) -> tuple[float, float, float, bool]:
     """One evaluation of the loop: fills u, a_pre, a, dy; returns (V, g, sigma, singular)."""
@@ -192,6 +192,7 @@ def _eval(t: float, y: np.ndarray, I: np.ndarray, F: np.ndarray, X: np.ndarray, 
     r = y[nq]
     _flat(I, F, r, X, Y)
     singular = False
+    s_th, c_th = 0.0, 1.0
     if I[I_PLANT] == PLANT_PVTOL:
         c0 = F_CTRL
         m, grav, k_t, k_s, wn2 = F[c0], F[c0 + 1], F[c0 + 2], F[c0 + 3], F[c0 + 4]
@@ -199,6 +200,7 @@ def _eval(t: float, y: np.ndarray, I: np.ndarray, F: np.ndarray, X: np.ndarray, 
         thrust_min = F[c0 + 25]
         x, xd, yy, yd, th, w, T, T_d = y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7]
         s, c = math.sin(th), math.cos(th)
+        s_th, c_th = s, c
         Tdot = -k_t * (T - T_d)
         sT, cT = s * T, c * T
         ex0, ex1, ex2, ex3 = x - X[0], xd - X[1], -sT / m - X[2], -(cT * w + s * Tdot) / m - X[3]
@@ -259,8 +261,8 @@ def _eval(t: float, y: np.ndarray, I: np.ndarray, F: np.ndarray, X: np.ndarray, 
             a[i] = hi
     if I[I_PLANT] == PLANT_PVTOL:
         m, grav, wn2, k_s, k_t = F[F_PLANT], F[F_PLANT + 1], F[F_PLANT + 2], F[F_PLANT + 3], F[F_PLANT + 4]
-        th, T = y[4], y[6]
-        s, c = math.sin(th), math.cos(th)
+        T = y[6]
+        s, c = s_th, c_th  # sin, cos of theta = y[4], computed once above (a second sincos costs 15 %)
         dy[0] = y[1]
         dy[1] = -s * T / m
         dy[2] = y[3]
@@ -313,29 +315,7 @@ N_M = 27
 REASON_NONFINITE, REASON_BOUND, REASON_SINGULAR = 1, 2, 3
 
 
-@njit(cache=True, error_model="numpy")
-def _rk4_step(t: float, dt: float, y: np.ndarray, k1: np.ndarray, I: np.ndarray, F: np.ndarray,
-              W: np.ndarray, Z: np.ndarray) -> None:
-    """One classical RK4 step of the loop, in place on y; k1 = f(t, y) given; scratch W (4, n)
-    and Z (5, 5) (rows X, Y, u, a_pre, a)."""
-    n = y.shape[0]
-    k2, k3, k4, yt = W[0], W[1], W[2], W[3]
-    X, Y, u, a_pre, a = Z[0], Z[1], Z[2], Z[3], Z[4]
-    h2 = 0.5 * dt
-    for i in range(n):
-        yt[i] = y[i] + h2 * k1[i]
-    _eval(t + h2, yt, I, F, X, Y, u, a_pre, a, k2)
-    for i in range(n):
-        yt[i] = y[i] + h2 * k2[i]
-    _eval(t + h2, yt, I, F, X, Y, u, a_pre, a, k3)
-    for i in range(n):
-        yt[i] = y[i] + dt * k3[i]
-    _eval(t + dt, yt, I, F, X, Y, u, a_pre, a, k4)
-    for i in range(n):
-        y[i] = y[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-
-
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _bad(y: np.ndarray, bound: float) -> int:
     for i in range(y.shape[0]):
         v = y[i]
@@ -356,15 +336,40 @@ def run_one(y0: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float, dt: float, 
     A state that is non-finite, beyond F[F_BOUND], or where the controller is singular ends
     the run: status 1 and the time of that step (resolution dt); metrics cover the samples
     before it.
+
+    This allocates the scratch arrays and hands them to :func:`_integrate`, which does the
+    work without reference counting (see there).
     """
     n = y0.shape[0]
+    y = y0.copy()
+    yt, dy, acc = np.empty(n), np.empty(n), np.empty(n)
+    X, Y, u = np.empty(5), np.empty(5), np.empty(2)
+    a_pre, a = np.empty(MAX_ACT), np.empty(MAX_ACT)
+    _integrate(y, yt, dy, acc, X, Y, u, a_pre, a, I, F, t0, dt, n_steps, sample_every, tol, M)
+    for i in range(n):
+        Yout[i] = y[i]
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _integrate(y: np.ndarray, yt: np.ndarray, dy: np.ndarray, acc: np.ndarray, X: np.ndarray, Y: np.ndarray,
+               u: np.ndarray, a_pre: np.ndarray, a: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float,
+               dt: float, n_steps: int, sample_every: int, tol: float, M: np.ndarray) -> None:
+    """The loop of :func:`run_one` on caller-owned arrays (y is advanced in place).
+
+    Speed: compiled without numba's reference counting (``_nrt=False``: this function
+    allocates nothing, and every array it touches is owned by the caller for the whole call).
+    With reference counting, each inlined call of :func:`_eval` increments and decrements
+    the count of each of its ten array arguments (atomic operations, and in
+    :func:`run_batch` on counts shared by every thread), which cost four times the right-hand
+    side itself. The four RK4 stages go through one call site of :func:`_eval` (inlined, with
+    :func:`_flat` and :func:`_bad`); RK4 accumulates k1 + 2 k2 + 2 k3 + k4 in that order, so
+    the result is the same to the bit as the textbook form.
+    """
+    n = y.shape[0]
     nq = I[I_NQ]
     n_act, n_in = I[I_NACT], I[I_NIN]
     pvtol = I[I_PLANT] == PLANT_PVTOL
     bound = F[F_BOUND]
-    y = y0.copy()
-    k1, W, Z = np.empty(n), np.empty((4, n)), np.empty((5, 5))
-    X, Y, u, a_pre, a = Z[0], Z[1], Z[2], Z[3], Z[4]
     for j in range(N_M):
         M[j] = 0.0
     M[M_CONV] = np.nan
@@ -378,71 +383,105 @@ def run_one(y0: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float, dt: float, 
     last_above = -1
     n_samples = 0
     V0 = 0.0
-    t = t0
+    h2 = 0.5 * dt
     status, t_event, reason = 0, np.nan, 0
+    done = False
     for step in range(n_steps + 1):
         t = t0 + step * dt
         reason = _bad(y, bound)
-        if reason == 0:
-            V, g, sigma, singular = _eval(t, y, I, F, X, Y, u, a_pre, a, k1)
-            if singular:
-                reason = REASON_SINGULAR
         if reason != 0:
             status, t_event = 1, t
             break
-        if step % sample_every == 0:
-            if pvtol:
-                e = math.sqrt((y[0] - X[0]) ** 2 + (y[2] - Y[0]) ** 2)
-            else:
-                e = abs(y[0] - X[0])
-            if n_samples == 0:
-                V0 = V
-                M[M_V0] = V
-            else:
-                h = t - t_prev
-                M[M_IAE] += 0.5 * (e_prev + e) * h
-                M[M_ISE] += 0.5 * (e_prev * e_prev + e * e) * h
-            if e > M[M_MAX_ERR] or n_samples == 0:
-                M[M_MAX_ERR] = e
-            if not e < tol:
-                last_above = n_samples
-            elif last_above == n_samples - 1:
-                M[M_CONV] = t  # first sample of the final stretch below tolerance
-            if V0 > 0.0 and V < 0.01 * V0 and math.isnan(M[M_T1PCT]):
-                M[M_T1PCT] = t
-            M[M_SIG_MIN] = min(M[M_SIG_MIN], sigma)
-            M[M_SIG_MAX] = max(M[M_SIG_MAX], sigma)
-            any_clip = False
-            for i in range(n_act):
-                if a_pre[i] != a[i]:
-                    M[M_CLIP + i] += 1.0
-                    any_clip = True
-            if any_clip:
-                M[M_CLIP_ANY] += 1.0
-            for i in range(n_in):
-                M[M_PEAK_U + i] = max(M[M_PEAK_U + i], abs(u[i]))
-            if pvtol:
-                M[M_MIN_Y] = min(M[M_MIN_Y], y[2])
-                M[M_MAX_TD] = max(M[M_MAX_TD], y[7])
-                M[M_MIN_TD] = min(M[M_MIN_TD], y[7])
-            M[M_VF] = V
-            M[M_FINAL_ERR] = e
-            M[M_FINAL_R] = y[nq]
-            M[M_FINAL_RMT] = y[nq] - t
-            M[M_T_END] = t
-            e_prev, t_prev = e, t
-            n_samples += 1
-        if step == n_steps:
+        for i in range(n):
+            yt[i] = y[i]
+        for stage in range(4):
+            ts = t if stage == 0 else (t + dt if stage == 3 else t + h2)
+            V, _, sigma, singular = _eval(ts, yt, I, F, X, Y, u, a_pre, a, dy)
+            if stage == 0:
+                if singular:
+                    reason = REASON_SINGULAR
+                    status, t_event = 1, t
+                    done = True
+                    break
+                if step % sample_every == 0:
+                    if pvtol:
+                        e = math.sqrt((y[0] - X[0]) ** 2 + (y[2] - Y[0]) ** 2)
+                    else:
+                        e = abs(y[0] - X[0])
+                    if n_samples == 0:
+                        V0 = V
+                        M[M_V0] = V
+                    else:
+                        h = t - t_prev
+                        M[M_IAE] += 0.5 * (e_prev + e) * h
+                        M[M_ISE] += 0.5 * (e_prev * e_prev + e * e) * h
+                    if e > M[M_MAX_ERR] or n_samples == 0:
+                        M[M_MAX_ERR] = e
+                    if not e < tol:
+                        last_above = n_samples
+                    elif last_above == n_samples - 1:
+                        M[M_CONV] = t  # first sample of the final stretch below tolerance
+                    if V0 > 0.0 and V < 0.01 * V0 and math.isnan(M[M_T1PCT]):
+                        M[M_T1PCT] = t
+                    M[M_SIG_MIN] = min(M[M_SIG_MIN], sigma)
+                    M[M_SIG_MAX] = max(M[M_SIG_MAX], sigma)
+                    any_clip = False
+                    for i in range(n_act):
+                        if a_pre[i] != a[i]:
+                            M[M_CLIP + i] += 1.0
+                            any_clip = True
+                    if any_clip:
+                        M[M_CLIP_ANY] += 1.0
+                    for i in range(n_in):
+                        M[M_PEAK_U + i] = max(M[M_PEAK_U + i], abs(u[i]))
+                    if pvtol:
+                        M[M_MIN_Y] = min(M[M_MIN_Y], y[2])
+                        M[M_MAX_TD] = max(M[M_MAX_TD], y[7])
+                        M[M_MIN_TD] = min(M[M_MIN_TD], y[7])
+                    M[M_VF] = V
+                    M[M_FINAL_ERR] = e
+                    M[M_FINAL_R] = y[nq]
+                    M[M_FINAL_RMT] = y[nq] - t
+                    M[M_T_END] = t
+                    e_prev, t_prev = e, t
+                    n_samples += 1
+                if step == n_steps:
+                    done = True
+                    break
+            _rk4_stage(stage, dt, y, yt, dy, acc)
+        if done:
             break
-        _rk4_step(t, dt, y, k1, I, F, W, Z)  # k1 is the evaluation above
     if status != 0 or last_above == n_samples - 1:
         M[M_CONV] = np.nan
     M[M_STATUS] = status
     M[M_T_EVENT] = t_event
     M[M_REASON] = reason
     M[M_N_SAMPLES] = n_samples
-    for i in range(n):
-        Yout[i] = y[i]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _rk4_stage(stage: int, dt: float, y: np.ndarray, yt: np.ndarray, dy: np.ndarray, acc: np.ndarray) -> None:
+    """After stage ``stage`` (0-3) of a classical RK4 step with dy = k_(stage+1): accumulate
+    k1 + 2 k2 + 2 k3 + k4 in ``acc`` and set ``yt`` to the next stage's state, or (stage 3)
+    advance ``y`` by dt / 6 acc."""
+    n = y.shape[0]
+    if stage == 0:
+        h = 0.5 * dt
+        for i in range(n):
+            acc[i] = dy[i]
+            yt[i] = y[i] + h * dy[i]
+    elif stage == 1:
+        h = 0.5 * dt
+        for i in range(n):
+            acc[i] = acc[i] + 2.0 * dy[i]
+            yt[i] = y[i] + h * dy[i]
+    elif stage == 2:
+        for i in range(n):
+            acc[i] = acc[i] + 2.0 * dy[i]
+            yt[i] = y[i] + dt * dy[i]
+    else:
+        for i in range(n):
+            y[i] = y[i] + dt / 6.0 * (acc[i] + dy[i])
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
@@ -459,24 +498,46 @@ def run_one_samples(y0: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float, dt:
     """Fixed-step RK4 keeping every ``sample_every``-th state in Ys (n_y, n_samples); returns
     the number of samples written (fewer if the run failed: see :func:`run_one`)."""
     n = y0.shape[0]
-    bound = F[F_BOUND]
     y = y0.copy()
-    k1, W, Z = np.empty(n), np.empty((4, n)), np.empty((5, 5))
-    X, Y, u, a_pre, a = Z[0], Z[1], Z[2], Z[3], Z[4]
+    yt, dy, acc = np.empty(n), np.empty(n), np.empty(n)
+    X, Y, u = np.empty(5), np.empty(5), np.empty(2)
+    a_pre, a = np.empty(MAX_ACT), np.empty(MAX_ACT)
+    return _integrate_samples(y, yt, dy, acc, X, Y, u, a_pre, a, I, F, t0, dt, n_steps, sample_every, Ys)
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _integrate_samples(y: np.ndarray, yt: np.ndarray, dy: np.ndarray, acc: np.ndarray, X: np.ndarray,
+                       Y: np.ndarray, u: np.ndarray, a_pre: np.ndarray, a: np.ndarray, I: np.ndarray,
+                       F: np.ndarray, t0: float, dt: float, n_steps: int, sample_every: int,
+                       Ys: np.ndarray) -> int:
+    """The loop of :func:`run_one_samples` on caller-owned arrays (as :func:`_integrate`)."""
+    n = y.shape[0]
+    bound = F[F_BOUND]
     n_samples = 0
+    done = False
     for step in range(n_steps + 1):
         t = t0 + step * dt
         if _bad(y, bound) != 0:
             break
-        _, _, _, singular = _eval(t, y, I, F, X, Y, u, a_pre, a, k1)
-        if singular:
+        for i in range(n):
+            yt[i] = y[i]
+        for stage in range(4):
+            ts = t if stage == 0 else (t + dt if stage == 3 else t + 0.5 * dt)
+            _, _, _, singular = _eval(ts, yt, I, F, X, Y, u, a_pre, a, dy)
+            if stage == 0:
+                if singular:
+                    done = True
+                    break
+                if step % sample_every == 0:
+                    for i in range(n):
+                        Ys[i, n_samples] = y[i]
+                    n_samples += 1
+                if step == n_steps:
+                    done = True
+                    break
+            _rk4_stage(stage, dt, y, yt, dy, acc)
+        if done:
             break
-        if step % sample_every == 0:
-            Ys[:, n_samples] = y
-            n_samples += 1
-        if step == n_steps:
-            break
-        _rk4_step(t, dt, y, k1, I, F, W, Z)
     return n_samples
 
 

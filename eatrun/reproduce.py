@@ -8,7 +8,6 @@ call (:mod:`eatrun.claims`); ``--check`` compares them with the committed ``verd
 from __future__ import annotations
 
 import json
-import shutil
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -18,7 +17,7 @@ import yaml
 from . import __version__, claims
 from .compare import compare
 from .errors import OutputError, ScenarioError
-from .output import write_json, write_text
+from .output import copy_file, write_json, write_text
 from .report import find_runs, modelling_choices
 from .rundata import load_run_data
 from .scenario import load_scenario
@@ -59,7 +58,54 @@ def experiments() -> list[Experiment]:
     return ex
 
 
-GROUPS = ("fig3", "delta", "table1", "test2", "unicycle")
+GROUPS = ("fig3", "delta", "table1", "test2", "unicycle", "c12")
+
+C12_FAMILIES = (
+    ("delta", "pvtol_delayed.yaml", "perturbations.delta=-0.3:0.3:7"),
+    ("thrust_limit", "pvtol_delayed.yaml", "perturbations.saturation.limits.T_d=[0, 12],[0, 14],[0, 16],[0, 20],[0, 30]"),
+    ("actuator_lag", "pvtol_delayed.yaml", "perturbations.actuator_lag.u2=0.01,0.03,0.05,0.1"),
+    ("corner", "pvtol_corner.yaml", "path.speed=0.5,1.0,1.5"),
+)
+"""Claim C12's sweeps: (family, scenario, --grid) under tt, ndeat and sdeat."""
+
+
+def c12_command(scenario: str, grid: str) -> str:
+    return f"eatrun sweep scenarios/{scenario} --methods tt,ndeat,sdeat --grid '{grid}'"
+
+
+def run_c12(out: Path, progress: bool = True) -> dict[str, Path]:
+    """Run the C12 sweeps into ``out/runs/c12_<family>`` (each replaced when complete)."""
+    from .sweep import make_spec, run_sweep
+
+    folders = {}
+    for fam, scen, grid in C12_FAMILIES:
+        if progress:
+            print(f"== c12_{fam}: {c12_command(scen, grid)}", flush=True)
+        loaded = load_scenario(SCENARIOS / scen, [])
+        res = run_sweep(loaded, make_spec(["tt", "ndeat", "sdeat"], grid=[grid]), out / "runs" / f"c12_{fam}",
+                        force=True)
+        folders[f"c12_{fam}"] = res.folder
+    return folders
+
+
+def c12_rows(folder: Path) -> list[dict[str, Any]]:
+    """The rows of a C12 sweep (``sweep.csv``) with NaN as None."""
+    import csv
+    import math
+
+    rows = []
+    with open(folder / "sweep.csv", newline="", encoding="utf-8") as f:
+        for r in csv.DictReader(f):
+            row: dict[str, Any] = dict(r)
+            for k in ("convergence_time", "iae"):
+                v = row.get(k)
+                try:
+                    x = float(v) if v not in (None, "") else math.nan
+                except ValueError:
+                    x = math.nan
+                row[k] = None if math.isnan(x) else x
+            rows.append(row)
+    return rows
 
 
 def run_experiments(out: Path, only: str | None, progress: bool = True) -> dict[str, Path]:
@@ -75,11 +121,14 @@ def run_experiments(out: Path, only: str | None, progress: bool = True) -> dict[
         res = compare(loaded, list(e.methods), out / "runs" / e.name, force=True, mcap=False, figures=e.figures,
                       progress=progress, formats=("png", "svg"))
         folders[e.name] = res.folder
+    if only in (None, "c12"):
+        folders.update(run_c12(out, progress))
     return folders
 
 
 def evaluate(folders: dict[str, Path]) -> list[claims.Verdict]:
-    data = {name: {m: load_run_data(p) for m, p in find_runs(f).items()} for name, f in folders.items()}
+    data = {name: {m: load_run_data(p) for m, p in find_runs(f).items()} for name, f in folders.items()
+            if not name.startswith("c12_")}
     v: list[claims.Verdict] = []
     for form in ("section1", "lyapunov"):
         if f"fig3_{form}" in data:
@@ -100,7 +149,8 @@ def evaluate(folders: dict[str, Path]) -> list[claims.Verdict]:
     for c in UNICYCLE_CASES:
         if f"unicycle_{c}" in data:
             v.append(claims.claim_c13(data[f"unicycle_{c}"], f"unicycle_{c}"))
-    v += claims.claims_not_built()
+    c12 = {n[len("c12_"):]: c12_rows(f) for n, f in folders.items() if n.startswith("c12_")}
+    v += [claims.claim_c12(c12)] if c12 else claims.claims_not_built()
     order = {f"C{i}": i for i in range(1, 14)}
     return sorted(v, key=lambda x: (order[x.claim], x.variant))
 
@@ -111,7 +161,7 @@ def verdict_map(verdicts: list[claims.Verdict]) -> dict[str, str]:
 
 def write_paper_report(out: Path, folders: dict[str, Path], verdicts: list[claims.Verdict]) -> None:
     figdir = out / "figures"
-    figdir.mkdir(parents=True, exist_ok=True)
+    _make_folder(figdir)
     lines = ["# Reproduction report", "",
              "Diaz-del-Rio et al., \"Improving Tracking of Trajectories through Tracking Rate Regulation: "
              "Application to UAVs\", Sensors 2022, 22, 9795, reproduced with eatrun " + __version__ + ".",
@@ -141,17 +191,50 @@ def write_paper_report(out: Path, folders: dict[str, Path], verdicts: list[claim
         if (f / "figures").exists():
             for png in sorted((f / "figures").glob("*.png")):
                 dest = figdir / f"{e.name}_{png.name}"
-                shutil.copyfile(png, dest)
+                copy_file(png, dest)
                 lines.append(f"![{e.name} {png.stem}](figures/{dest.name})")
             lines.append("")
+    for fam, scen, grid in C12_FAMILIES:
+        f = folders.get(f"c12_{fam}")
+        if f is None:
+            continue
+        lines += [f"### c12_{fam}", "", f"`{c12_command(scen, grid)}`", ""]
+        lines.append((f / "summary.md").read_text())
+        for png in sorted((f / "figures").glob("*.png")) if (f / "figures").exists() else []:
+            dest = figdir / f"c12_{fam}_{png.name}"
+            copy_file(png, dest)
+            lines.append(f"![c12_{fam} {png.stem}](figures/{dest.name})")
+        lines.append("")
     write_text(out / "REPORT.md", "\n".join(lines) + "\n")
     write_json(out / "verdicts.json", {"eatrun_version": __version__, "verdicts": verdict_map(verdicts),
                                        "details": [v.as_dict() for v in verdicts]})
 
 
+def _make_folder(folder: Path) -> None:
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"{folder}: cannot create the report folder: {exc.strerror or exc}") from None
+
+
 def reproduce(out: Path, only: str | None = None, progress: bool = True) -> list[claims.Verdict]:
+    """Run the experiments (of group ``only``, or all), evaluate the claims and write the report.
+
+    Each experiment's compare folder ``out/runs/<name>`` is replaced only when complete, and
+    ``REPORT.md`` and ``verdicts.json`` at the end: an interrupted reproduce keeps the
+    experiments that finished (and the old report).
+
+    Raises
+    ------
+    ScenarioError
+        ``only`` is not a group (nothing is written).
+    OutputError
+        ``out`` cannot be created or written.
+    """
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    if only is not None and only not in GROUPS:
+        raise ScenarioError(f"unknown experiment group '{only}'", file="<--only>", allowed=", ".join(GROUPS))
+    _make_folder(out)
     folders = run_experiments(out, only, progress)
     verdicts = evaluate(folders)
     write_paper_report(out, folders, verdicts)

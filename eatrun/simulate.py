@@ -25,6 +25,7 @@ import dataclasses
 import math
 import sys
 import time
+import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -150,6 +151,25 @@ def _bad_samples(loop: ClosedLoop, t: np.ndarray, Y: np.ndarray, bound: float) -
     return bad, (None if bad.any() else sig)
 
 
+def _trapped_r(loop: ClosedLoop, t: float, y: np.ndarray, h: float = 1e-6) -> str | None:
+    """A diagnosis for a solver failure: r at a point where sigma jumps from > 0 to < 0 (a
+    path with a velocity jump, e.g. ``corner``, under EAT: r cannot pass, the rate law's
+    Filippov solution slides with sigma = 0 there, and a smooth ODE solver stalls)."""
+    try:
+        lo, hi = np.array(y, dtype=float), np.array(y, dtype=float)
+        lo[-1] -= h
+        hi[-1] += h
+        s_lo = float(loop.evaluate(t, lo.tolist(), SCALAR).sigma)
+        s_hi = float(loop.evaluate(t, hi.tolist(), SCALAR).sigma)
+    except (ArithmeticError, ValueError):
+        return None
+    if s_lo > 0.0 > s_hi:
+        return (f"r is trapped at r = {y[-1]:.6g}: sigma = {s_lo:.3g} just before and {s_hi:.3g} just after (the "
+                "path's derivatives jump there; the rate law's solution slides at sigma = 0, which a smooth ODE "
+                "solver cannot step over)")
+    return None
+
+
 def _refine(loop: ClosedLoop, sol: Any, t0: float, t1: float, bound: float) -> float:
     """First time in [t0, t1] at which :func:`_check` fails, by bisection on the dense output."""
     lo, hi = t0, t1
@@ -244,7 +264,6 @@ def _run_odeint(loop: ClosedLoop, y0: np.ndarray, t_out: np.ndarray,
         nfev = n_steps = 0
         ok = True
     else:
-        import warnings
 
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -305,7 +324,9 @@ def _run_stepped(loop: ClosedLoop, y0: np.ndarray, t_out: np.ndarray, settings: 
     while status == "completed" and solver.status == "running":
         t_prev = solver.t
         try:
-            msg = solver.step()
+            with warnings.catch_warnings():  # the failure is reported as a status, not a warning
+                warnings.simplefilter("ignore")
+                msg = solver.step()
         except (ArithmeticError, ValueError) as exc:
             status, t_event = getattr(exc, "status", "diverged"), t_prev
             message = (f"stopped at t = {t_prev:.6g} s: {exc}" if hasattr(exc, "status")
@@ -314,6 +335,9 @@ def _run_stepped(loop: ClosedLoop, y0: np.ndarray, t_out: np.ndarray, settings: 
         n_steps += 1
         if solver.status == "failed":
             status, message, t_event = "solver_failed", f"solver {settings.method}: {msg}", solver.t
+            trapped = _trapped_r(loop, solver.t, solver.y)
+            if trapped:
+                message += f"; {trapped}"
             break
         sol = solver.dense_output()
         if loop.history is not None:

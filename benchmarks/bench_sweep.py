@@ -1,0 +1,229 @@
+"""Speed and memory of sweeps (issue 7), against a plain C RK4 loop of the same closed loop.
+
+Prints:
+
+(a) the per-run cost of a plain C RK4 loop of the Table 1 PVTOL closed loop (sine path,
+    flat_linear controller with the paper's K_o and P = lyapunov_P(K_o), NDEAT, saturation
+    T_d in [0, 16] N and u2 in [-1, 1]; dt = 1 ms, 7.5 s), written here as C source, compiled
+    with the system ``cc -O2`` and timed through ctypes; its final state is checked against
+    the numba kernel's;
+(b) 10,000 such runs (one method, metrics only): the kernel alone (``run_batch`` on 2 cores)
+    and the whole ``eatrun sweep --monte-carlo 10000`` command, with the per-core ratio to C
+    (goals: under 15 s, at most 2x C per core);
+(c) the peak memory of that sweep process (goal < 2 GiB);
+(d) the time from starting ``eatrun sweep`` (1,000 runs, warm numba cache) to its first saved
+    rows (goal < 2 s), and where that time goes.
+
+Run: ``python benchmarks/bench_sweep.py`` (about 1-2 minutes). Timings are the best of a few
+repeats where cheap; other work on the machine inflates all of them.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import json
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIO = ROOT / "scenarios" / "pvtol_delayed.yaml"
+N_BIG = 10_000
+N_FIRST = 1_000
+CORES = os.cpu_count() or 1
+
+C_SOURCE = r"""
+#include <math.h>
+/* The Table 1 PVTOL closed loop: plant eq. (3), flat_linear controller eq. (4)-(6), sine path on
+   the x axis, NDEAT rate law sigma = 1 - k_sigma g, input scale and saturation of (u1, T_d, u2). */
+typedef struct {
+    double A, w, x0, y0;                      /* path: x = x0 + A sin(w r), y = y0 */
+    double m, g, kt, ks, wn2, K0, K1, K2, K3;  /* controller's model and gains */
+    double P[16];                             /* Lyapunov matrix, row-major */
+    double pm, pg, pwn2, pks, pkt;            /* true plant */
+    double ksig;                              /* k_sigma */
+    double gain[3], lo[3], hi[3];             /* (1 + delta), limits of u1, T_d, u2 */
+} Par;
+
+static void f(const Par *p, const double *y, double *dy) {
+    double r = y[8], A = p->A, w = p->w;
+    double s = sin(w * r), c = cos(w * r);
+    double X0 = A * s + p->x0, X1 = A * w * c, X2 = -A * w * w * s, X3 = -A * w * w * w * c;
+    double X4 = A * w * w * w * w * s, Y0 = p->y0;
+    double m = p->m, k_t = p->kt, k_s = p->ks, wn2 = p->wn2;
+    double x = y[0], xd = y[1], yy = y[2], yd = y[3], th = y[4], om = y[5], T = y[6], Td = y[7];
+    double st = sin(th), ct = cos(th), Tdot = -k_t * (T - Td), sT = st * T, cT = ct * T;
+    double ex0 = x - X0, ex1 = xd - X1, ex2 = -sT / m - X2, ex3 = -(cT * om + st * Tdot) / m - X3;
+    double ey0 = yy - Y0, ey1 = yd, ey2 = -p->g + cT / m, ey3 = (-sT * om + ct * Tdot) / m;
+    double vx = X4 + p->K0 * ex0 + p->K1 * ex1 + p->K2 * ex2 + p->K3 * ex3;
+    double vy = p->K0 * ey0 + p->K1 * ey1 + p->K2 * ey2 + p->K3 * ey3;
+    double w2 = om * om;
+    double wx = vx - (sT * w2 - 2.0 * ct * om * Tdot + k_t * st * Tdot + wn2 * st * cT) / m;
+    double wy = vy - (-cT * w2 + wn2 * st * sT - 2.0 * st * om * Tdot - k_t * ct * Tdot) / m;
+    double u1 = m * (-st * wx + ct * wy) / k_t, u2 = -m * (ct * wx + st * wy) / (k_s * T * T);
+    const double *P = p->P;
+    double px0 = P[0] * ex0 + P[1] * ex1 + P[2] * ex2 + P[3] * ex3;
+    double px1 = P[4] * ex0 + P[5] * ex1 + P[6] * ex2 + P[7] * ex3;
+    double px2 = P[8] * ex0 + P[9] * ex1 + P[10] * ex2 + P[11] * ex3;
+    double px3 = P[12] * ex0 + P[13] * ex1 + P[14] * ex2 + P[15] * ex3;
+    double g = -2.0 * (X1 * px0 + X2 * px1 + X3 * px2 + X4 * px3); /* y_des is constant */
+    double a[3] = {u1 * p->gain[0], Td * p->gain[1], u2 * p->gain[2]};
+    for (int i = 0; i < 3; i++) { if (a[i] < p->lo[i]) a[i] = p->lo[i]; else if (a[i] > p->hi[i]) a[i] = p->hi[i]; }
+    dy[0] = xd; dy[1] = -st * T / p->pm; dy[2] = yd; dy[3] = -p->pg + ct * T / p->pm;
+    dy[4] = om; dy[5] = -p->pwn2 * st + p->pks * T * a[2]; dy[6] = -p->pkt * (T - a[1]); dy[7] = a[0];
+    dy[8] = 1.0 - p->ksig * g;
+}
+
+void run(const Par *p, const double *y0, double dt, long n_steps, double *yout) {
+    double y[9], k1[9], k2[9], k3[9], k4[9], yt[9], h2 = 0.5 * dt;
+    for (int i = 0; i < 9; i++) y[i] = y0[i];
+    for (long k = 0; k < n_steps; k++) {
+        f(p, y, k1);
+        for (int i = 0; i < 9; i++) yt[i] = y[i] + h2 * k1[i];
+        f(p, yt, k2);
+        for (int i = 0; i < 9; i++) yt[i] = y[i] + h2 * k2[i];
+        f(p, yt, k3);
+        for (int i = 0; i < 9; i++) yt[i] = y[i] + dt * k3[i];
+        f(p, yt, k4);
+        for (int i = 0; i < 9; i++) y[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+    }
+    for (int i = 0; i < 9; i++) yout[i] = y[i];
+}
+"""
+
+
+def best(fn, repeats: int) -> float:  # type: ignore[no-untyped-def]
+    out = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        out.append(time.perf_counter() - t0)
+    return min(out)
+
+
+def kernel_case():  # type: ignore[no-untyped-def]
+    from eatrun import compiled as C
+    from eatrun.build import build_loop, initial_state
+    from eatrun.models.pvtol import lyapunov_P
+    from eatrun.scenario import load_scenario
+
+    s = load_scenario(SCENARIO).scenario
+    assert s.tracking.method == "ndeat" and s.path.type == "sine"
+    loop = build_loop(s)
+    spec = C.kernel_spec(loop, s.simulation.divergence_bound)
+    P = lyapunov_P(tuple(s.controller.K_o), s.controller.q_scale)
+    assert np.allclose(spec.F[C.F_CTRL + 9:C.F_CTRL + 25], P.ravel(), rtol=0, atol=0)
+    return C, s, spec, initial_state(s, loop)
+
+
+def c_library(workdir: Path) -> ctypes.CDLL:
+    src, lib = workdir / "pvtol_rk4.c", workdir / "pvtol_rk4.so"
+    src.write_text(C_SOURCE)
+    subprocess.run(["cc", "-O2", "-shared", "-fPIC", "-o", str(lib), str(src), "-lm"], check=True)
+    return ctypes.CDLL(str(lib))
+
+
+def part_a(C, spec, y0, workdir: Path) -> float:  # type: ignore[no-untyped-def]
+    F = spec.F
+    par = np.concatenate([F[C.F_PATH:C.F_PATH + 4], F[C.F_CTRL:C.F_CTRL + 25], F[C.F_PLANT:C.F_PLANT + 5],
+                          [F[C.F_METHOD]], F[C.F_GAIN:C.F_GAIN + 3], F[C.F_LO:C.F_LO + 3], F[C.F_HI:C.F_HI + 3]])
+    assert F[C.F_PATH + 4] == 0.0  # sine on the x axis, as the C code assumes
+    lib = c_library(workdir)
+    dp = ctypes.POINTER(ctypes.c_double)
+    lib.run.argtypes = [dp, dp, ctypes.c_double, ctypes.c_long, dp]
+    yc = np.zeros(9)
+    args = (par.ctypes.data_as(dp), np.ascontiguousarray(y0).ctypes.data_as(dp), 1e-3, 7500, yc.ctypes.data_as(dp))
+    lib.run(*args)
+    n = 1000
+    per_run = best(lambda: [lib.run(*args) for _ in range(n)], 3) / n
+    M, yk = np.zeros(C.N_M), np.zeros(9)
+    C.run_one(y0, spec.I, spec.F, 0.0, 1e-3, 7500, 1, 0.05, M, yk)
+    diff = float(np.max(np.abs(yc - yk)))
+    one = best(lambda: C.run_one(y0, spec.I, spec.F, 0.0, 1e-3, 7500, 1, 0.05, M, yk), 20)
+    print(f"(a) C RK4 loop (cc -O2), PVTOL 7.5 s at dt = 1 ms: {per_run * 1e3:.2f} ms per run on one core "
+          f"(best of 3 x {n}); final state vs the numba kernel: max |diff| = {diff:.2e}")
+    print(f"    numba kernel, one run on one core (run_one, metrics on): {one * 1e3:.2f} ms = {one / per_run:.2f}x C")
+    assert diff < 1e-9, "the C loop and the kernel disagree"
+    return per_run
+
+
+def part_b_kernel(C, spec, y0, c_per_run: float) -> None:  # type: ignore[no-untyped-def]
+    rng = np.random.default_rng(7)
+    Y0 = np.repeat(y0[None, :], N_BIG, axis=0)
+    Y0[:, 0] += rng.uniform(-0.5, 0.5, N_BIG)  # different runs (x offsets about the Table 1 start)
+    F = np.repeat(spec.F[None, :], N_BIG, axis=0)
+    tol = np.full(N_BIG, 0.05)
+    M, Yout = np.zeros((N_BIG, C.N_M)), np.zeros_like(Y0)
+    C.run_batch(Y0[:4], spec.I, F[:4], 0.0, 1e-3, 10, 1, tol[:4], M[:4], Yout[:4])
+    t0, c0 = time.perf_counter(), time.process_time()
+    C.run_batch(Y0, spec.I, F, 0.0, 1e-3, 7500, 1, tol, M, Yout)
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    per_core = wall * CORES / N_BIG
+    print(f"(b) {N_BIG} runs through run_batch alone ({CORES} cores, numba threads): {wall:.1f} s wall, "
+          f"{per_core * 1e3:.2f} ms per run per core = {per_core / c_per_run:.2f}x C per core "
+          f"(C itself would need {c_per_run * N_BIG / CORES:.1f} s on {CORES} cores)")
+    print(f"    CPU time {cpu:.1f} s = {cpu / N_BIG * 1e3:.2f} ms per run = {cpu / N_BIG / c_per_run:.2f}x C; "
+          f"on {CORES} otherwise idle cores that is {cpu / CORES:.1f} s wall "
+          f"(wall x cores / CPU = {wall * CORES / cpu:.2f}: above 1, other processes had the cores)")
+
+
+def run_sweep_cli(n: int, out: Path, watch_first: bool = False) -> tuple[float, float | None, int, dict]:
+    cmd = ["eatrun", "sweep", str(SCENARIO), "--methods", "ndeat", "--monte-carlo", str(n), "--seed", "1",
+           "--draw", "initial.error.x=uniform(-2,2)", "--draw", "initial.error.y=uniform(-0.5,0.5)", "--out", str(out)]
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    first = None
+    partial = out / ".partial"
+    while proc.poll() is None:
+        if watch_first and first is None and partial.is_dir() and any(partial.glob("rows-*.jsonl")):
+            first = time.perf_counter() - t0
+        time.sleep(0.005)
+    wall = time.perf_counter() - t0
+    err = proc.stderr.read().decode() if proc.stderr else ""
+    if proc.returncode != 0:
+        raise SystemExit(f"eatrun sweep failed ({proc.returncode}):\n{err}")
+    manifest = json.loads((out / "manifest.json").read_text())
+    return wall, first, proc.returncode, manifest
+
+
+def main() -> None:
+    C, _, spec, y0 = kernel_case()
+    C.warm_up()
+    with tempfile.TemporaryDirectory() as d:
+        work = Path(d)
+        c_per_run = part_a(C, spec, y0, work)
+        part_b_kernel(C, spec, y0, c_per_run)
+
+        run_sweep_cli(8, work / "warm")  # make sure the numba cache is warm for the subprocesses
+        before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+        wall, _, _, man = run_sweep_cli(N_BIG, work / "big")
+        peak_kib = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+        t = man["timings_s"]
+        per_core = t["tasks"] * CORES / N_BIG
+        print(f"    eatrun sweep --monte-carlo {N_BIG} (one method, metrics only, files and figures): {wall:.1f} s wall "
+              f"(validate {t['validate']:.1f} s, build {t['build']:.1f} s, integrate {t['tasks']:.1f} s, "
+              f"write {t['write']:.1f} s, start-up and imports {wall - man['wall_time_s']:.1f} s); "
+              f"integration {per_core * 1e3:.2f} ms per run per core = {per_core / c_per_run:.2f}x C; "
+              f"CPU time of the sweep process {t['cpu_this_process']:.1f} s")
+        print(f"(c) peak memory of that sweep process: {peak_kib / 1024:.0f} MiB (ru_maxrss"
+              + (", the largest child so far" if before else "") + "); goal < 2048 MiB")
+        firsts = []
+        for k in range(2):
+            _, first, _, man1 = run_sweep_cli(N_FIRST, work / f"first{k}", watch_first=True)
+            firsts.append((first or float("nan"), man1))
+        first, man1 = min(firsts, key=lambda x: x[0])
+        t1 = man1["timings_s"]
+        print(f"(d) eatrun sweep of {N_FIRST} runs, fresh process, warm numba cache: first rows saved after "
+              f"{first:.2f} s (best of 2; goal < 2 s); of which validating every run {t1['validate']:.2f} s; "
+              f"whole sweep {man1['wall_time_s']:.1f} s")
+    print(f"machine: {CORES} cores; load average now {os.getloadavg()[0]:.2f} (other work inflates every figure)")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,318 @@
+"""The files of a finished sweep: ``sweep.parquet``, ``sweep.csv``, ``summary.md`` and ``figures/``.
+
+Pure functions of the rows (one dict per run, as :mod:`eatrun.sweep` saves them); nothing here
+simulates. "Success" is a run that completed and converged (its position error stays below
+``metrics.tolerance`` until the end: ``convergence_time`` is not NaN).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .output import atomic_write, write_text
+
+FIXED_HEAD = ("run", "method")
+STATUS_COLS = ("engine", "status", "message", "t_event")
+
+
+def columns(rows: Sequence[dict[str, Any]], keys: Sequence[str]) -> list[str]:
+    """Column order: run, method, the swept keys, engine, status, message, t_event, then the
+    metrics in :func:`eatrun.metrics.compute_metrics` order (nested ones dotted)."""
+    from .sweep import METRIC_KEYS, TAIL_KEYS
+
+    seen: dict[str, None] = {}
+    for r in rows:
+        for k in r:
+            seen.setdefault(k, None)
+    head = [*FIXED_HEAD, *keys, *STATUS_COLS, *METRIC_KEYS]
+    sat = [k for k in seen if k.startswith("saturation_time_by_signal.")]
+    peak = [k for k in seen if k.startswith("peak_inputs.")]
+    tail = [k for k in TAIL_KEYS if k in seen]
+    cols = head + sat + peak + tail
+    return cols + [k for k in seen if k not in cols]
+
+
+def frame(rows: Sequence[dict[str, Any]], keys: Sequence[str]) -> Any:
+    """The rows as a pandas DataFrame sorted by run index (missing values NaN)."""
+    import pandas as pd
+
+    cols = columns(rows, keys)
+    df = pd.DataFrame(list(rows), columns=cols)
+    df = df.sort_values("run", kind="stable").reset_index(drop=True)
+    for k in keys:  # a swept column mixing text and numbers (choice(sine, 1)) is stored as text
+        vals = df[k].tolist()
+        if not (_numeric(vals) or all(isinstance(v, str) for v in vals) or all(isinstance(v, bool) for v in vals)):
+            df[k] = [v if isinstance(v, str) else _yaml_text(v) for v in vals]
+    df["run"] = df["run"].astype("int64")
+    for c in ("nfev", "n_steps"):
+        if c in df and not df[c].isna().any():
+            df[c] = df[c].astype("int64")
+    return df
+
+
+def _yaml_text(v: Any) -> str:
+    import json
+
+    return json.dumps(v) if isinstance(v, (dict, list, bool)) or v is None else str(v)
+
+
+def write_results(out: Path, rows: Sequence[dict[str, Any]], spec: Any, info: dict[str, Any],
+                  formats: Sequence[str] = ("png", "svg")) -> Any:
+    """Write ``sweep.parquet``, ``sweep.csv``, ``summary.md`` and the figures into ``out``.
+
+    Parameters
+    ----------
+    out
+        The sweep folder.
+    rows
+        One dict per run.
+    spec
+        The :class:`eatrun.sweep.SweepSpec`.
+    info
+        The manifest entries (engine, wall time, ...), quoted in the summary.
+    formats
+        Figure formats (PNG and a vector format).
+
+    Returns
+    -------
+    pandas.DataFrame
+        The table written.
+    """
+    df = frame(rows, spec.keys)
+    atomic_write(out / "sweep.parquet", lambda f: df.to_parquet(f, index=False, engine="pyarrow"), mode="wb")
+    text = df.to_csv(index=False, lineterminator="\n")
+    write_text(out / "sweep.csv", text)
+    figures = write_figures(out / "figures", df, spec, formats)
+    write_text(out / "summary.md", summary(df, spec, info, figures))
+    return df
+
+
+# --------------------------------------------------------------------------- tables
+
+
+def _success(df: Any) -> Any:
+    return (df["status"] == "completed") & df["convergence_time"].notna()
+
+
+def _fmt(x: Any, digits: int = 4) -> str:
+    if x is None:
+        return "-"
+    try:
+        xf = float(x)
+    except (TypeError, ValueError):
+        return str(x)
+    if math.isnan(xf):
+        return "-"
+    return f"{xf:.{digits}g}"
+
+
+def method_table(df: Any) -> list[dict[str, Any]]:
+    """Per method: runs, completed, converged, success rate, median and 95th percentile of the
+    convergence time (over converged runs), median and max saturation time, lowest min_y."""
+    out = []
+    for method, g in df.groupby("method", sort=False):
+        ok = _success(g)
+        conv = g.loc[ok, "convergence_time"].to_numpy(float)
+        row = {
+            "method": method,
+            "runs": len(g),
+            "completed": int((g["status"] == "completed").sum()),
+            "converged": int(ok.sum()),
+            "success_rate": float(ok.mean()) if len(g) else math.nan,
+            "conv_median": float(np.median(conv)) if conv.size else math.nan,
+            "conv_p95": float(np.percentile(conv, 95)) if conv.size else math.nan,
+            "sat_median": float(g["saturation_time"].median()),
+            "sat_max": float(g["saturation_time"].max()),
+            "iae_median": float(g["iae"].median()),
+            "min_y": float(g["min_y"].min()) if "min_y" in g and g["min_y"].notna().any() else math.nan,
+        }
+        out.append(row)
+    return out
+
+
+def _md_table(head: list[str], body: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    lines += ["| " + " | ".join(r) + " |" for r in body]
+    return "\n".join(lines) + "\n"
+
+
+def _axis_values(df: Any, key: str) -> list[Any]:
+    vals = list(dict.fromkeys(df[key].tolist()))
+    try:
+        return sorted(vals)
+    except TypeError:
+        return vals
+
+
+def summary(df: Any, spec: Any, info: dict[str, Any], figures: Sequence[Path] = ()) -> str:
+    """The text of ``summary.md``."""
+    n = len(df)
+    lines = [f"# Sweep of {info.get('scenario_file', '')}", ""]
+    what = []
+    for a in spec.grid:
+        what.append(f"`--grid {a.key}={a.spec}` ({len(a.values)} values)")
+    if spec.monte_carlo:
+        what.append(f"`--monte-carlo {spec.monte_carlo}` (seed {spec.seed}) of "
+                    + ", ".join(f"`{d.key}={d.spec}`" for d in spec.draws))
+    lines.append(f"{n} runs: methods {', '.join(spec.methods)}" + (" over " + "; ".join(what) if what else "") + ".")
+    if info.get("overrides"):
+        lines.append("Base overrides: " + ", ".join(f"`{o}`" for o in info["overrides"]) + ".")
+    lines.append("")
+    engines = df["engine"].value_counts().to_dict()
+    lines.append(f"Engine: {info.get('engine', '')}. Wall time {info.get('wall_time_s', math.nan):.1f} s"
+                 + (f" ({info['resumed_rows']} rows from an interrupted run, resumed)" if info.get("resumed_rows") else "")
+                 + ".")
+    if engines.get("scipy"):
+        why = ("--keep-logs asks for full run folders, which the scipy engine writes"
+               if info.get("keep_logs") else
+               "the compiled kernels do not cover their loop (model, path, method, rate-law form or perturbation), "
+               "so they ran one by one on the scipy engine (eatrun.build.run, LSODA), in a process pool: "
+               "slower, but the reference engine")
+        lines.append(f"{engines['scipy']} runs used the scipy engine: {why}.")
+    if engines.get("compiled"):
+        lines.append(f"{engines['compiled']} runs used the compiled engine: fixed-step RK4 (dt = simulation.output_dt, "
+                     "or a divisor of it <= 1 ms) with metrics computed on the fly from the same samples as "
+                     "eatrun.metrics.compute_metrics; a divergence is timed to one RK4 step.")
+    lines += ["", ("Success = the run completed and its position error stays below `metrics.tolerance` until the "
+                   "end (a convergence time exists). Convergence-time statistics are over the successful runs."), ""]
+    lines.append("## Per method")
+    lines.append("")
+    head = ["method", "runs", "completed", "converged", "success rate", "median conv. time (s)",
+            "p95 conv. time (s)", "median saturation time (s)", "max saturation time (s)", "median iae (m s)",
+            "lowest min_y (m)"]
+    body = [[r["method"], str(r["runs"]), str(r["completed"]), str(r["converged"]), f"{100 * r['success_rate']:.1f} %",
+             _fmt(r["conv_median"]), _fmt(r["conv_p95"]), _fmt(r["sat_median"]), _fmt(r["sat_max"]),
+             _fmt(r["iae_median"]), _fmt(r["min_y"])] for r in method_table(df)]
+    lines.append(_md_table(head, body))
+    diverged = df[df["status"] != "completed"]
+    if len(diverged):
+        lines.append(f"{len(diverged)} runs did not complete (status and message in the table), e.g. run "
+                     f"{int(diverged['run'].iloc[0])}: {diverged['message'].iloc[0]}.")
+        lines.append("")
+    methods = list(dict.fromkeys(df["method"]))
+    for a in spec.grid:
+        lines.append(f"## Against `{a.key}`")
+        lines.append("")
+        others = [k for k in spec.keys if k != a.key]
+        if others:
+            lines.append(f"Over every value of {', '.join(f'`{k}`' for k in others)}: success rate, and median "
+                         "convergence time of the successful runs (s).")
+        else:
+            lines.append("Success, and convergence time (s).")
+        lines.append("")
+        head = [a.key] + [f"{m} success" for m in methods] + [f"{m} conv. time" for m in methods]
+        body = []
+        for v in _axis_values(df, a.key):
+            sel = df[df[a.key] == v]
+            row = [_fmt(v, 6)]
+            conv = []
+            for m in methods:
+                g = sel[sel["method"] == m]
+                ok = _success(g)
+                row.append(f"{100 * ok.mean():.0f} %" if len(g) else "-")
+                c = g.loc[ok, "convergence_time"]
+                conv.append(_fmt(c.median()) if len(c) else "-")
+            body.append(row + conv)
+        lines.append(_md_table(head, body))
+    if figures:
+        lines.append("## Figures")
+        lines.append("")
+        for f in figures:
+            lines.append(f"- [`figures/{f.name}`](figures/{f.name})")
+        lines.append("")
+    lines.append("Every run is a row of `sweep.parquet` / `sweep.csv` (run index, method, the swept values, "
+                 "engine, status, message, t_event and every metric of `eatrun.metrics`); `manifest.json` "
+                 "records the command, scenario hash, seed and options.")
+    return "\n".join(lines).rstrip() + "\n"
+
+
+# --------------------------------------------------------------------------- figures
+
+GRID_PANELS = (("success", "success rate"), ("convergence_time", "median convergence time (s)"),
+               ("saturation_time", "median saturation time (s)"), ("iae", "median iae (m s)"))
+MC_PANELS = (("convergence_time", "convergence time (s)"), ("iae", "iae (m s)"), ("max_error", "max error (m)"),
+             ("min_y", "min y (m)"), ("saturation_time", "saturation time (s)"))
+
+
+def _numeric(values: list[Any]) -> bool:
+    return all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
+
+
+def write_figures(folder: Path, df: Any, spec: Any, formats: Sequence[str]) -> list[Path]:
+    """Grids: per swept key, metrics against it per method (medians over the other keys).
+    Monte Carlo: empirical CDFs of the metrics per method. Returns the first file of each."""
+    from matplotlib.figure import Figure
+
+    from .plots import method_styles, save_figure
+
+    written: list[Path] = []
+    methods = list(dict.fromkeys(df["method"]))
+    styles = method_styles(methods)
+    ordered = [m for m in styles if m in methods]
+    for a in spec.grid:
+        xs = _axis_values(df, a.key)
+        if len(xs) < 2:
+            continue
+        numeric = _numeric(xs)
+        fig = Figure(figsize=(10, 6.5), layout="constrained")
+        axes = fig.subplots(2, 2, sharex=True).ravel()
+        for ax, (metric, label) in zip(axes, GRID_PANELS):
+            for m in ordered:
+                ys = []
+                for v in xs:
+                    g = df[(df["method"] == m) & (df[a.key] == v)]
+                    if metric == "success":
+                        ys.append(float(_success(g).mean()) if len(g) else math.nan)
+                    else:
+                        col = g.loc[_success(g), metric] if metric == "convergence_time" else g[metric]
+                        ys.append(float(col.median()) if col.notna().any() else math.nan)
+                pos = xs if numeric else list(range(len(xs)))
+                ax.plot(pos, ys, marker="o", markersize=3, **styles[m].kw())
+            ax.set_ylabel(label)
+            ax.grid(True, alpha=0.3)
+            if not numeric:
+                ax.set_xticks(range(len(xs)), [str(v) for v in xs])
+        for ax in axes[2:]:
+            ax.set_xlabel(a.key)
+        axes[0].legend(loc="best", fontsize=8)
+        others = [k for k in spec.keys if k != a.key]
+        fig.suptitle(f"metrics against {a.key}" + (f" (medians over {', '.join(others)})" if others else ""),
+                     fontsize=10)
+        written.append(save_figure(fig, folder / f"vs_{_safe(a.key)}", formats)[0])
+    if spec.monte_carlo:
+        panels = [(k, lab) for k, lab in MC_PANELS if k in df and df[k].notna().any()]
+        fig = Figure(figsize=(11, 6.5), layout="constrained")
+        ncols = 3
+        nrows = math.ceil(len(panels) / ncols)
+        axes = np.atleast_1d(fig.subplots(nrows, ncols)).ravel()
+        for ax, (metric, label) in zip(axes, panels):
+            for m in ordered:
+                g = df[df["method"] == m]
+                col = g.loc[_success(g), metric] if metric == "convergence_time" else g[metric]
+                v = np.sort(col.dropna().to_numpy(float))
+                if v.size == 0:
+                    continue
+                # ECDF over all of the method's runs: a curve that stops below 1 has runs without a value
+                y = np.arange(1, v.size + 1) / len(g)
+                ax.step(v, y, where="post", **styles[m].kw())
+            ax.set_xlabel(label)
+            ax.set_ylabel("fraction of runs")
+            ax.set_ylim(0, 1.02)
+            ax.grid(True, alpha=0.3)
+        for ax in axes[len(panels):]:
+            ax.set_visible(False)
+        if panels:
+            axes[0].legend(loc="lower right", fontsize=8)
+        fig.suptitle(f"empirical CDFs over {spec.monte_carlo} draws per method ("
+                     + ", ".join(f"{d.key}={d.spec}" for d in spec.draws) + ")", fontsize=10)
+        written.append(save_figure(fig, folder / "distributions", formats)[0])
+    return written
+
+
+def _safe(key: str) -> str:
+    return "".join(c if c.isalnum() or c in "._-" else "_" for c in key)
