@@ -68,7 +68,7 @@ def solver_settings(s: Scenario) -> SolverSettings:
     sim = s.simulation
     return SolverSettings(method=sim.solver, rtol=sim.rtol, atol=sim.atol,
                           max_step=sim.max_step if sim.max_step is not None else math.inf,
-                          divergence_bound=sim.divergence_bound, rhs=sim.rhs)
+                          divergence_bound=sim.divergence_bound, rhs=sim.rhs, max_steps=sim.max_steps)
 
 
 def run(s: Scenario) -> SimulationResult:

@@ -174,6 +174,8 @@ class SimulationConfig(Strict):
     atol: float = Field(1e-10, gt=0, description="absolute tolerance")
     max_step: float | None = Field(None, gt=0, description="largest step, s (null: unlimited)")
     divergence_bound: float = Field(1e6, gt=0, description="|state| above this ends the run")
+    max_steps: int = Field(100_000, gt=0, description="steps of the stepped solver after which the run ends "
+                                                      "solver_failed (instead of crawling)")
     rhs: Literal["auto", "python", "compiled"] = Field(
         "auto", description="right-hand side inside LSODA: python, compiled (numba, where the loop is "
                             "covered), or auto (compiled once the process has loaded the kernels)")

@@ -59,6 +59,9 @@ class SolverSettings:
     """Largest solver step, s."""
     divergence_bound: float = 1e6
     """Any |state| above this (SI units) counts as divergence."""
+    max_steps: int = 100_000
+    """Steps of the stepped engine after which the run ends ``solver_failed`` (a solver crawling
+    with tiny steps, e.g. at a discontinuity it cannot resolve, ends instead of hanging)."""
     rhs: str = "auto"
     """Right-hand side inside ``LSODA``: ``python``; ``compiled`` (numba kernels, where the loop
     is covered); ``auto``: compiled once this process has loaded the kernels
@@ -203,12 +206,20 @@ def simulate(loop: ClosedLoop, y0: np.ndarray, duration: float, output_dt: float
         loop.history.reset(t0, y0)
     if loop.max_step < settings.max_step:  # a delay reads only the accepted past
         settings = dataclasses.replace(settings, max_step=loop.max_step)
+    holds: list[list[float]] = []
     if settings.method == "LSODA" and loop.history is None:
-        t, Y, status, message, t_event, nfev, n_steps, signals = _run_odeint(loop, y0, t_out, settings)
+        t, Y, status, message, t_event, nfev, n_steps, signals = _run_odeint(loop, y0, t_out, settings, holds)
     else:
-        t, Y, status, message, t_event, nfev, n_steps = _run_stepped(loop, y0, t_out, settings)
+        t, Y, status, message, t_event, nfev, n_steps = _run_stepped(loop, y0, t_out, settings, holds)
     if signals is None:
         signals = loop.signals(t, Y)
+    if holds:  # r was held (sliding at a path discontinuity): sigma = r' = 0 there
+        held = np.zeros(t.shape, dtype=bool)
+        for a, b, _ in holds:
+            held |= (t >= a - 1e-12) & (t <= b + 1e-12)
+        sigma = np.where(held, 0.0, np.broadcast_to(np.asarray(signals.sigma, dtype=float), t.shape))
+        dy = (*signals.dy[:-1], np.where(held, 0.0, np.broadcast_to(np.asarray(signals.dy[-1], dtype=float), t.shape)))
+        signals = dataclasses.replace(signals, sigma=sigma, dy=dy)
     return SimulationResult(loop=loop, t=t, y=Y, signals=signals, status=status, message=message,
                             t_event=t_event, duration=duration, nfev=nfev, n_steps=n_steps,
                             wall_time=time.perf_counter() - wall0)
@@ -254,7 +265,7 @@ def _odeint_rhs(loop: ClosedLoop, settings: SolverSettings) -> tuple[Any, tuple[
 
 
 def _run_odeint(loop: ClosedLoop, y0: np.ndarray, t_out: np.ndarray,
-                settings: SolverSettings) -> tuple[Any, ...]:
+                settings: SolverSettings, holds: list[list[float]] | None = None) -> tuple[Any, ...]:
     """LSODA through ``odeint``; hands over to :func:`_run_stepped` at the first bad sample."""
     bound = settings.divergence_bound
     f, args, guard = _odeint_rhs(loop, settings)
@@ -290,18 +301,26 @@ def _run_odeint(loop: ClosedLoop, y0: np.ndarray, t_out: np.ndarray,
         if handover >= len(t_out):
             return t_out, Y, "completed", f"integrated to t = {t_out[-1]:g} s", None, nfev, n_steps, signals
         if handover == 0:
-            return (*_run_stepped(loop, y0, t_out, settings), None)
+            return (*_run_stepped(loop, y0, t_out, settings, holds), None)
         # Continue from the last good sample with the stepped engine (it finds the time).
         k = handover - 1
         t2, Y2, status, message, t_event, nfev2, steps2 = _run_stepped(loop, Y[:, k].copy(), t_out[k:],
-                                                                        settings)
+                                                                        settings, holds)
         return (np.concatenate([t_out[:k], t2]), np.concatenate([Y[:, :k], Y2], axis=1), status, message,
                 t_event, nfev + nfev2, n_steps + steps2, None)
     return t_out, Y, "completed", f"integrated to t = {t_out[-1]:g} s", None, nfev, n_steps, None
 
 
-def _run_stepped(loop: ClosedLoop, y0: np.ndarray, t_out: np.ndarray, settings: SolverSettings) -> _Run:
-    """Step a scipy ``OdeSolver`` from t_out[0], checking every step; samples at ``t_out``."""
+def _run_stepped(loop: ClosedLoop, y0: np.ndarray, t_out: np.ndarray, settings: SolverSettings,
+                 holds: list[list[float]] | None = None) -> _Run:
+    """Step a scipy ``OdeSolver`` from t_out[0], checking every step; samples at ``t_out``.
+
+    Sliding at a path discontinuity: when the solver fails where r is trapped (sigma > 0 just
+    before r, < 0 just after: see :func:`_trapped_r`), the Filippov solution keeps r there with
+    sigma = 0. The run then goes on with r held until sigma just after r turns positive (or
+    sigma just before turns negative), and each such interval [t_start, t_end, r] is appended
+    to ``holds``.
+    """
     t0, t_end = float(t_out[0]), float(t_out[-1])
     n_out = len(t_out)
     Y = np.empty((len(y0), n_out))
@@ -314,13 +333,24 @@ def _run_stepped(loop: ClosedLoop, y0: np.ndarray, t_out: np.ndarray, settings: 
     if n_out == 1:
         return t_out, Y, status, message, None, 0, 0
     solver_cls = SOLVERS[settings.method]
+    holds = [] if holds is None else holds
+
+    def rhs_held(t: float, y: np.ndarray) -> list[float]:
+        dy = loop.rhs(t, y)
+        dy[-1] = 0.0
+        return dy
+
+    def start(rhs: Any, t: float, y: np.ndarray) -> Any:
+        return solver_cls(rhs, t, np.asarray(y, dtype=float), t_end, rtol=settings.rtol, atol=settings.atol,
+                          max_step=settings.max_step)
+
     try:  # the constructors evaluate the right-hand side (initial step selection)
-        solver = solver_cls(loop.rhs, t0, np.asarray(y0, dtype=float), t_end, rtol=settings.rtol,
-                            atol=settings.atol, max_step=settings.max_step)
+        solver = start(loop.rhs, t0, y0)
     except (ArithmeticError, ValueError) as exc:
         message = f"stopped at t = {t0:.6g} s: {exc}" if hasattr(exc, "status") else f"right-hand side failed: {exc}"
         return t_out[:1], Y[:, :1], getattr(exc, "status", "diverged"), message, t0, 0, 0
-    n_steps = 0
+    n_steps = nfev_done = 0
+    held: float | None = None
     while status == "completed" and solver.status == "running":
         t_prev = solver.t
         try:
@@ -333,12 +363,33 @@ def _run_stepped(loop: ClosedLoop, y0: np.ndarray, t_out: np.ndarray, settings: 
                        else f"right-hand side failed: {exc}")
             break
         n_steps += 1
-        if solver.status == "failed":
-            status, message, t_event = "solver_failed", f"solver {settings.method}: {msg}", solver.t
-            trapped = _trapped_r(loop, solver.t, solver.y)
-            if trapped:
-                message += f"; {trapped}"
+        if n_steps >= settings.max_steps:
+            status, t_event = "solver_failed", float(solver.t)
+            message = (f"solver {settings.method}: step limit ({settings.max_steps} steps, simulation.max_steps) "
+                       f"reached at t = {solver.t:.6g} s (last step {solver.step_size:.3g} s)")
             break
+        stalled = solver.status == "running" and held is None and solver.step_size is not None \
+            and solver.step_size < STALL_STEP * max(1.0, abs(solver.t))
+        if solver.status == "failed" or stalled:
+            progressed = not holds or solver.t > holds[-1][1] + 1e-9
+            trapped = _trapped_r(loop, solver.t, solver.y) if held is None and progressed else None
+            if stalled and not trapped:
+                stalled = False  # a tiny step alone is the solver's business; go on
+            if trapped and len(holds) < MAX_HOLDS:  # slide: hold r where it is trapped
+                held = float(solver.y[-1])
+                holds.append([float(solver.t), math.nan, held])
+                nfev_done += solver.nfev
+                try:
+                    solver = start(rhs_held, solver.t, solver.y)
+                except (ArithmeticError, ValueError) as exc:
+                    status, t_event, message = "diverged", float(solver.t), f"right-hand side failed: {exc}"
+                    break
+                continue
+            if solver.status == "failed":
+                status, message, t_event = "solver_failed", f"solver {settings.method}: {msg}", solver.t
+                if trapped:
+                    message += f"; {trapped}"
+                break
         sol = solver.dense_output()
         if loop.history is not None:
             loop.history.append(t_prev, sol)
@@ -355,4 +406,38 @@ def _run_stepped(loop: ClosedLoop, y0: np.ndarray, t_out: np.ndarray, settings: 
         if j > k:
             Y[:, k:j] = sol(t_out[k:j])
             k = j
-    return t_out[:k], Y[:, :k], status, message, t_event, int(solver.nfev), n_steps
+        if held is not None and status == "completed" and _released(loop, solver.t, solver.y):
+            holds[-1][1] = float(solver.t)
+            held = None
+            nfev_done += solver.nfev
+            solver = start(loop.rhs, solver.t, solver.y)
+    if held is not None:
+        holds[-1][1] = float(t_out[k - 1])
+    if holds and status == "completed":
+        spans = ", ".join(f"r = {r:.6g} for t in [{a:.4g}, {b:.4g}] s" for a, b, r in holds[:3])
+        message += (f"; r held at a path discontinuity (sliding, sigma = 0): {spans}"
+                    + (f" and {len(holds) - 3} more" if len(holds) > 3 else ""))
+    return t_out[:k], Y[:, :k], status, message, t_event, nfev_done + int(solver.nfev), n_steps
+
+
+STALL_STEP = 1e-9
+"""A step shorter than this (relative to max(1, |t|)) where r is trapped counts as a stall:
+LSODA may chatter across the discontinuity with ~1e-12 s steps instead of failing."""
+MAX_HOLDS = 1000
+"""At most this many slides per run; a solver failure beyond them is reported as such."""
+RELEASE_MARGIN = 1e-3
+"""A held r moves again once sigma just after it exceeds this (or sigma just before it falls
+below minus this): the hysteresis keeps a release from falling straight back into the trap."""
+
+
+def _released(loop: ClosedLoop, t: float, y: np.ndarray, h: float = 1e-6) -> bool:
+    """A held r may move again: sigma just after it is > RELEASE_MARGIN, or sigma just before it
+    is < -RELEASE_MARGIN."""
+    lo, hi = np.array(y, dtype=float), np.array(y, dtype=float)
+    lo[-1] -= h
+    hi[-1] += h
+    try:
+        return (float(loop.evaluate(t, hi.tolist(), SCALAR).sigma) > RELEASE_MARGIN
+                or float(loop.evaluate(t, lo.tolist(), SCALAR).sigma) < -RELEASE_MARGIN)
+    except (ArithmeticError, ValueError):
+        return True

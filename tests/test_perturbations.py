@@ -50,8 +50,9 @@ def test_tiny_lag_and_delay_leave_the_pvtol_run_unchanged() -> None:
     base = simulate(PVTOL, "tracking.method=ndeat", "simulation.duration=2")
     lag = simulate(PVTOL, "tracking.method=ndeat", "simulation.duration=2", "perturbations.actuator_lag={u2: 1e-5}")
     assert np.max(np.abs(lag.y[[0, 2]] - base.y[[0, 2]])) < 1e-4
-    delayed = simulate(PVTOL, "tracking.method=ndeat", "simulation.duration=2", "perturbations.delay={u2: 2e-5}")
-    assert np.max(np.abs(delayed.y[[0, 2]] - base.y[[0, 2]])) < 1e-4
+    delayed = simulate(PVTOL, "tracking.method=ndeat", "simulation.duration=1", "perturbations.delay={u2: 5e-5}")
+    assert delayed.status == "completed", delayed.message
+    assert np.max(np.abs(delayed.y[[0, 2]] - base.y[[0, 2], :1001])) < 1e-4
 
 
 def test_parameter_mismatch_changes_the_true_plant_only() -> None:

@@ -134,3 +134,26 @@ def test_failure_time_is_the_same_under_both_engines(case: tuple[str, ...]) -> N
     assert fast.t[-1] <= fast.t_event + 1e-9
     assert np.all(np.diff(fast.t) > 0)
     assert fast.y.shape[1] == fast.t.shape[0]
+
+
+def test_r_slides_at_a_corner_where_the_rate_law_traps_it() -> None:
+    """On a path with a velocity jump, NDEAT's sigma is > 0 just before the corner and < 0 just
+    after: r is held there (Filippov sliding, sigma = 0) instead of the solver failing."""
+    from eatrun.build import run
+    from eatrun.scenario import load_scenario
+
+    root = __import__("pathlib").Path(__file__).resolve().parents[1]
+    res = run(load_scenario(root / "scenarios" / "pvtol_corner.yaml",
+                            ["tracking.method=ndeat", "path.speed=1.5", "simulation.duration=3"]).scenario)
+    assert res.status == "completed", res.message
+    assert "r held at a path discontinuity" in res.message
+    held = res.t > 2.05
+    assert np.allclose(res.y[-1][held], 2.0, atol=1e-6)
+    assert np.all(np.asarray(res.signals.sigma)[held] == 0.0)
+
+
+def test_the_step_limit_ends_the_run_with_its_status_and_time() -> None:
+    res = simulate(PVTOL, "simulation.solver=LSODA_stepped", "simulation.max_steps=50")
+    assert res.status == "solver_failed"
+    assert "step limit (50 steps" in res.message
+    assert res.t_event is not None and 0 < res.t_event < 7.5
