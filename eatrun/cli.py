@@ -128,6 +128,26 @@ def validate(
         raise typer.Exit(EXIT_INVALID)
 
 
+@app.command()
+def schema(
+    out: Annotated[Optional[Path], typer.Option("--out", help="Write the schema to FILE (atomically) instead of printing it.")] = None,  # noqa: UP045
+) -> None:
+    """Print the JSON Schema of scenario files (for a YAML language server: key completion and checks)."""
+    from .output import write_text
+    from .schema import schema_text
+
+    text = schema_text()
+    if out is None:
+        typer.echo(text, nl=False)
+        return
+    try:
+        write_text(out, text)
+    except EatrunError as exc:
+        _fail(exc)
+        return
+    typer.echo(f"{out} written")
+
+
 @app.command("list")
 def list_() -> None:
     """Plants, controllers, paths, tracking methods, perturbations and solvers."""
@@ -234,6 +254,11 @@ def report(
     except EatrunError as exc:
         _fail(exc)
         return
+    except (KeyError, TypeError, ValueError, IndexError) as exc:  # run folders edited or made by hand
+        from .errors import OutputError
+
+        _fail(OutputError(f"{folder}: the run folders do not hold what a report needs ({type(exc).__name__}: {exc})"))
+        return
     typer.echo(f"{folder}/report.md written")
 
 
@@ -263,8 +288,23 @@ def reproduce(
 
 
 def main() -> None:  # pragma: no cover - console entry point
+    """The console entry point: :data:`app`, with SIGINT and SIGTERM exiting 130 and 143 after
+    removing every temporary file (:mod:`eatrun.interrupt`)."""
+    from . import interrupt
+
+    interrupt.install()
+    code: int | str | None = 0
     try:
         app()
+    except SystemExit as exc:  # typer turns a KeyboardInterrupt (so also Terminated) into exit 130
+        code = exc.code
     except KeyboardInterrupt:
-        typer.echo("interrupted", err=True)
-        sys.exit(130)
+        code = 130
+    except Exception:  # after a signal, the failure of a stopped worker (BrokenProcessPool) is no bug
+        if interrupt.received() is None:
+            raise
+    signum = interrupt.received()
+    if signum is not None:
+        typer.echo(interrupt.describe(signum), err=True)
+        code = interrupt.EXIT_CODES[signum]
+    sys.exit(code)

@@ -56,3 +56,18 @@ class ScenarioError(EatrunError):
 
 class OutputError(EatrunError):
     """An output location cannot be used (exists without --force, unwritable, ...)."""
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised by the CLI's signal handler so that the process unwinds exactly as after
+    Ctrl-C (temporary files and folders removed) and exits with 143.
+
+    Parameters
+    ----------
+    signum
+        The signal received.
+    """
+
+    def __init__(self, signum: int = 15) -> None:
+        super().__init__(f"received signal {signum}")
+        self.signum = signum

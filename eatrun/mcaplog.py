@@ -708,18 +708,24 @@ def write_mcap_from_folder(run_dir: Path, out: Path | None = None) -> Path:
     for p in paths.values():
         if not p.is_file():
             raise McapLogError(f"{run_dir}: no {p.name}; cannot build log.mcap without it")
-    resolved = paths["scenario.resolved.yaml"].read_text(encoding="utf-8")
+    from .yamlio import read_scenario_text
+
+    resolved = read_scenario_text(paths["scenario.resolved.yaml"])  # ScenarioError if not UTF-8 text
     loaded = load_scenario_text(resolved, file=str(paths["scenario.resolved.yaml"]))
     try:
         cols = read_csv(paths["timeseries.csv"])
         metrics = json.loads(paths["metrics.json"].read_text(encoding="utf-8"))
     except (OSError, ValueError) as exc:
         raise McapLogError(f"{run_dir}: cannot read the run folder: {exc}") from None
+    if not isinstance(metrics, dict):
+        raise McapLogError(f"{paths['metrics.json']}: holds {type(metrics).__name__}, not a mapping")
     manifest: dict[str, Any] = {}
     if (run_dir / "manifest.json").is_file():
         try:
             manifest = json.loads((run_dir / "manifest.json").read_text(encoding="utf-8"))
-        except ValueError:
+        except (OSError, ValueError):
+            manifest = {}
+        if not isinstance(manifest, dict):
             manifest = {}
     source_text = None
     src = manifest.get("scenario_file")

@@ -11,9 +11,9 @@ import json
 import math
 import os
 import platform
+import secrets
 import shutil
 import sys
-import tempfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -24,21 +24,83 @@ import orjson
 from . import __version__
 from .errors import OutputError
 
+_STOP: list[Callable[[], BaseException]] = []
+
+
+def request_stop(make: Callable[[], BaseException]) -> None:
+    """From now on, :func:`atomic_write` and :meth:`RunFolder.commit` raise ``make()`` instead of
+    putting anything under a final name.
+
+    The CLI's signal handler calls this as well as raising at once: an exception raised by a
+    signal handler is lost when the signal lands where Python ignores exceptions (an at-fork
+    hook, a ``__del__``), and this makes sure the command still stops at its next write.
+
+    Parameters
+    ----------
+    make
+        Builds the exception to raise (``KeyboardInterrupt``, :class:`~eatrun.errors.Terminated`).
+    """
+    _STOP.append(make)
+
+
+def _stop_if_requested() -> None:
+    if _STOP:
+        raise _STOP[0]()
+
 
 def atomic_write(path: Path, write: Callable[[Any], None], mode: str = "w") -> None:
-    """Write ``path`` through ``write(fileobj)`` on a temporary sibling, then rename."""
+    """Write ``path`` through ``write(fileobj)`` on a temporary sibling, then rename.
+
+    Parameters
+    ----------
+    path
+        The final file; it appears only complete (or keeps its old content).
+    write
+        Writes the content to the open temporary file.
+    mode
+        ``"w"`` (UTF-8 text, ``\n`` line ends kept) or ``"wb"``.
+
+    Raises
+    ------
+    OutputError
+        The file cannot be written (missing or read-only folder, full disk, ...); the
+        temporary file is removed.
+    """
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
+    # The temporary name is chosen before the file is made, so that an interruption at any point
+    # (even right after os.open returns) leaves nothing the except clause does not remove. The
+    # file gets the umask's permissions (0o644 under 022), not mkstemp's 0o600.
+    tmp = path.with_name(f".{path.name}.{secrets.token_hex(6)}.part")
     try:
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
         with os.fdopen(fd, mode, **({"encoding": "utf-8", "newline": ""} if "b" not in mode else {})) as f:
             write(f)
+        _stop_if_requested()
         os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
+    except BaseException as exc:
+        if not isinstance(exc, FileExistsError):  # (a clash of random names: not ours to remove)
+            try:
+                os.unlink(tmp)
+            except (FileNotFoundError, NotADirectoryError):
+                pass
+        if isinstance(exc, OSError):
+            raise OutputError(f"{path}: cannot write: {exc.strerror or exc}") from None
         raise
+
+
+def copy_file(src: Path, dest: Path) -> None:
+    """Copy ``src`` to ``dest`` atomically (``dest`` appears only complete).
+
+    Raises
+    ------
+    OutputError
+        ``src`` cannot be read or ``dest`` cannot be written.
+    """
+    def copy(f: Any) -> None:
+        with open(src, "rb") as source:
+            shutil.copyfileobj(source, f)
+
+    atomic_write(dest, copy, mode="wb")
 
 
 def write_text(path: Path, text: str) -> None:
@@ -171,8 +233,23 @@ def utc_stamp() -> str:
 class RunFolder:
     """A folder assembled under a temporary name and renamed into place by :meth:`commit`.
 
-    Use as a context manager: on an exception (or Ctrl-C) the temporary folder is removed and
-    nothing appears under the final name.
+    Use as a context manager: on an exception (or Ctrl-C, or SIGTERM through the CLI) the
+    temporary folder, and any parent folder it had to create, is removed and nothing appears
+    under the final name; with ``force`` an old folder under the final name is kept until the
+    new one replaces it.
+
+    Parameters
+    ----------
+    final
+        The run folder's final name.
+    force
+        Replace an existing folder at ``final``.
+
+    Raises
+    ------
+    OutputError
+        ``final`` exists (without ``force``) or is not a folder; on entering, the folder cannot
+        be created.
     """
 
     def __init__(self, final: Path, force: bool = False) -> None:
@@ -182,31 +259,68 @@ class RunFolder:
             raise OutputError(f"{self.final}: output folder exists; choose another --out or pass --force")
         if self.final.exists() and not self.final.is_dir():
             raise OutputError(f"{self.final}: exists and is not a folder")
-        try:
-            self.final.parent.mkdir(parents=True, exist_ok=True)
-            self.tmp = Path(tempfile.mkdtemp(prefix=f".{self.final.name}.", suffix=".tmp", dir=self.final.parent))
-        except OSError as exc:
-            raise OutputError(f"{self.final}: cannot create the output folder: {exc.strerror}") from None
+        self.tmp = self.final.with_name(f".{self.final.name}.{secrets.token_hex(6)}.tmp")
+        self._made: list[Path] = []
+        self._trash: Path | None = None
 
     def __enter__(self) -> RunFolder:
+        # The temporary name is chosen before the folder is made, so an interruption at any
+        # point leaves nothing that __exit__ (or the except below) does not know about.
+        try:
+            self._made = [p for p in reversed(self.final.parents) if not p.exists()]
+            self.final.parent.mkdir(parents=True, exist_ok=True)
+            os.mkdir(self.tmp)  # 0o777 under the umask (0o755), not mkdtemp's 0o700
+        except BaseException as exc:
+            self._remove(tmp=not isinstance(exc, FileExistsError))  # (a clash of random names: not ours)
+            if isinstance(exc, OSError):
+                raise OutputError(f"{self.final}: cannot create the output folder: {exc.strerror or exc}") from None
+            raise
         return self
 
     def path(self, name: str) -> Path:
         return self.tmp / name
 
     def commit(self) -> Path:
-        if self.final.exists():
-            trash = self.final.with_name(f".{self.final.name}.old-{os.getpid()}")
-            os.replace(self.final, trash)
-            os.replace(self.tmp, self.final)
-            shutil.rmtree(trash, ignore_errors=True)
-        else:
-            os.replace(self.tmp, self.final)
+        """Rename the assembled folder to its final name (replacing an old one with ``force``).
+
+        Raises
+        ------
+        OutputError
+            The rename fails; the assembled folder is then removed by :meth:`__exit__`.
+        """
+        _stop_if_requested()
+        try:
+            if self.final.exists():
+                self._trash = self.final.with_name(f".{self.final.name}.old-{os.getpid()}")
+                os.replace(self.final, self._trash)
+                os.replace(self.tmp, self.final)
+                shutil.rmtree(self._trash, ignore_errors=True)
+                self._trash = None
+            else:
+                os.replace(self.tmp, self.final)
+        except OSError as exc:
+            raise OutputError(f"{self.final}: cannot move the run folder into place: {exc.strerror or exc}") from None
         return self.final
+
+    def _remove(self, tmp: bool = True) -> None:
+        """Remove the temporary folder (if ``tmp``) and the parents made for it; put back an old
+        folder that an interrupted :meth:`commit` had moved aside."""
+        if tmp:
+            shutil.rmtree(self.tmp, ignore_errors=True)
+        if self._trash is not None and self._trash.exists():
+            if self.final.exists():
+                shutil.rmtree(self._trash, ignore_errors=True)
+            else:
+                os.replace(self._trash, self.final)
+        for parent in reversed(self._made):
+            try:
+                parent.rmdir()
+            except OSError:
+                break
 
     def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> None:
         if exc_type is not None:
-            shutil.rmtree(self.tmp, ignore_errors=True)
+            self._remove()
         elif self.tmp.exists():
             self.commit()
 

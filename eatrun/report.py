@@ -11,11 +11,10 @@ import math
 from pathlib import Path
 from typing import Any
 
-import yaml
 
 from .errors import OutputError
 from .output import write_text
-from .rundata import load_run_data
+from .rundata import load_run_data, read_mapping
 
 # Direction of "better" for the metrics marked in comparison.md (None: no ranking).
 BETTER: dict[str, str | None] = {
@@ -34,8 +33,11 @@ def find_runs(folder: Path) -> dict[str, Path]:
     if not folder.is_dir():
         raise OutputError(f"{folder}: not a folder")
     if (folder / "metrics.json").exists():
-        scen = yaml.safe_load((folder / "scenario.resolved.yaml").read_text())
-        return {scen["tracking"]["method"]: folder}
+        scen = read_mapping(folder / "scenario.resolved.yaml")
+        method = (scen.get("tracking") or {}).get("method") if isinstance(scen.get("tracking"), dict) else None
+        if not isinstance(method, str):
+            raise OutputError(f"{folder / 'scenario.resolved.yaml'}: no tracking.method")
+        return {method: folder}
     runs = {p.name: p for p in sorted(folder.iterdir()) if p.is_dir() and (p / "metrics.json").exists()}
     if not runs:
         raise OutputError(f"{folder}: no run folders (with metrics.json) inside")

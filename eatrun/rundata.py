@@ -7,6 +7,7 @@ importing matplotlib.
 from __future__ import annotations
 
 import json
+import warnings
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,14 +21,54 @@ from .output import read_csv
 
 
 def load_columns(run_dir: Path) -> dict[str, np.ndarray]:
-    """The run's time-series columns from ``timeseries.csv`` or, when absent, ``log.mcap``."""
-    if (run_dir / "timeseries.csv").exists():
-        return read_csv(run_dir / "timeseries.csv")
+    """The run's time-series columns from ``timeseries.csv`` or, when absent, ``log.mcap``.
+
+    Raises
+    ------
+    OutputError
+        Neither file is there, or the CSV cannot be read (not UTF-8, ragged or non-numeric
+        rows, no ``t`` column, no sample).
+    McapLogError
+        The MCAP log cannot be read.
+    """
+    csv = run_dir / "timeseries.csv"
+    if csv.exists():
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # numpy's "empty input file"
+                columns = read_csv(csv)
+        except (OSError, ValueError) as exc:  # UnicodeDecodeError is a ValueError
+            raise OutputError(f"{csv}: cannot read: {exc}") from None
+        if "t" not in columns or not len(columns["t"]):
+            raise OutputError(f"{csv}: no samples (a header with 't' and at least one row are needed)")
+        return columns
     if (run_dir / "log.mcap").exists():
         from .mcaplog import read_mcap_columns
 
         return read_mcap_columns(run_dir / "log.mcap")
     raise OutputError(f"{run_dir}: neither timeseries.csv nor log.mcap")
+
+
+def read_mapping(path: Path) -> dict[str, Any]:
+    """A run folder's ``metrics.json`` or ``scenario.resolved.yaml`` (JSON or safe YAML), which
+    must hold a mapping.
+
+    Raises
+    ------
+    OutputError
+        The file is missing, unreadable, not valid JSON/YAML or not a mapping.
+    """
+    try:
+        with open(path, encoding="utf-8") as f:
+            data = json.load(f) if path.suffix == ".json" else yaml.safe_load(f)
+    except FileNotFoundError:
+        raise OutputError(f"{path}: missing; not a complete run folder") from None
+    except (OSError, ValueError, yaml.YAMLError) as exc:
+        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise OutputError(f"{path}: cannot read: {reason}") from None
+    if not isinstance(data, dict):
+        raise OutputError(f"{path}: holds {type(data).__name__}, not a mapping")
+    return data
 
 
 
@@ -67,10 +108,8 @@ def load_run_data(run_dir: Path) -> RunData:
     and ``scenario.resolved.yaml``."""
     run_dir = Path(run_dir)
     columns = load_columns(run_dir)
-    with open(run_dir / "metrics.json", encoding="utf-8") as f:
-        metrics = json.load(f)
-    with open(run_dir / "scenario.resolved.yaml", encoding="utf-8") as f:
-        scenario = yaml.safe_load(f) or {}
+    metrics = read_mapping(run_dir / "metrics.json")
+    scenario = read_mapping(run_dir / "scenario.resolved.yaml")
     return RunData(columns=columns, metrics=metrics, scenario=scenario)
 
 

@@ -15,8 +15,10 @@ from __future__ import annotations
 
 import copy
 import difflib
+import json
+from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated, Any, Literal, Union
+from typing import Annotated, Any, Literal, Union, cast
 
 import yaml
 from pydantic import Field, ValidationError, field_validator, model_validator
@@ -28,7 +30,7 @@ from .registry import UnknownNameError
 from .schema_base import Strict
 from .simulate import SOLVERS
 from .tracking import METHODS
-from .yamlio import Locations, apply_overrides, load_yaml_file, load_yaml_text, parse_override
+from .yamlio import Locations, apply_overrides, load_yaml_text, parse_override, read_scenario_text
 
 
 def _union(classes: list[type]) -> Any:
@@ -286,7 +288,7 @@ def resolve(data: Any, locs: Locations) -> Scenario:
     for sec in ("plant", "controller", "path", "tracking", "initial", "perturbations", "simulation",
                 "metrics", "outputs"):
         if sec in data and not isinstance(data[sec], dict):
-            raise _err(locs, (sec,), f"must be a mapping, not {type(data[sec]).__name__}",
+            raise _err(locs, (sec,), f"must be a mapping, not {_json_kind(data[sec])}",
                        f"a mapping of {sec} settings")
     if "name" not in data:
         raise _err(locs, (), "required key 'name' is missing", "a scenario name")
@@ -311,15 +313,67 @@ def resolve(data: Any, locs: Locations) -> Scenario:
     solver = merged["simulation"].get("solver", "LSODA")
     _check_name(locs, ("simulation", "solver"), solver, list(SOLVERS), "solver")
     try:
-        scenario = Scenario.model_validate(merged)
+        # strict, in JSON mode: a YAML number, string, boolean, list or mapping is taken only where
+        # the schema has that JSON type (no '1.5' -> 1.5, yes -> true, true -> 1), and lists fill tuples
+        scenario = Scenario.model_validate_json(json.dumps(merged, allow_nan=True), strict=True)
     except ValidationError as exc:
         raise _pydantic_error(exc, merged, locs) from None
     _cross_checks(scenario, locs)
     from .perturbations import check_perturbations  # names in lag, delay, mismatch, noise, wind
     check_perturbations(scenario, locs, PLANTS.get(scenario.plant.type).plant(scenario.plant))
     from .feasibility import refuse_infeasible_path  # PVTOL input limits vs the path (paths with a duration)
-    refuse_infeasible_path(scenario, locs)
+    _numerically(locs, ("path",), lambda: refuse_infeasible_path(scenario, locs))
+    _check_buildable(scenario, locs)
     return scenario
+
+
+def _numerically(locs: Locations, path: tuple[str, ...], compute: Callable[[], object]) -> object:
+    """Run ``compute``; a numerical failure (overflow, a math domain error, a singular matrix)
+    becomes a :class:`ScenarioError` at ``path``.
+
+    Parameters
+    ----------
+    locs
+        Locations of the scenario, for the error.
+    path
+        The key whose values ``compute`` evaluates.
+    compute
+        The evaluation.
+
+    Returns
+    -------
+    object
+        What ``compute`` returns.
+    """
+    import numpy as np
+
+    try:
+        with np.errstate(all="ignore"):
+            return compute()
+    except ScenarioError:
+        raise
+    except (ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
+        reason = exc.args[-1] if exc.args and isinstance(exc.args[-1], str) else type(exc).__name__
+        raise _err(locs, path, f"cannot be evaluated with these values ({reason})",
+                   "values of a sensible magnitude") from None
+
+
+def _check_buildable(s: Scenario, locs: Locations) -> None:
+    """Build the scenario's path, closed loop and initial state once, so that a value that only
+    fails in arithmetic (an overflowing path frequency, say) is an input error, not a crash.
+
+    Parameters
+    ----------
+    s
+        The validated scenario.
+    locs
+        Its locations, for the error (at ``path``, ``controller`` or ``initial``).
+    """
+    from .build import build_loop, initial_state
+
+    _numerically(locs, ("path",), lambda: PATHS.get(s.path.type)(s.path))
+    loop = cast(Any, _numerically(locs, ("controller",), lambda: build_loop(s)))
+    _numerically(locs, ("initial",), lambda: initial_state(s, loop))
 
 
 def _cross_checks(s: Scenario, locs: Locations) -> None:
@@ -357,6 +411,9 @@ def _walk_model(model: Any, data: Any, loc: tuple[Any, ...]) -> tuple[tuple[Any,
     for part in loc:
         if isinstance(cur_data, dict) and part not in cur_data and cur_data.get("type") == part:
             continue  # a discriminated-union tag
+        if isinstance(part, str) and (not isinstance(cur_data, (dict, list)) or isinstance(cur_data, list)
+                                      or (cur_model is None and part not in cur_data)):
+            continue  # a plain union's member name ('float', 'dict[str,float]'): no key of the data
         clean.append(part)
         next_model = None
         if cur_model is not None and hasattr(cur_model, "model_fields") and part in cur_model.model_fields:
@@ -376,8 +433,26 @@ def _walk_model(model: Any, data: Any, loc: tuple[Any, ...]) -> tuple[tuple[Any,
     return tuple(clean), cur_model
 
 
+def _first_error(exc: ValidationError) -> Any:
+    """The error to report: the first one; if it is about one member of a plain union (the
+    ``float`` of ``float | dict``), the deepest error under that union, which is usually the
+    member the input was meant for (``{T_d: x}``: the mapping's entry, not "not a number")."""
+    errors = exc.errors()
+    first = errors[0]
+    loc = tuple(first["loc"])
+    tags = [i for i, part in enumerate(loc) if isinstance(part, str) and ("[" in part or part in _UNION_MEMBERS)]
+    if not tags:
+        return first
+    prefix = loc[: tags[0]]
+    same = [e for e in errors if tuple(e["loc"])[: len(prefix)] == prefix]
+    return max(same, key=lambda e: len(e["loc"]))
+
+
+_UNION_MEMBERS = {"float", "int", "str", "bool", "none"}
+
+
 def _pydantic_error(exc: ValidationError, data: dict[str, Any], locs: Locations) -> ScenarioError:
-    err = exc.errors()[0]
+    err = _first_error(exc)
     path, _ = _walk_model(Scenario, data, tuple(err["loc"]))
     ctx = err.get("ctx") or {}
     kind = err["type"]
@@ -399,32 +474,60 @@ def _pydantic_error(exc: ValidationError, data: dict[str, Any], locs: Locations)
     elif kind in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
         op = {"greater_than": ">", "greater_than_equal": ">=", "less_than": "<", "less_than_equal": "<="}[kind]
         bound = f"{next(iter(ctx.values())):g}"
-        message = f"{err['input']!r} is out of range"
+        message = f"{_show(err['input'])} is out of range"
         allowed = f"a number {op} {bound}"
     elif kind == "finite_number":
         message = "must be a finite number (not NaN or inf)"
         allowed = "a finite number"
     elif kind in ("float_parsing", "float_type", "int_parsing", "int_type", "int_from_float"):
-        message = f"{err['input']!r} is not a {'whole ' if 'int' in kind else ''}number"
+        message = f"{_show(err['input'])} is not a {'whole ' if 'int' in kind else ''}number"
         allowed = "an integer" if "int" in kind else "a number"
     elif kind == "literal_error":
-        message = f"{err['input']!r} is not allowed"
+        message = f"{_show(err['input'])} is not allowed"
         allowed = "one of: " + str(ctx.get("expected", "")).replace("'", "").replace(" or ", ", ")
     elif kind in ("bool_parsing", "bool_type"):
-        message = f"{err['input']!r} is not true or false"
+        message = f"{_show(err['input'])} is not true or false"
         allowed = "true or false"
     elif kind == "value_error":
         message = str(ctx.get("error", message))
     elif kind == "string_pattern_mismatch":
-        message = f"{err['input']!r} is not a valid name"
+        message = f"{_show(err['input'])} is not a valid name"
         allowed = "letters, digits, '_', '-', '.' (starting with a letter or digit)"
     elif kind in ("tuple_type", "too_short", "too_long", "list_type"):
-        message = f"{err['input']!r} has the wrong shape"
+        message = f"{_show(err['input'])} has the wrong shape"
         allowed = "a list of " + ("two numbers [lo, hi]" if "limits" in path or "offset" in path
                                   or "center" in path else "the right length")
     elif kind in ("dict_type", "model_type", "model_attributes_type"):
-        message = f"must be a mapping, not {type(err['input']).__name__}"
+        message = f"must be a mapping, not {_json_kind(err['input'])}"
+    elif kind in ("string_type", "string_sub_type"):
+        message = f"{_show(err['input'])} is not text"
+        allowed = "a string (quote it: \"...\")"
+    elif kind == "none_required":
+        message = f"{_show(err['input'])} is not allowed"
+        allowed = "null"
     return _err(locs, path, message, allowed)
+
+
+def _show(value: Any) -> str:
+    """A loaded value as in messages: Python's repr, but YAML's ``true``, ``false`` and ``null``."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    return "null" if value is None else repr(value)
+
+
+def _json_kind(value: Any) -> str:
+    """The YAML kind of a loaded value, for messages."""
+    if isinstance(value, bool):
+        return "a boolean"
+    if isinstance(value, (int, float)):
+        return "a number"
+    if isinstance(value, str):
+        return "text"
+    if isinstance(value, list):
+        return "a list"
+    if isinstance(value, dict):
+        return "a mapping"
+    return "null" if value is None else type(value).__name__
 
 
 _SET_FILE = "<--set>"
@@ -432,8 +535,8 @@ _SET_FILE = "<--set>"
 
 def load_scenario(path: str | Path, overrides: list[str] | None = None) -> LoadedScenario:
     """Load, override, resolve and validate a scenario file."""
-    data, locs = load_yaml_file(path)
-    text = Path(path).read_text(encoding="utf-8")
+    text = read_scenario_text(path)  # read once: the file may be a pipe
+    data, locs = load_yaml_text(text, str(path))
     overrides = list(overrides or [])
     if overrides:
         parsed = [parse_override(o) for o in overrides]

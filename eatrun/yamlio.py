@@ -32,7 +32,11 @@ Override = tuple[tuple[str, ...], object, str]
 
 OVERRIDE_FILE = "<--set>"
 MAX_BYTES = 1024 * 1024
+"""Largest scenario file (and ``--set`` value), bytes."""
 MAX_NODES = 100_000
+"""Most nodes a document may expand to (an alias counts again at each use)."""
+MAX_DEPTH = 64
+"""Deepest nesting of mappings and lists (a scenario needs 4)."""
 
 _T = "tag:yaml.org,2002:"
 _STR, _INT, _FLOAT, _BOOL, _NULL = (_T + t for t in ("str", "int", "float", "bool", "null"))
@@ -60,6 +64,29 @@ class ScenarioLoader(yaml.SafeLoader):
     """
 
     yaml_implicit_resolvers: dict[str | None, list[tuple[str, re.Pattern[str]]]] = {}
+
+    def __init__(self, stream: str) -> None:
+        super().__init__(stream)
+        self.depth = 0
+
+    def compose_node(self, parent: Node | None, index: object) -> Node | None:  # type: ignore[override]
+        """Compose as PyYAML does, but refuse nesting deeper than :data:`MAX_DEPTH`.
+
+        PyYAML's scanner takes time quadratic in the flow nesting depth (1.5 s for 1000
+        levels) and its composer recurses once per level, so the depth is bounded here,
+        before either matters.
+        """
+        self.depth += 1
+        try:
+            if self.depth > MAX_DEPTH + 1:
+                raise _TooDeep
+            return cast(Node | None, super().compose_node(parent, index))
+        finally:
+            self.depth -= 1
+
+
+class _TooDeep(Exception):
+    """Raised by :meth:`ScenarioLoader.compose_node` past :data:`MAX_DEPTH` levels."""
 
 
 for _tag, _regexp, _first in (
@@ -197,6 +224,8 @@ class _Builder:
             raise self.fail(
                 node, f"document expands to more than {MAX_NODES} nodes (YAML aliases count "
                 "at each use)", path)
+        if len(path) > MAX_DEPTH:
+            raise self.fail(node, f"document is nested more than {MAX_DEPTH} levels deep", path[:3])
         self.check_tag(node, path)
         if id(node) in self.active:
             raise self.fail(node, "recursive YAML alias: a node contains itself", path)
@@ -215,6 +244,11 @@ class _Builder:
     def scalar(self, node: ScalarNode, path: KeyPath) -> object:
         tag, text = node.tag, node.value
         if tag == _STR:
+            try:
+                text.encode("utf-8")
+            except UnicodeEncodeError:
+                raise self.fail(node, "text holds an escaped lone surrogate (\\ud800-\\udfff), "
+                                "which is not a character", path) from None
             return text
         if tag == _NULL and _NULL_RE.match(text):
             return None
@@ -285,7 +319,8 @@ def load_yaml_text(text: str, file: str) -> tuple[object, Locations]:
     ------
     ScenarioError
         On a syntax error, more than one document, a duplicate or non-scalar key, a
-        merge key, a non-standard tag or more than :data:`MAX_NODES` nodes.
+        merge key, a non-standard tag, more than :data:`MAX_NODES` nodes or nesting
+        deeper than :data:`MAX_DEPTH`.
     """
     locs = Locations(file)
     try:
@@ -300,18 +335,36 @@ def load_yaml_text(text: str, file: str) -> tuple[object, Locations]:
         return _Builder(locs).build(node, ()), locs
     except yaml.YAMLError as exc:
         raise _syntax_error(exc, text, file) from None
-    except RecursionError:
-        raise ScenarioError("document is nested too deeply", file) from None
+    except (_TooDeep, RecursionError):
+        raise ScenarioError(f"document is nested too deeply (more than {MAX_DEPTH} levels of mappings "
+                            "and lists)", file) from None
 
 
-def load_yaml_file(path: str | os.PathLike[str]) -> tuple[object, Locations]:
-    """Read a scenario file (UTF-8 text, at most 1 MiB) and load it like :func:`load_yaml_text`.
+_BOMS = ((b"\xff\xfe\x00\x00", "UTF-32"), (b"\x00\x00\xfe\xff", "UTF-32"), (b"\xff\xfe", "UTF-16"),
+         (b"\xfe\xff", "UTF-16"))
+
+
+def read_scenario_text(path: str | os.PathLike[str]) -> str:
+    """Read a scenario file: UTF-8 text (an optional BOM is dropped), at most :data:`MAX_BYTES`.
+
+    The file is read once (so a pipe such as ``<(cat s.yaml)`` works) and never more than
+    ``MAX_BYTES + 1`` bytes of it.
+
+    Parameters
+    ----------
+    path
+        The file.
+
+    Returns
+    -------
+    str
+        Its text.
 
     Raises
     ------
     ScenarioError
-        If the file is missing, a directory, unreadable, too large, binary or not UTF-8,
-        and for everything :func:`load_yaml_text` rejects.
+        If the file is missing, a directory, unreadable, too large, binary (NUL bytes, or
+        UTF-16/UTF-32) or not UTF-8.
     """
     name = os.fspath(path)
     if os.path.isdir(name):
@@ -323,20 +376,34 @@ def load_yaml_file(path: str | os.PathLike[str]) -> tuple[object, Locations]:
     except FileNotFoundError:
         raise ScenarioError("file not found", name) from None
     except OSError as exc:
-        raise ScenarioError(f"cannot read file: {exc.strerror}", name) from None
+        raise ScenarioError(f"cannot read file: {exc.strerror or exc}", name) from None
     size = max(size, len(raw))
     if size > MAX_BYTES:
         raise ScenarioError(f"file is {size} bytes; scenario files are limited to 1 MiB", name)
+    for bom, encoding in _BOMS:
+        if raw.startswith(bom):
+            raise ScenarioError(f"the file is {encoding} text; save it as UTF-8", name)
     if b"\0" in raw:
         raise ScenarioError("binary file (contains NUL bytes), not a YAML scenario", name)
     try:
-        text = raw.decode("utf-8-sig")
+        return raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         line = raw.count(b"\n", 0, exc.start) + 1
         col = exc.start - (raw.rfind(b"\n", 0, exc.start) + 1) + 1
         raise ScenarioError(f"not UTF-8 text: invalid byte 0x{raw[exc.start]:02x}",
                             name, line, col) from None
-    return load_yaml_text(text, name)
+
+
+def load_yaml_file(path: str | os.PathLike[str]) -> tuple[object, Locations]:
+    """Read a scenario file (:func:`read_scenario_text`) and load it like :func:`load_yaml_text`.
+
+    Raises
+    ------
+    ScenarioError
+        For everything :func:`read_scenario_text` and :func:`load_yaml_text` reject.
+    """
+    name = os.fspath(path)
+    return load_yaml_text(read_scenario_text(name), name)
 
 
 def parse_override(item: str) -> Override:
@@ -357,6 +424,8 @@ def parse_override(item: str) -> Override:
         the value is not valid YAML.
     """
     key, sep, text = item.partition("=")
+    if len(item.encode("utf-8", "surrogatepass")) > MAX_BYTES:
+        raise ScenarioError(f"override {item[:40]!r}... is longer than 1 MiB", OVERRIDE_FILE)
     if not sep:
         raise ScenarioError(f"expected KEY=VALUE, got {item!r}", OVERRIDE_FILE)
     if not _KEY_RE.match(key):
