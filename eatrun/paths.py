@@ -161,8 +161,9 @@ class CirclePath:
 
     w = speed / radius. The default is the paper's Test 2 path (Figure 8): the points
     equidistant (1.5 m) from the origin, starting at (-1.5, 0). The paper gives no speed;
-    1.5 m/s (w = 1 rad/s) needs a constant nominal thrust of m sqrt(g^2 + v^4/R^2) = 11.2 N,
-    well inside [0, 16] N. Defined for every r (``duration`` None).
+    1.5 m/s (w = 1 rad/s) on this vertical circle needs a nominal thrust
+    m sqrt(g^2 + w^4 R^2 - 2 g w^2 R sin(phi)) between m (g - v^2/R) = 7.5 N (top) and
+    m (g + v^2/R) = 13.9 N (bottom), inside [0, 16] N. Defined for every r (``duration`` None).
     """
 
     name: ClassVar[str] = "circle"

@@ -1,7 +1,8 @@
 # Paper Test 2 (Figure 8): the path of points equidistant (1.5 m) from the origin, where the
 # projection of the path follower of [26] is undefined. The robot starts at the origin
 # (hovering at rest there), the reference at (-1.5, 0). The paper gives no speed: 1.5 m/s
-# (1 rad/s), whose constant nominal thrust m sqrt(g^2 + v^4/R^2) = 11.2 N is well inside [0, 16] N.
+# (1 rad/s): on this vertical circle the nominal thrust varies between m (g - v^2/R) = 7.5 N at
+# the top and m (g + v^2/R) = 13.9 N at the bottom, inside [0, 16] N.
 name: pvtol_equidistant
 description: "Test 2: circle of radius 1.5 m about the robot's start (Figure 8)"
 plant: {type: pvtol}
