@@ -41,3 +41,18 @@ def test_compare_twice_gives_identical_tables_and_runs(tmp_path: Path) -> None:
     for method in ("tt", "ndeat", "sdeat"):
         for name in RUN_FILES:
             assert (a / method / name).read_bytes() == (b / method / name).read_bytes(), (method, name)
+
+
+def test_a_seeded_monte_carlo_sweep_twice_gives_identical_rows(tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from eatrun.cli import app
+
+    root = Path(__file__).resolve().parents[1]
+    args = ["sweep", str(root / "scenarios" / "pvtol_delayed.yaml"), "--methods", "tt,ndeat", "--monte-carlo", "6",
+            "--seed", "11", "--draw", "initial.error.x=uniform(-2,2)", "--draw", "initial.error.y=normal(0,0.3)",
+            "--set", "simulation.duration=1.5"]
+    a = CliRunner().invoke(app, [*args, "--out", str(tmp_path / "a")])
+    b = CliRunner().invoke(app, [*args, "--out", str(tmp_path / "b")])
+    assert a.exit_code == 0 and b.exit_code == 0, a.output + b.output
+    assert (tmp_path / "a" / "sweep.csv").read_bytes() == (tmp_path / "b" / "sweep.csv").read_bytes()
