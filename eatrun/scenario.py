@@ -230,14 +230,28 @@ GENERIC_DEFAULTS: dict[str, Any] = {
 TOP_KEYS = list(Scenario.model_fields)
 
 
+_ATOMS = (str, int, float, bool, type(None))
+
+
+def _copy(v: Any) -> Any:
+    """A deep copy of YAML data (mappings, lists, scalars); scalars are shared, being immutable."""
+    if isinstance(v, _ATOMS):
+        return v
+    if isinstance(v, dict):
+        return {k: _copy(x) for k, x in v.items()}
+    if isinstance(v, list):
+        return [_copy(x) for x in v]
+    return copy.deepcopy(v)
+
+
 def deep_merge(base: Any, over: Any) -> Any:
-    """``over`` laid over ``base``: mappings merge key by key, anything else replaces."""
+    """``over`` laid over ``base``: mappings merge key by key, anything else replaces (copied)."""
     if isinstance(base, dict) and isinstance(over, dict):
-        out = dict(base)
+        out = {k: _copy(v) for k, v in base.items()}
         for k, v in over.items():
-            out[k] = deep_merge(base[k], v) if k in base else copy.deepcopy(v)
+            out[k] = deep_merge(base[k], v) if k in base else _copy(v)
         return out
-    return copy.deepcopy(over)
+    return _copy(over)
 
 
 class LoadedScenario:
@@ -304,10 +318,10 @@ def resolve(data: Any, locs: Locations) -> Scenario:
         if user_type is not None and user_type != defaults[sec]["type"]:
             defaults[sec] = {"type": user_type}
     controllers = list(spec.controllers)
-    _check_name(locs, ("controller", "type"), deep_merge(defaults, data)["controller"]["type"], controllers,
-                f"controller type (plant '{plant_type}')")
-    _check_name(locs, ("path", "type"), deep_merge(defaults, data)["path"]["type"], PATHS.names(), "path type")
     merged = deep_merge(defaults, data)
+    _check_name(locs, ("controller", "type"), merged["controller"]["type"], controllers,
+                f"controller type (plant '{plant_type}')")
+    _check_name(locs, ("path", "type"), merged["path"]["type"], PATHS.names(), "path type")
     method = merged["tracking"].get("method")
     _check_name(locs, ("tracking", "method"), method, METHODS.names(), "tracking method")
     solver = merged["simulation"].get("solver", "LSODA")

@@ -20,6 +20,7 @@ V = e_z^T P e_z with A_c^T P + P A_c + Q = 0 (P computed, Q = I), so g = -2 z'_d
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Any, ClassVar, Literal
@@ -78,10 +79,16 @@ def closed_loop_matrix(K_o: tuple[float, ...]) -> np.ndarray:
 
 
 def lyapunov_P(K_o: tuple[float, ...], q_scale: float = 1.0) -> np.ndarray:
-    """The per-axis P_o solving A_c^T P + P A_c + q_scale I = 0."""
+    """The per-axis P_o solving A_c^T P + P A_c + q_scale I = 0 (a new array each call)."""
+    return np.array(_lyapunov_P(tuple(float(k) for k in K_o), float(q_scale)))
+
+
+@functools.lru_cache(maxsize=256)
+def _lyapunov_P(K_o: tuple[float, ...], q_scale: float) -> tuple[tuple[float, ...], ...]:
+    """Cached solve (sweeps build thousands of controllers with the same gains)."""
     A_c = closed_loop_matrix(K_o)
     P = solve_continuous_lyapunov(A_c.T, -q_scale * np.eye(4))
-    return 0.5 * (P + P.T)
+    return tuple(tuple(float(v) for v in row) for row in 0.5 * (P + P.T))
 
 
 def _thrust_rate(p: PVTOLConfig, T: Any, T_d: Any) -> Any:
