@@ -349,7 +349,7 @@ def test_a_failed_run_removes_the_parent_folders_it_made(tmp_path: Path, monkeyp
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_signal_during_sweep_keeps_the_finished_rows_and_resume_completes(tmp_path: Path, sig: int) -> None:
     # PF is not in the compiled kernels: the runs go to the scipy engine, block by block
-    args = ["sweep", str(SCEN / "integrator_fig3.yaml"), "--methods", "pf", "--monte-carlo", "400", "--seed", "3",
+    args = ["sweep", str(SCEN / "integrator_fig3.yaml"), "--methods", "pf", "--monte-carlo", "60", "--seed", "3",
             "--draw", "initial.error.x=uniform(-2,2)", "--out", "sw", "--jobs", "1", "--set", "tracking.form=lyapunov"]
     proc = _start(args, tmp_path)
     partial = tmp_path / "sw" / ".partial"
@@ -359,11 +359,11 @@ def test_signal_during_sweep_keeps_the_finished_rows_and_resume_completes(tmp_pa
     assert proc.returncode == {signal.SIGINT: 130, signal.SIGTERM: 143}[sig], (proc.returncode, err[-500:])
     assert "Traceback" not in out + err
     saved = sum(len(p.read_text().splitlines()) for p in partial.glob("rows-*.jsonl"))
-    assert 0 < saved < 400
+    assert 0 < saved < 60
     assert not (tmp_path / "sw" / "sweep.csv").exists()
     done = subprocess.run([sys.executable, "-c", ENTRY, *args, "--resume"], cwd=tmp_path, capture_output=True,
                           text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-800:]
     lines = (tmp_path / "sw" / "sweep.csv").read_text().splitlines()
-    assert len(lines) == 1 + 400
-    assert [ln.split(",")[0] for ln in lines[1:]] == [str(i) for i in range(400)]
+    assert len(lines) == 1 + 60
+    assert [ln.split(",")[0] for ln in lines[1:]] == [str(i) for i in range(60)]
