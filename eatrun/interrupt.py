@@ -44,8 +44,11 @@ def _on_signal(signum: int, frame: Any) -> None:
     request_stop(lambda: _exception(signum))
     mp = sys.modules.get("multiprocessing")
     if mp is not None:
-        for child in mp.active_children():
+        children = mp.active_children()
+        for child in children:
             child.terminate()
+        for child in children:  # wait until they are gone, so no worker writes into a temporary
+            child.join(timeout=2.0)  # folder while this process removes it
     raise _exception(signum)
 
 

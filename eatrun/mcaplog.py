@@ -104,7 +104,7 @@ _GENERIC = {
     "r": "path parameter r (time along the reference), s",
     "sigma": "tracking rate sigma = dr/dt, dimensionless",
     "V": "the controller's Lyapunov function V(e) (PVTOL: e_z^T P e_z over the flat-output error, "
-         "in the mixed units of e_z squared; integrator: e^2/2, m^2)",
+         "in the mixed units of e_z squared; integrator: e^2/2, m^2; unicycle: (z1^2 + z2^2 + z3^2/k2)/2, m^2)",
     "r_minus_t": "r - t, s (negative: the reference is behind time)",
 }
 _PLANT_UNITS: dict[str, dict[str, tuple[str, str]]] = {
@@ -116,6 +116,10 @@ _PLANT_UNITS: dict[str, dict[str, tuple[str, str]]] = {
         "u1": ("rate of the thrust command, dT_d/dt", "N/s"), "u2": ("stabilator input", "rad"),
     },
     "integrator": {"x": ("position", "m"), "u": ("velocity input", "m/s")},
+    "unicycle": {
+        "x": ("position x", "m"), "y": ("position y", "m"), "theta": ("heading", "rad"),
+        "u1": ("forward speed", "m/s"), "u2": ("turn rate", "rad/s"),
+    },
 }
 _DERIV = ("", "_dot", "_ddot", "_dddot")
 
