@@ -154,18 +154,26 @@ def _bad_samples(loop: ClosedLoop, t: np.ndarray, Y: np.ndarray, bound: float) -
     return bad, (None if bad.any() else sig)
 
 
-def _trapped_r(loop: ClosedLoop, t: float, y: np.ndarray, h: float = 1e-6) -> str | None:
+def _sigma_around(loop: ClosedLoop, t: float, y: np.ndarray, h: float = 1e-6) -> tuple[float, float] | None:
+    """sigma with r moved to r - h and to r + h (the rest of y kept), or None where undefined."""
+    lo, hi = np.array(y, dtype=float), np.array(y, dtype=float)
+    lo[-1] -= h
+    hi[-1] += h
+    try:
+        return (float(loop.evaluate(t, lo.tolist(), SCALAR).sigma),
+                float(loop.evaluate(t, hi.tolist(), SCALAR).sigma))
+    except (ArithmeticError, ValueError):
+        return None
+
+
+def _trapped_r(loop: ClosedLoop, t: float, y: np.ndarray) -> str | None:
     """A diagnosis for a solver failure: r at a point where sigma jumps from > 0 to < 0 (a
     path with a velocity jump, e.g. ``corner``, under EAT: r cannot pass, the rate law's
     Filippov solution slides with sigma = 0 there, and a smooth ODE solver stalls)."""
-    try:
-        lo, hi = np.array(y, dtype=float), np.array(y, dtype=float)
-        lo[-1] -= h
-        hi[-1] += h
-        s_lo = float(loop.evaluate(t, lo.tolist(), SCALAR).sigma)
-        s_hi = float(loop.evaluate(t, hi.tolist(), SCALAR).sigma)
-    except (ArithmeticError, ValueError):
+    around = _sigma_around(loop, t, y)
+    if around is None:
         return None
+    s_lo, s_hi = around
     if s_lo > 0.0 > s_hi:
         return (f"r is trapped at r = {y[-1]:.6g}: sigma = {s_lo:.3g} just before and {s_hi:.3g} just after (the "
                 "path's derivatives jump there; the rate law's solution slides at sigma = 0, which a smooth ODE "
@@ -430,14 +438,8 @@ RELEASE_MARGIN = 1e-3
 below minus this): the hysteresis keeps a release from falling straight back into the trap."""
 
 
-def _released(loop: ClosedLoop, t: float, y: np.ndarray, h: float = 1e-6) -> bool:
+def _released(loop: ClosedLoop, t: float, y: np.ndarray) -> bool:
     """A held r may move again: sigma just after it is > RELEASE_MARGIN, or sigma just before it
     is < -RELEASE_MARGIN."""
-    lo, hi = np.array(y, dtype=float), np.array(y, dtype=float)
-    lo[-1] -= h
-    hi[-1] += h
-    try:
-        return (float(loop.evaluate(t, hi.tolist(), SCALAR).sigma) > RELEASE_MARGIN
-                or float(loop.evaluate(t, lo.tolist(), SCALAR).sigma) < -RELEASE_MARGIN)
-    except (ArithmeticError, ValueError):
-        return True
+    around = _sigma_around(loop, t, y)
+    return around is None or around[1] > RELEASE_MARGIN or around[0] < -RELEASE_MARGIN
