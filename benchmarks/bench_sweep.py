@@ -143,9 +143,9 @@ def part_a(C, spec, y0, workdir: Path) -> float:  # type: ignore[no-untyped-def]
     n = 1000
     per_run = best(lambda: [lib.run(*args) for _ in range(n)], 3) / n
     M, yk = np.zeros(C.N_M), np.zeros(9)
-    C.run_one(y0, spec.I, spec.F, 0.0, 1e-3, 7500, 1, 0.05, M, yk)
+    C.run_one(y0, spec.I, spec.F, 0.0, 1e-3, 7500, 1, 0.05, M, yk, C.SCHEME_RK4)
     diff = float(np.max(np.abs(yc - yk)))
-    one = best(lambda: C.run_one(y0, spec.I, spec.F, 0.0, 1e-3, 7500, 1, 0.05, M, yk), 20)
+    one = best(lambda: C.run_one(y0, spec.I, spec.F, 0.0, 1e-3, 7500, 1, 0.05, M, yk, C.SCHEME_RK4), 20)
     print(f"(a) C RK4 loop (cc -O2), PVTOL 7.5 s at dt = 1 ms: {per_run * 1e3:.2f} ms per run on one core "
           f"(best of 3 x {n}); final state vs the numba kernel: max |diff| = {diff:.2e}")
     print(f"    numba kernel, one run on one core (run_one, metrics on): {one * 1e3:.2f} ms = {one / per_run:.2f}x C")
@@ -160,9 +160,9 @@ def part_b_kernel(C, spec, y0, c_per_run: float) -> None:  # type: ignore[no-unt
     F = np.repeat(spec.F[None, :], N_BIG, axis=0)
     tol = np.full(N_BIG, 0.05)
     M, Yout = np.zeros((N_BIG, C.N_M)), np.zeros_like(Y0)
-    C.run_batch(Y0[:4], spec.I, F[:4], 0.0, 1e-3, 10, 1, tol[:4], M[:4], Yout[:4])
+    C.run_batch(Y0[:4], spec.I, F[:4], 0.0, 1e-3, 10, 1, tol[:4], M[:4], Yout[:4], C.SCHEME_RK4)
     t0, c0 = time.perf_counter(), time.process_time()
-    C.run_batch(Y0, spec.I, F, 0.0, 1e-3, 7500, 1, tol, M, Yout)
+    C.run_batch(Y0, spec.I, F, 0.0, 1e-3, 7500, 1, tol, M, Yout, C.SCHEME_RK4)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     per_core = wall * CORES / N_BIG
     print(f"(b) {N_BIG} runs through run_batch alone ({CORES} cores, numba threads): {wall:.1f} s wall, "

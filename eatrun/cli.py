@@ -204,6 +204,7 @@ def sweep(
     scheduler: Annotated[Optional[str], typer.Option("--scheduler", help="Run the blocks on a Dask cluster (tcp://HOST:8786; needs eatrun[dask]).")] = None,  # noqa: UP045
     jobs: Annotated[int, typer.Option("--jobs", help="Processes for runs on the scipy engine (0: one per core).")] = 0,
     block: Annotated[int, typer.Option("--block", help="Runs per compiled block.")] = 512,
+    scheme: Annotated[str, typer.Option("--scheme", help="Compiled engine: dp5 (Dormand-Prince 5(4) at simulation.rtol/atol) or rk4 (fixed step, at most 1 ms).")] = "dp5",
     fmt: Annotated[str, typer.Option("--format", help="Vector figure format besides PNG: svg or pdf.")] = "svg",
 ) -> None:
     """Run a scenario over a parameter grid or Monte Carlo draws; one row of metrics per run."""
@@ -219,7 +220,7 @@ def sweep(
         target = out if out is not None else Path("results") / "runs" / loaded.scenario.name / f"sweep-{utc_stamp()}"
         outcome = run_sweep(loaded, spec, target, resume=resume, force=force, keep_logs=keep_logs,
                             scheduler=scheduler, jobs=jobs, block=block, progress=progress_printer(sys.stderr),
-                            formats=("png", _vector(fmt)))
+                            formats=("png", _vector(fmt)), scheme=scheme)
     except EatrunError as exc:
         _fail(exc)
         return

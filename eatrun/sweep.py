@@ -18,7 +18,9 @@ Pipeline (no printing here; progress goes through a callback):
 3. Runs are built (:func:`eatrun.build.build_loop`, :func:`eatrun.compiled.kernel_spec`) in
    order and grouped by kernel structure (same ``I``, RK4 step and number of steps); each
    group is cut into blocks (:class:`CompiledBlock`) that :func:`run_task` integrates with
-   :func:`eatrun.compiled.run_batch` (fixed-step RK4, metrics only, numba threads over runs).
+   :func:`eatrun.compiled.run_batch` (metrics only, numba threads over runs), by default with
+   the Dormand-Prince 5(4) pair at the scenario's ``simulation.rtol`` / ``atol`` (``--scheme
+   dp5``; ``--scheme rk4``: fixed-step RK4 of at most :data:`MAX_RK4_DT`).
    A run the kernels do not cover (or every run, with ``--keep-logs``) goes to the scipy engine
    in a :class:`ScipyChunk`, in a process pool.
 4. Each finished block's rows are saved at once (``OUT/.partial/rows-NNNNNN.jsonl``), so an
@@ -56,6 +58,12 @@ from .scenario import LoadedScenario
 GRID_FILE = "<--grid>"
 DRAW_FILE = "<--draw>"
 MC_FILE = "<--monte-carlo>"
+
+SCHEMES = ("dp5", "rk4")
+"""Schemes of the compiled engine (``--scheme``); the first is the default. See
+:mod:`eatrun.compiled`: dp5 = Dormand-Prince 5(4) with error control at the scenario's
+tolerances (about 16,000 evaluations for a 7.5 s PVTOL run, 7,500 of them the samples), rk4 =
+classical RK4 at a fixed step (30,000)."""
 
 MAX_RK4_DT = 1e-3
 """Largest RK4 step of the compiled engine, s: output_dt itself when it is at most this, else
@@ -534,11 +542,13 @@ class CompiledBlock:
     tol: np.ndarray
     """(n,) metrics.tolerance, m."""
     dt: float
-    """RK4 step, s."""
+    """RK4 step (dp5: output_dt), s."""
     n_steps: int
     sample_every: int
     naming: list[Naming]
     """Per run."""
+    scheme: str = "dp5"
+    """:data:`SCHEMES`."""
 
 
 @dataclass
@@ -561,6 +571,14 @@ class TaskResult:
     wall_s: float
 
 
+def step_grid(duration: float, output_dt: float, scheme: str) -> tuple[float, int, int]:
+    """(dt, n_steps, sample_every) for :func:`eatrun.compiled.run_batch`: :func:`rk4_grid`,
+    or for dp5 the output grid itself (it chooses its steps)."""
+    if scheme == "rk4":
+        return rk4_grid(duration, output_dt)
+    return output_dt, math.floor(duration / output_dt + 1e-9), 1
+
+
 def rk4_grid(duration: float, output_dt: float) -> tuple[float, int, int]:
     """(dt, n_steps, sample_every) of the compiled engine for a run.
 
@@ -581,8 +599,9 @@ def run_task(task: CompiledBlock | ScipyChunk) -> TaskResult:
         n = len(task.indices)
         M = np.zeros((n, C.N_M))
         Yout = np.zeros_like(task.Y0)
-        C.run_batch(task.Y0, task.I, task.F, 0.0, task.dt, task.n_steps, task.sample_every, task.tol, M, Yout)
-        rows = [kernel_metrics(M[k], task.naming[k], task.dt, task.n_steps) for k in range(n)]
+        C.run_batch(task.Y0, task.I, task.F, 0.0, task.dt, task.n_steps, task.sample_every, task.tol, M, Yout,
+                    C.SCHEMES[task.scheme])
+        rows = [kernel_metrics(M[k], task.naming[k], task.dt, task.scheme) for k in range(n)]
         return TaskResult(task.indices.tolist(), rows, "compiled", time.perf_counter() - t0)
     from .scenario import load_scenario_text
 
@@ -614,25 +633,35 @@ def _t(x: float) -> float:
     return round(x, 12) if math.isfinite(x) else math.nan
 
 
-def kernel_metrics(m: np.ndarray, naming: Naming, dt: float, n_steps: int) -> dict[str, Any]:
+def kernel_metrics(m: np.ndarray, naming: Naming, dt: float, scheme: str = "dp5") -> dict[str, Any]:
     """The columns of one run from its row of the kernel's metrics array (names as
     :func:`eatrun.metrics.compute_metrics`, nested ones dotted, None as NaN)."""
     from . import compiled as C
 
     ok = m[C.M_STATUS] == 0
     t_event = _t(m[C.M_T_EVENT])
+    status = "completed" if ok else "diverged"
     if ok:
         message = f"integrated to t = {_t(m[C.M_T_END]):g} s"
     else:
         reason = int(m[C.M_REASON])
         why = {C.REASON_NONFINITE: "non-finite state",
                C.REASON_BOUND: f"a state beyond the divergence bound {naming.bound:g}",
-               C.REASON_SINGULAR: "singular linearising map (|T| < thrust_min)"}.get(reason, "failed")
-        message = f"diverged at t = {t_event:.6g} s: {why} (RK4, to one step of {dt:g} s)"
+               C.REASON_SINGULAR: "singular linearising map (|T| < thrust_min)",
+               C.REASON_STEP_SMALL: "step size below 10 ulp of t",
+               C.REASON_MAX_STEPS: f"{int(m[C.M_N_STEPS] + m[C.M_N_REJECTED])} steps (simulation.max_steps)",
+               }.get(reason, "failed")
+        if reason in (C.REASON_STEP_SMALL, C.REASON_MAX_STEPS):
+            status = "solver_failed"
+            message = f"solver DP5 stopped at t = {t_event:.6g} s: {why}"
+        elif scheme == "rk4":
+            message = f"diverged at t = {t_event:.6g} s: {why} (RK4, to one step of {dt:g} s)"
+        else:
+            message = f"diverged at t = {t_event:.6g} s: {why} (DP5, to one output sample of {dt:g} s)"
     n_samples = int(m[C.M_N_SAMPLES])
     sample_dt = naming.output_dt if n_samples > 1 else 0.0
     row: dict[str, Any] = {
-        "status": "completed" if ok else "diverged",
+        "status": status,
         "message": message,
         "t_event": t_event,
         "t_end": _t(m[C.M_T_END]),
@@ -658,9 +687,8 @@ def kernel_metrics(m: np.ndarray, naming: Naming, dt: float, n_steps: int) -> di
         row["min_y"] = _fin(m[C.M_MIN_Y])
         row["max_T_d"] = _fin(m[C.M_MAX_TD])
         row["min_T_d"] = _fin(m[C.M_MIN_TD])
-    steps = n_steps if ok else round(float(m[C.M_T_EVENT]) / dt)
-    row["nfev"] = 4 * steps
-    row["n_steps"] = steps
+    row["nfev"] = int(m[C.M_NFEV])
+    row["n_steps"] = int(m[C.M_N_STEPS])
     return row
 
 
@@ -688,7 +716,7 @@ _NOT_IN_LOOP = {"name", "description", "initial", "metrics", "outputs"}
 
 
 def plan_tasks(runs: Sequence[RunDef], loaded: LoadedScenario, block: int = DEFAULT_BLOCK,
-               keep_logs: Path | None = None) -> Iterator[CompiledBlock | ScipyChunk]:
+               keep_logs: Path | None = None, scheme: str = SCHEMES[0]) -> Iterator[CompiledBlock | ScipyChunk]:
     """Build every run's kernel arrays in order and yield the tasks as they fill.
 
     Runs are grouped by kernel structure (``I``, RK4 step, number of steps and samples);
@@ -709,7 +737,7 @@ def plan_tasks(runs: Sequence[RunDef], loaded: LoadedScenario, block: int = DEFA
         del g["rows"][:n]
         return CompiledBlock(np.array([r[0] for r in take], dtype=np.int64), np.stack([r[1] for r in take]),
                              g["I"], np.stack([r[2] for r in take]), np.array([r[3] for r in take]),
-                             g["dt"], g["n_steps"], g["every"], [r[4] for r in take])
+                             g["dt"], g["n_steps"], g["every"], [r[4] for r in take], scheme)
 
     def scipy_chunk(rs: list[RunDef]) -> ScipyChunk:
         return ScipyChunk([(r.index, loaded.text, loaded.source, [*loaded.overrides, *r.overrides]) for r in rs],
@@ -727,7 +755,9 @@ def plan_tasks(runs: Sequence[RunDef], loaded: LoadedScenario, block: int = DEFA
                 if len(built) >= 256:
                     built.clear()
                 loop = build_loop(s)
-                built[key] = (loop, C.kernel_spec(loop, s.simulation.divergence_bound))
+                sim = s.simulation
+                built[key] = (loop, C.kernel_spec(loop, sim.divergence_bound, sim.rtol, sim.atol, sim.max_step,
+                                                  sim.max_steps))
             loop, spec = built[key]
         if spec is None:
             scipy.append(r)
@@ -735,7 +765,7 @@ def plan_tasks(runs: Sequence[RunDef], loaded: LoadedScenario, block: int = DEFA
                 yield scipy_chunk(scipy)
                 scipy = []
             continue
-        dt, n_steps, every = rk4_grid(s.simulation.duration, s.simulation.output_dt)
+        dt, n_steps, every = step_grid(s.simulation.duration, s.simulation.output_dt, scheme)
         key = (spec.I.tobytes(), spec.n_y, dt, n_steps, every)
         g = groups.get(key)
         if g is None:
@@ -902,16 +932,16 @@ def read_partial(partial: Path) -> tuple[list[dict[str, Any]], int]:
     return rows, seq
 
 
-def _identity(loaded: LoadedScenario, spec: SweepSpec, keep_logs: bool) -> dict[str, Any]:
+def _identity(loaded: LoadedScenario, spec: SweepSpec, keep_logs: bool, scheme: str) -> dict[str, Any]:
     return {"eatrun_version": __version__, "scenario_file": loaded.source,
             "scenario_sha256": hashlib.sha256(loaded.text.encode()).hexdigest(), "overrides": list(loaded.overrides),
-            "keep_logs": keep_logs, **spec.identity()}
+            "keep_logs": keep_logs, "scheme": scheme, **spec.identity()}
 
 
 def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: bool = False, force: bool = False,
               keep_logs: bool = False, scheduler: str | None = None, jobs: int = 0, block: int = DEFAULT_BLOCK,
               progress: ProgressFn | None = None, formats: tuple[str, ...] = ("png", "svg"),
-              command: list[str] | None = None) -> SweepOutcome:
+              command: list[str] | None = None, scheme: str = SCHEMES[0]) -> SweepOutcome:
     """Run a sweep and write its folder.
 
     Parameters
@@ -942,6 +972,8 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
         Figure formats.
     command
         Command line for the manifest (default: this process's).
+    scheme
+        Integration scheme of the compiled engine, one of :data:`SCHEMES`.
 
     Returns
     -------
@@ -962,9 +994,15 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
     started = utc_now()
     if block < 1:
         raise ScenarioError(f"{block} runs per block", file="<--block>", allowed="an integer >= 1")
+    if scheme not in SCHEMES:
+        import difflib
+
+        close = difflib.get_close_matches(scheme, SCHEMES, n=1)
+        raise ScenarioError(f"unknown scheme '{scheme}'" + (f" (did you mean '{close[0]}'?)" if close else ""),
+                            file="<--scheme>", allowed=", ".join(SCHEMES))
     out = Path(out)
     partial = out / PARTIAL
-    identity = _identity(loaded, spec, keep_logs)
+    identity = _identity(loaded, spec, keep_logs, scheme)
     done_rows: list[dict[str, Any]] = []
     seq = 0
     if out.exists() and not out.is_dir():
@@ -1030,7 +1068,7 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
         logs_dir = out / "runs" if keep_logs else None
         if logs_dir is not None:
             logs_dir.mkdir(exist_ok=True)
-        tasks = plan_tasks(runs, loaded, block, logs_dir)
+        tasks = plan_tasks(runs, loaded, block, logs_dir, scheme)
         while True:
             t_build = time.perf_counter()
             task = next(tasks, None)
@@ -1067,6 +1105,9 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
         "n_runs": total,
         "engine": _engine_text(all_rows),
         "engine_runs": _count(all_rows, "engine"),
+        "scheme": scheme,
+        "scheme_text": ("Dormand-Prince 5(4), error control at simulation.rtol / atol, samples from its dense output"
+                        if scheme == "dp5" else f"classical RK4, fixed step of at most {MAX_RK4_DT:g} s"),
         "rk4_max_dt_s": MAX_RK4_DT,
         "block_runs": block,
         "scheduler": scheduler,

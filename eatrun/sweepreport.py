@@ -175,9 +175,14 @@ def summary(df: Any, spec: Any, info: dict[str, Any], figures: Sequence[Path] = 
                "slower, but the reference engine")
         lines.append(f"{engines['scipy']} runs used the scipy engine: {why}.")
     if engines.get("compiled"):
-        lines.append(f"{engines['compiled']} runs used the compiled engine: fixed-step RK4 (dt = simulation.output_dt, "
-                     "or a divisor of it <= 1 ms) with metrics computed on the fly from the same samples as "
-                     "eatrun.metrics.compute_metrics; a divergence is timed to one RK4 step.")
+        if info.get("scheme", "dp5") == "rk4":
+            how = ("fixed-step RK4 (dt = simulation.output_dt, or a divisor of it <= 1 ms); a divergence is timed "
+                   "to one RK4 step")
+        else:
+            how = ("the Dormand-Prince 5(4) pair with error control at simulation.rtol / atol, each output sample "
+                   "taken from its dense output; a divergence is timed to one output sample")
+        lines.append(f"{engines['compiled']} runs used the compiled engine (numba): {how}. Metrics are computed on "
+                     "the fly from the samples at simulation.output_dt, as eatrun.metrics.compute_metrics does.")
     lines += ["", ("Success = the run completed and its position error stays below `metrics.tolerance` until the "
                    "end (a convergence time exists). Convergence-time statistics are over the successful runs."), ""]
     lines.append("## Per method")

@@ -64,34 +64,104 @@ def test_guard_freezes_and_records_the_time() -> None:
     assert G[0] == 2.5
 
 
+@pytest.mark.parametrize("scheme", ["rk4", "dp5"])
 @pytest.mark.parametrize("method", ["tt", "ndeat", "sdeat"])
 @pytest.mark.parametrize("case", ["x=-1.5 y=0", "x=1.5 y=-0.1", "x=0 y=0.7"])
-def test_rk4_agrees_with_lsoda_on_table1_to_1e5_m(method: str, case: str) -> None:
+def test_batch_schemes_agree_with_lsoda_on_table1_to_1e5_m(method: str, case: str, scheme: str) -> None:
     ex, ey = (c.split("=")[1] for c in case.split())
     over = (f"tracking.method={method}", f"initial.error.x={ex}", f"initial.error.y={ey}")
     ref = simulate(PVTOL, *over)
     s, loop, spec = _loop(PVTOL, *over)
     y0 = initial_state(s, loop)
     Ys = np.zeros((spec.n_y, ref.t.size))
-    n = C.run_one_samples(y0, spec.I, spec.F, 0.0, 1e-3, ref.t.size - 1, 1, Ys)
+    n = C.run_one_samples(y0, spec.I, spec.F, 0.0, 1e-3, ref.t.size - 1, 1, Ys, C.SCHEMES[scheme])
     assert n == ref.t.size
     assert np.max(np.abs(Ys[[0, 2]] - ref.y[[0, 2]])) < 1e-5
 
 
+def test_dp5_constants_are_scipys() -> None:
+    from scipy.integrate._ivp.rk import RK45
+
+    assert np.allclose(C.DP_C, RK45.C, rtol=1e-15, atol=0)
+    assert np.allclose(C.DP_A, RK45.A, rtol=1e-15, atol=0)
+    assert np.allclose(C.DP_B, RK45.B, rtol=1e-15, atol=0)
+    assert np.allclose(C.DP_E, RK45.E, rtol=1e-15, atol=1e-18)
+    assert np.allclose(C.DP_P, RK45.P, rtol=1e-14, atol=0)
+
+
+def test_dp5_takes_the_steps_of_scipys_rk45() -> None:
+    """The same algorithm as scipy's RK45 (stages, error norm, step control, first step, dense
+    output): on a smooth loop (no saturation) the samples agree to rounding and the number of
+    right-hand-side calls is RK45's plus one per sample."""
+    from scipy.integrate import solve_ivp
+
+    s, loop, spec = _loop(PVTOL, "tracking.method=ndeat", "simulation.duration=3")
+    y0 = initial_state(s, loop)
+    G = np.array([math.inf])
+    t = np.round(np.arange(3001) * 1e-3, 12)
+    sol = solve_ivp(lambda tt, y: C.rhs(tt, y, spec.I, spec.F, G), (0.0, 3.0), y0, method="RK45",
+                    rtol=s.simulation.rtol, atol=s.simulation.atol, t_eval=t)
+    Ys = np.zeros((spec.n_y, t.size))
+    M, Yout = np.zeros(C.N_M), np.zeros(spec.n_y)
+    C.run_one(y0, spec.I, spec.F, 0.0, 1e-3, 3000, 1, 0.05, M, Yout, C.SCHEME_DP5)
+    assert C.run_one_samples(y0, spec.I, spec.F, 0.0, 1e-3, 3000, 1, Ys, C.SCHEME_DP5) == t.size
+    # same steps (the call counts match exactly); the states differ only by the order of the sums
+    # (numpy's dot there, written-out stages here), accumulated over about 600 steps
+    assert M[C.M_NFEV] == sol.nfev + t.size - 1
+    assert np.max(np.abs(Ys - sol.y)) < 1e-9  # scipy evaluates f(t0) once; here it is sample 0 as well
+    assert np.array_equal(Yout, Ys[:, -1])
+
+
+def test_dp5_follows_its_tolerance() -> None:
+    """Looser tolerances take fewer steps and err more, against a DOP853 run at 1e-12."""
+    from scipy.integrate import solve_ivp
+
+    s, loop, spec0 = _loop(PVTOL, "tracking.method=sdeat", "simulation.duration=4")
+    y0 = initial_state(s, loop)
+    G = np.array([math.inf])
+    t = np.round(np.arange(4001) * 1e-3, 12)
+    ref = solve_ivp(lambda tt, y: C.rhs(tt, y, spec0.I, spec0.F, G), (0.0, 4.0), y0, method="DOP853",
+                    rtol=1e-12, atol=1e-14, t_eval=t).y
+    out = []
+    for rtol in (1e-5, 1e-7, 1e-9):
+        spec = C.kernel_spec(loop, 1e6, rtol=rtol, atol=rtol * 1e-2)
+        Ys, M, Yout = np.zeros((spec.n_y, t.size)), np.zeros(C.N_M), np.zeros(spec.n_y)
+        C.run_one_samples(y0, spec.I, spec.F, 0.0, 1e-3, 4000, 1, Ys, C.SCHEME_DP5)
+        C.run_one(y0, spec.I, spec.F, 0.0, 1e-3, 4000, 1, 0.05, M, Yout, C.SCHEME_DP5)
+        out.append((M[C.M_N_STEPS], float(np.max(np.abs(Ys[[0, 2]] - ref[[0, 2]])))))
+    steps, errs = zip(*out)
+    assert steps[0] < steps[1] < steps[2]
+    assert errs[0] > errs[1] > errs[2] and errs[2] < 1e-7
+
+
+def test_dp5_max_steps_and_divergence_end_the_run_with_a_reason() -> None:
+    s, loop, spec = _loop(PVTOL, "tracking.method=ndeat")
+    y0 = initial_state(s, loop)
+    few = C.kernel_spec(loop, 1e6, max_steps=50)
+    M, Yout = np.zeros(C.N_M), np.zeros(spec.n_y)
+    C.run_one(y0, few.I, few.F, 0.0, 1e-3, 7500, 1, 0.05, M, Yout, C.SCHEME_DP5)
+    assert M[C.M_STATUS] == 1 and M[C.M_REASON] == C.REASON_MAX_STEPS
+    assert M[C.M_N_STEPS] + M[C.M_N_REJECTED] == 50 and 0 < M[C.M_T_EVENT] < 7.5
+    # the samples before the stop are in the metrics, and the stop is at the last step reached
+    assert M[C.M_T_END] <= M[C.M_T_EVENT] + 1e-12
+
+
+@pytest.mark.parametrize("scheme", ["rk4", "dp5"])
 @pytest.mark.parametrize("text, overrides", COVERED[:4] + COVERED[6:])
-def test_batch_metrics_equal_compute_metrics_on_the_same_samples(text: str, overrides: tuple[str, ...]) -> None:
-    """run_one's on-the-fly metrics are compute_metrics of the RK4 samples."""
+def test_batch_metrics_equal_compute_metrics_on_the_same_samples(text: str, overrides: tuple[str, ...],
+                                                                  scheme: str) -> None:
+    """run_one's on-the-fly metrics are compute_metrics of the scheme's samples."""
     s, loop, spec = _loop(text, *overrides, "simulation.duration=4")
     y0 = initial_state(s, loop)
     n_steps = 4000
     Ys = np.zeros((spec.n_y, n_steps + 1))
-    n = C.run_one_samples(y0, spec.I, spec.F, 0.0, 1e-3, n_steps, 1, Ys)
+    n = C.run_one_samples(y0, spec.I, spec.F, 0.0, 1e-3, n_steps, 1, Ys, C.SCHEMES[scheme])
     t = np.round(np.arange(n) * 1e-3, 12)
     res = SimulationResult(loop=loop, t=t, y=Ys[:, :n], signals=loop.signals(t, Ys[:, :n]), status="completed",
                            message="", t_event=None, duration=4.0, nfev=0, n_steps=0, wall_time=0.0)
     m = compute_metrics(res, s.metrics.tolerance)
     M, Yout = np.zeros(C.N_M), np.zeros(spec.n_y)
-    C.run_one(y0, spec.I, spec.F, 0.0, 1e-3, n_steps, 1, s.metrics.tolerance, M, Yout)
+    C.run_one(y0, spec.I, spec.F, 0.0, 1e-3, n_steps, 1, s.metrics.tolerance, M, Yout, C.SCHEMES[scheme])
     assert M[C.M_STATUS] == 0
     assert np.array_equal(Yout, Ys[:, n - 1])
     for key, col in [("iae", C.M_IAE), ("ise", C.M_ISE), ("max_error", C.M_MAX_ERR), ("final_error", C.M_FINAL_ERR),
@@ -110,14 +180,15 @@ def test_batch_metrics_equal_compute_metrics_on_the_same_samples(text: str, over
         assert M[C.M_MAX_TD] == pytest.approx(m["max_T_d"], rel=1e-12)
 
 
-def test_batch_failure_has_status_and_time() -> None:
+@pytest.mark.parametrize("scheme", ["rk4", "dp5"])
+def test_batch_failure_has_status_and_time(scheme: str) -> None:
     over = ("tracking.method=tt", "simulation.divergence_bound=30")
     ref = simulate(PVTOL, *over)
     s, loop, spec = _loop(PVTOL, *over)
     M, Yout = np.zeros((2, C.N_M)), np.zeros((2, spec.n_y))
     y0 = initial_state(s, loop)
     C.run_batch(np.stack([y0, y0]), spec.I, np.stack([spec.F, spec.F]), 0.0, 1e-3, 7500, 1,
-                np.array([0.05, 0.05]), M, Yout)
+                np.array([0.05, 0.05]), M, Yout, C.SCHEMES[scheme])
     assert np.all(M[:, C.M_STATUS] == 1) and np.all(M[:, C.M_REASON] == C.REASON_BOUND)
     assert M[0, C.M_T_EVENT] == pytest.approx(ref.t_event, abs=2e-3)
     assert math.isnan(M[0, C.M_CONV])

@@ -156,11 +156,12 @@ def test_grid_sweep_writes_rows_and_matches_both_engines(tmp_path: Path) -> None
     loop = build_loop(s)
     spec = C.kernel_spec(loop, s.simulation.divergence_bound)
     M, Yout = np.zeros(C.N_M), np.zeros(spec.n_y)
-    C.run_one(initial_state(s, loop), spec.I, spec.F, 0.0, 1e-3, 2500, 1, s.metrics.tolerance, M, Yout)
+    C.run_one(initial_state(s, loop), spec.I, spec.F, 0.0, 1e-3, 2500, 1, s.metrics.tolerance, M, Yout,
+              C.SCHEME_DP5)
     assert row["iae"] == M[C.M_IAE] and row["max_T_d"] == M[C.M_MAX_TD]
     assert row["convergence_time"] == round(M[C.M_CONV], 12)
     assert row["saturation_time"] == M[C.M_CLIP_ANY] * 1e-3
-    # ... and the default scipy engine agrees within what a 1 ms RK4 step allows
+    # ... and the default scipy engine (LSODA) agrees to within one output sample in time
     ref = compute_metrics(run(s), s.metrics.tolerance)
     assert abs(row["convergence_time"] - ref["convergence_time"]) <= 2e-3 + 1e-12
     for key in ("iae", "ise", "max_error", "V_initial"):
