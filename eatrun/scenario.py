@@ -341,6 +341,82 @@ def resolve(data: Any, locs: Locations) -> Scenario:
     return scenario
 
 
+LOOP_FREE_SECTIONS = frozenset({"name", "description", "initial", "metrics", "outputs"})
+"""Scenario sections the closed loop (:func:`eatrun.build.build_loop`) does not read."""
+
+
+class LeafTemplate:
+    """A resolved scenario from which variants that differ only in numeric leaves are
+    validated quickly (sweeps: thousands of runs that change ``initial.error.x``, say).
+
+    :meth:`variant` gives the same :class:`Scenario` that :func:`resolve` gives for the
+    template's data with those leaves changed, at a fraction of the cost: only the changed
+    sections are validated (the same models, strict, in JSON mode, from the template's own
+    dump, which holds every default), and the cross-section checks run on the result -
+    except the closed-loop checks (input feasibility, building the loop) when no section the
+    loop reads changed, for then they are the template's. It returns None when it cannot
+    vouch for the result (a key that is not a numeric leaf of the template, any validation
+    or check failure), and the caller resolves the run in full, which also gives the error
+    with its file and line.
+    """
+
+    def __init__(self, scenario: Scenario) -> None:
+        from .build import build_loop
+
+        self.scenario = scenario
+        self.dump = scenario.model_dump(mode="json")
+        self.loop = build_loop(scenario)
+
+    def _leaf_ok(self, path: tuple[str, ...], value: Any) -> bool:
+        if len(path) < 2 or path[0] not in self.dump or isinstance(value, bool) \
+                or not isinstance(value, (int, float)):
+            return False
+        node: Any = self.dump
+        for key in path[:-1]:
+            if not isinstance(node, dict) or key not in node:
+                return False
+            node = node[key]
+        old = node.get(path[-1], None) if isinstance(node, dict) else None
+        return isinstance(old, (int, float)) and not isinstance(old, bool)
+
+    def variant(self, changes: list[tuple[tuple[str, ...], Any]]) -> Scenario | None:
+        """The template with each (key path, number) of ``changes`` set, validated; or None."""
+        if not all(self._leaf_ok(path, value) for path, value in changes):
+            return None
+        sections: dict[str, Any] = {}
+        for path, value in changes:
+            sec = sections.get(path[0])
+            if sec is None:
+                sec = sections[path[0]] = _copy(self.dump[path[0]])
+            node = sec
+            for key in path[1:-1]:
+                node = node[key]
+            node[path[-1]] = value
+        try:
+            update = {name: type(getattr(self.scenario, name)).model_validate_json(
+                json.dumps(data, allow_nan=True), strict=True) for name, data in sections.items()}
+        except (ValidationError, ValueError):
+            return None
+        s = self.scenario.model_copy(update=update)
+        locs = Locations("<template>")
+        try:
+            _cross_checks(s, locs)
+            if set(sections) <= LOOP_FREE_SECTIONS:
+                from .build import initial_state
+
+                _numerically(locs, ("initial",), lambda: initial_state(s, self.loop))
+            else:
+                from .feasibility import refuse_infeasible_path
+                from .perturbations import check_perturbations
+
+                check_perturbations(s, locs, PLANTS.get(s.plant.type).plant(s.plant))
+                _numerically(locs, ("path",), lambda: refuse_infeasible_path(s, locs))
+                _check_buildable(s, locs)
+        except ScenarioError:
+            return None
+        return s
+
+
 def _numerically(locs: Locations, path: tuple[str, ...], compute: Callable[[], object]) -> object:
     """Run ``compute``; a numerical failure (overflow, a math domain error, a singular matrix)
     becomes a :class:`ScenarioError` at ``path``.

@@ -117,6 +117,54 @@ def test_validation_equals_the_loader() -> None:
         assert r.scenario == with_overrides(base, r.overrides).scenario
 
 
+LEAF_CHANGES = [
+    [(("initial", "error", "x"), 1.25)],
+    [(("initial", "error", "y"), -0.4), (("initial", "r0"), 0.5)],
+    [(("tracking", "k_sigma"), 0.002)],
+    [(("simulation", "duration"), 3)],
+    [(("metrics", "tolerance"), 0.1), (("simulation", "rtol"), 1e-7)],
+]
+
+
+@pytest.mark.parametrize("name", sorted(p.stem for p in (Path(__file__).parents[1] / "scenarios").glob("*.yaml")))
+def test_leaf_template_variants_equal_full_resolution(name: str) -> None:
+    """LeafTemplate.variant (the sweep's fast validation) gives the Scenario the loader gives."""
+    from eatrun.scenario import LeafTemplate, load_scenario
+
+    base = load_scenario(Path(__file__).parents[1] / "scenarios" / f"{name}.yaml")
+    tpl = S_template = LeafTemplate(base.scenario)
+    for changes in LEAF_CHANGES:
+        got = S_template.variant(changes)
+        items = [".".join(k) + "=" + repr(v) for k, v in changes]
+        try:
+            want = with_overrides(base, items).scenario
+        except ScenarioError:
+            assert got is None, items
+            continue
+        if got is None:  # only where the template cannot vouch: a key that is no numeric leaf here
+            assert not all(tpl._leaf_ok(k, v) for k, v in changes), items
+            continue
+        assert got == want, items
+
+
+@pytest.mark.parametrize("changes", [
+    [(("simulation", "output_dt"), 10.0)],          # longer than the run (a model validator)
+    [(("tracking", "k_sigma"), -1.0)],              # a field constraint
+    [(("initial", "error", "theta"), 0.3)],         # a cross-section check (PVTOL has no theta error)
+    [(("path", "omega"), 1e300)],                   # the path cannot be evaluated
+    [(("tracking", "method"), 3.0)],                # not a numeric leaf
+    [(("initial", "error", "x"), True)],            # a boolean is no number here
+    [(("initial", "error", "q"), 1.0)],             # no such key
+])
+def test_leaf_template_refuses_what_it_cannot_vouch_for(changes: list) -> None:
+    from eatrun.scenario import LeafTemplate
+
+    base = scenario(PVTOL)
+    assert LeafTemplate(base.scenario).variant(changes) is None
+    with pytest.raises(ScenarioError):
+        with_overrides(base, [".".join(k) + "=" + repr(v) for k, v in changes])
+
+
 # --------------------------------------------------------------------------- sweeps
 
 
