@@ -26,6 +26,6 @@ def catalog() -> dict[str, list[tuple[str, str]]]:
     out["methods"] = [(n, METHODS.doc(n)) for n in METHODS]
     out["perturbations"] = list(PERTURBATIONS.items())
     out["solvers"] = [(n, "scipy.integrate.odeint (ODEPACK LSODA), the default" if n == "LSODA" else
-                       "scipy.integrate." + c.__name__ + (", stepped from Python" if n == "LSODA_stepped" else ""))
+                       "scipy.integrate." + c + (", stepped from Python" if n == "LSODA_stepped" else ""))
                       for n, c in SOLVERS.items()]
     return out

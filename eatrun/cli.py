@@ -220,7 +220,7 @@ def sweep(
         target = out if out is not None else Path("results") / "runs" / loaded.scenario.name / f"sweep-{utc_stamp()}"
         outcome = run_sweep(loaded, spec, target, resume=resume, force=force, keep_logs=keep_logs,
                             scheduler=scheduler, jobs=jobs, block=block, progress=progress_printer(sys.stderr),
-                            formats=("png", _vector(fmt)), scheme=scheme)
+                            formats=("png", _vector(fmt)), scheme=scheme, figure_process=True)
     except EatrunError as exc:
         _fail(exc)
         return

@@ -359,12 +359,13 @@ DP_SAFETY, DP_MIN_FACTOR, DP_MAX_FACTOR = 0.9, 0.2, 10.0
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _bad(y: np.ndarray, bound: float) -> int:
+    """0, or why the state is bad (non-finite first). One comparison per state on the good
+    path (``not |v| <= bound`` is also true for NaN)."""
     for i in range(y.shape[0]):
-        v = y[i]
-        if not math.isfinite(v):
-            return REASON_NONFINITE
-    for i in range(y.shape[0]):
-        if abs(y[i]) > bound:
+        if not abs(y[i]) <= bound:
+            for j in range(y.shape[0]):
+                if not math.isfinite(y[j]):
+                    return REASON_NONFINITE
             return REASON_BOUND
     return 0
 

@@ -30,24 +30,33 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy.integrate import BDF, DOP853, LSODA, RK23, RK45, Radau, odeint
 
 from .system import ClosedLoop, LoopSignals
 from .xp import SCALAR
 
-SOLVERS: dict[str, type] = {
-    "LSODA": LSODA,
-    "LSODA_stepped": LSODA,
-    "RK45": RK45,
-    "DOP853": DOP853,
-    "RK23": RK23,
-    "Radau": Radau,
-    "BDF": BDF,
+SOLVERS: dict[str, str] = {
+    "LSODA": "LSODA",
+    "LSODA_stepped": "LSODA",
+    "RK45": "RK45",
+    "DOP853": "DOP853",
+    "RK23": "RK23",
+    "Radau": "Radau",
+    "BDF": "BDF",
 }
 """Tolerance-controlled scipy integrators. LSODA is the default: on the Table 1 runs it needs
 about 1,000-2,000 right-hand-side calls at rtol = 1e-8, against 8,000 for RK45 / DOP853
 (benchmarks/bench_simulate.py). ``LSODA`` runs through ``odeint``; ``LSODA_stepped`` is the
-same method stepped from Python (slower, checked at every step)."""
+same method stepped from Python (slower, checked at every step). Values: the
+``scipy.integrate`` class names (imported when a run needs them, :func:`solver_class`, so that
+loading and validating scenarios, and sweeps on the compiled engine, do not import
+scipy.integrate)."""
+
+
+def solver_class(name: str) -> type:
+    """The ``scipy.integrate`` OdeSolver class of the solver ``name`` (a :data:`SOLVERS` key)."""
+    import scipy.integrate
+
+    return getattr(scipy.integrate, SOLVERS[name])
 
 
 @dataclass(frozen=True)
@@ -275,6 +284,8 @@ def _odeint_rhs(loop: ClosedLoop, settings: SolverSettings) -> tuple[Any, tuple[
 def _run_odeint(loop: ClosedLoop, y0: np.ndarray, t_out: np.ndarray,
                 settings: SolverSettings, holds: list[list[float]] | None = None) -> tuple[Any, ...]:
     """LSODA through ``odeint``; hands over to :func:`_run_stepped` at the first bad sample."""
+    from scipy.integrate import odeint
+
     bound = settings.divergence_bound
     f, args, guard = _odeint_rhs(loop, settings)
 
@@ -340,7 +351,7 @@ def _run_stepped(loop: ClosedLoop, y0: np.ndarray, t_out: np.ndarray, settings: 
         return t_out[:1], Y[:, :1], fail[0], f"initial state rejected: {fail[1]}", t0, 0, 0
     if n_out == 1:
         return t_out, Y, status, message, None, 0, 0
-    solver_cls = SOLVERS[settings.method]
+    solver_cls = solver_class(settings.method)
     holds = [] if holds is None else holds
 
     def rhs_held(t: float, y: np.ndarray) -> list[float]:

@@ -75,6 +75,10 @@ DEFAULT_BLOCK = 512
 FIRST_BLOCK = 16
 """Runs in the first block of each group (smaller, so the first rows come quickly)."""
 
+PAINTER_RUNS = 2000
+"""Sweeps of at least this many runs draw their figures in a process started at the outset
+(:class:`eatrun.sweepreport.Painter`), so matplotlib's import and the drawing overlap the work."""
+
 SCIPY_CHUNK = 4
 """Runs per scipy task."""
 
@@ -962,7 +966,8 @@ def _identity(loaded: LoadedScenario, spec: SweepSpec, keep_logs: bool, scheme: 
 def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: bool = False, force: bool = False,
               keep_logs: bool = False, scheduler: str | None = None, jobs: int = 0, block: int = DEFAULT_BLOCK,
               progress: ProgressFn | None = None, formats: tuple[str, ...] = ("png", "svg"),
-              command: list[str] | None = None, scheme: str = SCHEMES[0]) -> SweepOutcome:
+              command: list[str] | None = None, scheme: str = SCHEMES[0],
+              figure_process: bool = False) -> SweepOutcome:
     """Run a sweep and write its folder.
 
     Parameters
@@ -995,6 +1000,11 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
         Command line for the manifest (default: this process's).
     scheme
         Integration scheme of the compiled engine, one of :data:`SCHEMES`.
+    figure_process
+        Draw the figures of a sweep of :data:`PAINTER_RUNS` runs or more in a spawned process
+        started at the outset (the CLI does). Off by default: a spawned process re-imports the
+        caller's main module, which a script without an ``if __name__ == "__main__":`` guard
+        does not survive.
 
     Returns
     -------
@@ -1047,6 +1057,11 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
     runs = validate_runs(loaded, spec, skip=done)  # raises before anything is written
     timings = {"validate": time.perf_counter() - t_val, "build": 0.0, "tasks": 0.0, "write": 0.0}
     ex = _Executor(scheduler, jobs)  # connects to the scheduler before anything is written
+    painter = None
+    if figure_process and spec.n_runs - len(done) >= PAINTER_RUNS and formats:
+        from .sweepreport import Painter
+
+        painter = Painter()
     ok = False
     try:
         if out.exists() and force and not resume:
@@ -1105,6 +1120,8 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
         ok = True
     finally:
         ex.close(cancel=not ok)
+        if not ok and painter is not None:
+            painter.close(cancel=True)
     t_write = time.perf_counter()
     all_rows, _ = read_partial(partial)
     from .sweepreport import write_results
@@ -1138,7 +1155,11 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
         "wall_time_s": wall,
         "timings_s": timings,
     }
-    write_results(out, all_rows, spec, info, formats)
+    try:
+        write_results(out, all_rows, spec, info, formats, painter)
+    finally:
+        if painter is not None:
+            painter.close(cancel=False)
     timings["write"] = time.perf_counter() - t_write
     info["wall_time_s"] = time.perf_counter() - wall0
     timings["cpu_this_process"] = time.process_time() - cpu0

@@ -17,6 +17,11 @@ import numpy as np
 from .output import atomic_write, write_text
 
 FIXED_HEAD = ("run", "method")
+
+ECDF_POINTS = 2000
+"""Most order statistics an ECDF curve of the Monte Carlo figure is drawn through (evenly
+spaced, first and last included): the drawn curve is within 1/2000 of the run fraction of the
+exact one, and a 10,000-run figure draws in a fraction of the time (the table has every value)."""
 STATUS_COLS = ("engine", "status", "message", "t_event")
 
 
@@ -62,7 +67,7 @@ def _yaml_text(v: Any) -> str:
 
 
 def write_results(out: Path, rows: Sequence[dict[str, Any]], spec: Any, info: dict[str, Any],
-                  formats: Sequence[str] = ("png", "svg")) -> Any:
+                  formats: Sequence[str] = ("png", "svg"), painter: Painter | None = None) -> Any:
     """Write ``sweep.parquet``, ``sweep.csv``, ``summary.md`` and the figures into ``out``.
 
     Parameters
@@ -77,6 +82,8 @@ def write_results(out: Path, rows: Sequence[dict[str, Any]], spec: Any, info: di
         The manifest entries (engine, wall time, ...), quoted in the summary.
     formats
         Figure formats (PNG and a vector format).
+    painter
+        A :class:`Painter` to draw the figures in, or None (here).
 
     Returns
     -------
@@ -84,12 +91,42 @@ def write_results(out: Path, rows: Sequence[dict[str, Any]], spec: Any, info: di
         The table written.
     """
     df = frame(rows, spec.keys)
+    drawing = painter.submit(out / "figures", df, spec, formats) if painter is not None else None
     atomic_write(out / "sweep.parquet", lambda f: df.to_parquet(f, index=False, engine="pyarrow"), mode="wb")
     text = df.to_csv(index=False, lineterminator="\n")
     write_text(out / "sweep.csv", text)
-    figures = write_figures(out / "figures", df, spec, formats)
+    figures = drawing.result() if drawing is not None else write_figures(out / "figures", df, spec, formats)
     write_text(out / "summary.md", summary(df, spec, info, figures))
     return df
+
+
+def _painter_imports() -> None:
+    """What drawing needs: matplotlib, and pandas to unpickle the table."""
+    import matplotlib.figure  # noqa: F401
+    import pandas  # noqa: F401
+
+    from . import plots, sweep  # noqa: F401
+
+
+class Painter:
+    """A spawned process that imports matplotlib and pandas as soon as it starts (about 1 s,
+    while the sweep validates and integrates) and later draws the figures (:func:`write_figures`) while
+    this process writes the tables. Worth it for large sweeps only; :func:`eatrun.sweep.run_sweep`
+    starts one from :data:`eatrun.sweep.PAINTER_RUNS` runs."""
+
+    def __init__(self) -> None:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        self.pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"),
+                                        initializer=_painter_imports)
+        self.pool.submit(int)  # start the process (and its import) now
+
+    def submit(self, folder: Path, df: Any, spec: Any, formats: Sequence[str]) -> Any:
+        return self.pool.submit(write_figures, folder, df, spec, tuple(formats))
+
+    def close(self, cancel: bool) -> None:
+        self.pool.shutdown(wait=not cancel, cancel_futures=cancel)
 
 
 # --------------------------------------------------------------------------- tables
@@ -304,6 +341,9 @@ def write_figures(folder: Path, df: Any, spec: Any, formats: Sequence[str]) -> l
                     continue
                 # ECDF over all of the method's runs: a curve that stops below 1 has runs without a value
                 y = np.arange(1, v.size + 1) / len(g)
+                if v.size > ECDF_POINTS:  # drawn through evenly spaced order statistics, ends included
+                    keep = np.unique(np.linspace(0, v.size - 1, ECDF_POINTS).round().astype(np.int64))
+                    v, y = v[keep], y[keep]
                 ax.step(v, y, where="post", **styles[m].kw())
             ax.set_xlabel(label)
             ax.set_ylabel("fraction of runs")

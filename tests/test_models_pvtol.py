@@ -119,3 +119,17 @@ def test_fused_controller_equals_the_reference_functions() -> None:
         assert out.u[1] == pytest.approx(u2, rel=1e-11, abs=1e-9)
         assert out.V == pytest.approx(V, rel=1e-11)
         assert out.g == pytest.approx(g, rel=1e-11, abs=1e-9)
+
+
+def test_numpy_lyapunov_solve_equals_scipys() -> None:
+    from scipy.linalg import solve_continuous_lyapunov
+
+    from eatrun.models.pvtol import solve_lyapunov
+
+    rng = np.random.default_rng(3)
+    for _ in range(10):
+        A = rng.normal(size=(4, 4)) - 3.0 * np.eye(4)
+        Q = -np.eye(4) * rng.uniform(0.5, 2.0)
+        X = solve_lyapunov(A, Q)
+        assert np.allclose(X, solve_continuous_lyapunov(A, Q), rtol=1e-10, atol=1e-12)
+        assert np.allclose(A @ X + X @ A.T, Q, atol=1e-11)

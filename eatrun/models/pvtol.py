@@ -29,7 +29,6 @@ import numpy as np
 from pydantic import Field, field_validator
 
 from ..schema_base import Strict
-from scipy.linalg import solve_continuous_lyapunov
 
 from ..xp import SCALAR
 from .base import ControlOutput
@@ -87,8 +86,21 @@ def lyapunov_P(K_o: tuple[float, ...], q_scale: float = 1.0) -> np.ndarray:
 def _lyapunov_P(K_o: tuple[float, ...], q_scale: float) -> tuple[tuple[float, ...], ...]:
     """Cached solve (sweeps build thousands of controllers with the same gains)."""
     A_c = closed_loop_matrix(K_o)
-    P = solve_continuous_lyapunov(A_c.T, -q_scale * np.eye(4))
+    P = solve_lyapunov(A_c.T, -q_scale * np.eye(4))
     return tuple(tuple(float(v) for v in row) for row in 0.5 * (P + P.T))
+
+
+def solve_lyapunov(A: np.ndarray, Q: np.ndarray) -> np.ndarray:
+    """X with A X + X A^T = Q, by the Kronecker form (I (x) A + A (x) I) vec(X) = vec(Q).
+
+    The same equation and convention as ``scipy.linalg.solve_continuous_lyapunov(A, Q)``
+    (a test holds them together); a dense n^2 x n^2 solve, meant for the 4 x 4 per-axis
+    P_o, where it needs no scipy import (which would cost sweeps 0.3 s of start-up).
+    """
+    n = A.shape[0]
+    eye = np.eye(n)
+    L = np.kron(eye, A) + np.kron(A, eye)
+    return np.linalg.solve(L, Q.reshape(-1)).reshape(n, n)
 
 
 def _thrust_rate(p: PVTOLConfig, T: Any, T_d: Any) -> Any:
