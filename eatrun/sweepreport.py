@@ -20,8 +20,9 @@ FIXED_HEAD = ("run", "method")
 
 ECDF_POINTS = 2000
 """Most order statistics an ECDF curve of the Monte Carlo figure is drawn through (evenly
-spaced, first and last included): the drawn curve is within 1/2000 of the run fraction of the
-exact one, and a 10,000-run figure draws in a fraction of the time (the table has every value)."""
+spaced, first and last included): consecutive drawn points are at most ceil((N - 1) / 1999)
+runs apart (6 of 10,000: 0.06 % of the fraction axis), every drawn point is on the exact
+curve, and a 10,000-run figure draws in a fraction of the time (the table has every value)."""
 STATUS_COLS = ("engine", "status", "message", "t_event")
 
 
@@ -336,14 +337,9 @@ def write_figures(folder: Path, df: Any, spec: Any, formats: Sequence[str]) -> l
             for m in ordered:
                 g = df[df["method"] == m]
                 col = g.loc[_success(g), metric] if metric == "convergence_time" else g[metric]
-                v = np.sort(col.dropna().to_numpy(float))
+                v, y = ecdf_points(col.dropna().to_numpy(float), len(g))
                 if v.size == 0:
                     continue
-                # ECDF over all of the method's runs: a curve that stops below 1 has runs without a value
-                y = np.arange(1, v.size + 1) / len(g)
-                if v.size > ECDF_POINTS:  # drawn through evenly spaced order statistics, ends included
-                    keep = np.unique(np.linspace(0, v.size - 1, ECDF_POINTS).round().astype(np.int64))
-                    v, y = v[keep], y[keep]
                 ax.step(v, y, where="post", **styles[m].kw())
             ax.set_xlabel(label)
             ax.set_ylabel("fraction of runs")
@@ -357,6 +353,18 @@ def write_figures(folder: Path, df: Any, spec: Any, formats: Sequence[str]) -> l
                      + ", ".join(f"{d.key}={d.spec}" for d in spec.draws) + ")", fontsize=10)
         written.append(save_figure(fig, folder / "distributions", formats)[0])
     return written
+
+
+def ecdf_points(values: np.ndarray, n_runs: int, most: int = ECDF_POINTS) -> tuple[np.ndarray, np.ndarray]:
+    """The empirical CDF of ``values`` over ``n_runs`` runs (a curve that stops below 1 has runs
+    without a value) as step points (x sorted, y = rank / n_runs), thinned to at most ``most``
+    evenly spaced order statistics, the first and the last included."""
+    v = np.sort(values)
+    y = np.arange(1, v.size + 1) / max(n_runs, 1)
+    if v.size > most:
+        keep = np.unique(np.linspace(0, v.size - 1, most).round().astype(np.int64))
+        v, y = v[keep], y[keep]
+    return v, y
 
 
 def _safe(key: str) -> str:

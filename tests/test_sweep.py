@@ -221,6 +221,60 @@ def test_grid_sweep_writes_rows_and_matches_both_engines(tmp_path: Path) -> None
 
 
 @needs_numba
+def test_scheme_option_rk4_and_dp5_agree_and_are_recorded(tmp_path: Path) -> None:
+    f = _write(tmp_path, PVTOL + "simulation: {duration: 2.5}\n")
+    dfs = {}
+    for scheme in ("dp5", "rk4"):
+        out = tmp_path / scheme
+        code, _, stderr = _sweep(str(f), "--methods", "ndeat,sdeat", "--grid", "initial.error.x=-1.5,1",
+                                 "--scheme", scheme, "--out", str(out))
+        assert code == 0, stderr
+        man = json.loads((out / "manifest.json").read_text())
+        assert man["scheme"] == scheme and ("Dormand-Prince" in man["scheme_text"]) == (scheme == "dp5")
+        assert ("Dormand-Prince" in (out / "summary.md").read_text()) == (scheme == "dp5")
+        dfs[scheme] = pd.read_parquet(out / "sweep.parquet")
+    a, b = dfs["dp5"], dfs["rk4"]
+    assert list(a["status"]) == list(b["status"]) == ["completed"] * 4
+    assert np.allclose(a["convergence_time"], b["convergence_time"], rtol=0, atol=1e-3 + 1e-12, equal_nan=True)
+    assert np.allclose(a["iae"], b["iae"], rtol=1e-5)
+    assert np.all(a["nfev"] < b["nfev"])  # dp5: about 2 calls per sample, rk4: 4
+    code, _, stderr = _sweep(str(f), "--methods", "tt", "--grid", "initial.error.x=1", "--scheme", "rk5",
+                             "--out", str(tmp_path / "bad"))
+    assert code == 2 and "<--scheme>" in stderr and "did you mean 'rk4'" in stderr
+    assert not (tmp_path / "bad").exists()
+
+
+@needs_numba
+def test_figures_drawn_in_a_separate_process_are_the_same_files(tmp_path: Path,
+                                                               monkeypatch: pytest.MonkeyPatch) -> None:
+    loaded = scenario(PVTOL, "simulation.duration=1")
+    spec = S.make_spec(["tt", "ndeat"], [], ["initial.error.x=uniform(-1,1)"], 6, 2)
+    S.run_sweep(loaded, spec, tmp_path / "here", formats=("png",))
+    monkeypatch.setattr(S, "PAINTER_RUNS", 1)
+    S.run_sweep(loaded, spec, tmp_path / "there", formats=("png",), figure_process=True)
+    here = sorted(p.relative_to(tmp_path / "here") for p in (tmp_path / "here").rglob("*"))
+    there = sorted(p.relative_to(tmp_path / "there") for p in (tmp_path / "there").rglob("*"))
+    assert here == there and Path("figures/distributions.png") in here
+    assert pd.read_parquet(tmp_path / "here" / "sweep.parquet").drop(columns=[]).equals(
+        pd.read_parquet(tmp_path / "there" / "sweep.parquet"))
+
+
+def test_ecdf_points_thin_to_evenly_spaced_order_statistics() -> None:
+    from eatrun.sweepreport import ecdf_points
+
+    rng = np.random.default_rng(1)
+    vals = rng.normal(size=10_000)
+    v, y = ecdf_points(vals, 12_000, most=2000)
+    assert v.size == 2000 and v[0] == vals.min() and v[-1] == vals.max()
+    assert y[-1] == pytest.approx(10_000 / 12_000) and np.all(np.diff(v) >= 0)
+    # every drawn point lies on the exact ECDF, at most ceil(9999 / 1999) = 6 runs apart
+    exact = np.searchsorted(np.sort(vals), v, side="right") / 12_000
+    assert np.allclose(y, exact) and np.max(np.diff(y)) <= 6 / 12_000 + 1e-12
+    v2, y2 = ecdf_points(vals[:50], 50)
+    assert v2.size == 50 and y2[-1] == 1.0
+
+
+@needs_numba
 def test_monte_carlo_sweep_and_divergence_rows(tmp_path: Path) -> None:
     f = _write(tmp_path, PVTOL)
     out = tmp_path / "mc"
