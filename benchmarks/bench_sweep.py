@@ -7,9 +7,13 @@ Prints:
     T_d in [0, 16] N and u2 in [-1, 1]; dt = 1 ms, 7.5 s), written here as C source, compiled
     with the system ``cc -O2`` and timed through ctypes; its final state is checked against
     the numba kernel's;
-(b) 10,000 such runs (one method, metrics only): the kernel alone (``run_batch`` on 2 cores)
-    and the whole ``eatrun sweep --monte-carlo 10000`` command, with the per-core ratio to C
-    (goals: under 15 s, at most 2x C per core);
+    and the kernels of both batch schemes on one core against it: ``rk4`` (the same RK4 loop,
+    metrics on) and ``dp5`` (Dormand-Prince 5(4) at the scenario's rtol = 1e-8 / atol = 1e-10,
+    the sweep default), with their right-hand-side calls and their position error against a
+    DOP853 run at rtol 1e-12;
+(b) 10,000 such runs (one method, metrics only): each kernel alone (``run_batch`` on 2 cores)
+    and the whole ``eatrun sweep --monte-carlo 10000`` command (dp5), with the per-core ratio
+    to C (goals: under 15 s, at most 2x C per core);
 (c) the peak memory of that sweep process (goal < 2 GiB);
 (d) the time from starting ``eatrun sweep`` (1,000 runs, warm numba cache) to its first saved
     rows (goal < 2 s), and where that time goes.
@@ -145,27 +149,39 @@ def part_a(C, spec, y0, workdir: Path) -> float:  # type: ignore[no-untyped-def]
     M, yk = np.zeros(C.N_M), np.zeros(9)
     C.run_one(y0, spec.I, spec.F, 0.0, 1e-3, 7500, 1, 0.05, M, yk, C.SCHEME_RK4)
     diff = float(np.max(np.abs(yc - yk)))
-    one = best(lambda: C.run_one(y0, spec.I, spec.F, 0.0, 1e-3, 7500, 1, 0.05, M, yk, C.SCHEME_RK4), 20)
     print(f"(a) C RK4 loop (cc -O2), PVTOL 7.5 s at dt = 1 ms: {per_run * 1e3:.2f} ms per run on one core "
-          f"(best of 3 x {n}); final state vs the numba kernel: max |diff| = {diff:.2e}")
-    print(f"    numba kernel, one run on one core (run_one, metrics on): {one * 1e3:.2f} ms = {one / per_run:.2f}x C")
+          f"(best of 3 x {n}); final state vs the numba RK4 kernel: max |diff| = {diff:.2e}")
     assert diff < 1e-9, "the C loop and the kernel disagree"
+    from scipy.integrate import solve_ivp
+
+    G = np.array([np.inf])
+    t = np.round(np.arange(7501) * 1e-3, 12)
+    ref = solve_ivp(lambda tt, y: C.rhs(tt, y, spec.I, spec.F, G), (0.0, 7.5), y0, method="DOP853", rtol=1e-12,
+                    atol=1e-14, t_eval=t).y
+    for name, scheme in C.SCHEMES.items():
+        one = best(lambda: C.run_one(y0, spec.I, spec.F, 0.0, 1e-3, 7500, 1, 0.05, M, yk, scheme), 20)
+        Ys = np.zeros((9, t.size))
+        C.run_one_samples(y0, spec.I, spec.F, 0.0, 1e-3, 7500, 1, Ys, scheme)
+        err = float(np.max(np.hypot(Ys[0] - ref[0], Ys[2] - ref[2])))
+        print(f"    numba {name} kernel, one run on one core (run_one, metrics on): {one * 1e3:.2f} ms = "
+              f"{one / per_run:.2f}x C; {int(M[C.M_NFEV])} right-hand-side calls; position error {err:.1e} m")
     return per_run
 
 
-def part_b_kernel(C, spec, y0, c_per_run: float) -> None:  # type: ignore[no-untyped-def]
+def part_b_kernel(C, spec, y0, c_per_run: float, scheme: str) -> None:  # type: ignore[no-untyped-def]
     rng = np.random.default_rng(7)
     Y0 = np.repeat(y0[None, :], N_BIG, axis=0)
     Y0[:, 0] += rng.uniform(-0.5, 0.5, N_BIG)  # different runs (x offsets about the Table 1 start)
     F = np.repeat(spec.F[None, :], N_BIG, axis=0)
     tol = np.full(N_BIG, 0.05)
     M, Yout = np.zeros((N_BIG, C.N_M)), np.zeros_like(Y0)
-    C.run_batch(Y0[:4], spec.I, F[:4], 0.0, 1e-3, 10, 1, tol[:4], M[:4], Yout[:4], C.SCHEME_RK4)
+    code = C.SCHEMES[scheme]
+    C.run_batch(Y0[:4], spec.I, F[:4], 0.0, 1e-3, 10, 1, tol[:4], M[:4], Yout[:4], code)
     t0, c0 = time.perf_counter(), time.process_time()
-    C.run_batch(Y0, spec.I, F, 0.0, 1e-3, 7500, 1, tol, M, Yout, C.SCHEME_RK4)
+    C.run_batch(Y0, spec.I, F, 0.0, 1e-3, 7500, 1, tol, M, Yout, code)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     per_core = wall * CORES / N_BIG
-    print(f"(b) {N_BIG} runs through run_batch alone ({CORES} cores, numba threads): {wall:.1f} s wall, "
+    print(f"(b) {N_BIG} runs through run_batch alone, {scheme} ({CORES} cores, numba threads): {wall:.1f} s wall, "
           f"{per_core * 1e3:.2f} ms per run per core = {per_core / c_per_run:.2f}x C per core "
           f"(C itself would need {c_per_run * N_BIG / CORES:.1f} s on {CORES} cores)")
     print(f"    CPU time {cpu:.1f} s = {cpu / N_BIG * 1e3:.2f} ms per run = {cpu / N_BIG / c_per_run:.2f}x C; "
@@ -198,7 +214,8 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as d:
         work = Path(d)
         c_per_run = part_a(C, spec, y0, work)
-        part_b_kernel(C, spec, y0, c_per_run)
+        for scheme in C.SCHEMES:
+            part_b_kernel(C, spec, y0, c_per_run, scheme)
 
         run_sweep_cli(8, work / "warm")  # make sure the numba cache is warm for the subprocesses
         before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
@@ -206,7 +223,7 @@ def main() -> None:
         peak_kib = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
         t = man["timings_s"]
         per_core = t["tasks"] * CORES / N_BIG
-        print(f"    eatrun sweep --monte-carlo {N_BIG} (one method, metrics only, files and figures): {wall:.1f} s wall "
+        print(f"    eatrun sweep --monte-carlo {N_BIG} (dp5, one method, metrics only, files and figures): {wall:.1f} s wall "
               f"(validate {t['validate']:.1f} s, build {t['build']:.1f} s, integrate {t['tasks']:.1f} s, "
               f"write {t['write']:.1f} s, start-up and imports {wall - man['wall_time_s']:.1f} s); "
               f"integration {per_core * 1e3:.2f} ms per run per core = {per_core / c_per_run:.2f}x C; "

@@ -1141,7 +1141,7 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
         "rng": "numpy Generator(PCG64), one stream per --draw from SeedSequence(seed).spawn(n_draws)"
         if spec.draws else None,
         "n_runs": total,
-        "engine": _engine_text(all_rows),
+        "engine": _engine_text(all_rows, scheme),
         "engine_runs": _count(all_rows, "engine"),
         "scheme": scheme,
         "scheme_text": ("Dormand-Prince 5(4), error control at simulation.rtol / atol, samples from its dense output"
@@ -1177,10 +1177,11 @@ def _count(rows: list[dict[str, Any]], key: str) -> dict[str, int]:
     return dict(sorted(out.items()))
 
 
-def _engine_text(rows: list[dict[str, Any]]) -> str:
+def _engine_text(rows: list[dict[str, Any]], scheme: str) -> str:
     engines = _count(rows, "engine")
     if set(engines) == {"compiled"}:
-        return "compiled (numba, fixed-step RK4)"
+        return "compiled (numba, " + ("Dormand-Prince 5(4) with error control)" if scheme == "dp5"
+                                      else "fixed-step RK4)")
     if set(engines) == {"scipy"}:
         return "scipy (LSODA or simulation.solver; the kernels do not cover this loop, or --keep-logs)"
     return "mixed: " + ", ".join(f"{k} {v} runs" for k, v in engines.items())
