@@ -356,6 +356,13 @@ DP_P = np.array([
     [0.0, 40617522 / 29380423, -110615467 / 29380423, 69997945 / 29380423]])
 DP_SAFETY, DP_MIN_FACTOR, DP_MAX_FACTOR = 0.9, 0.2, 10.0
 
+DP5_FASTMATH = {"contract", "arcp"}
+"""LLVM fast-math flags of the DP5 loop (and the right-hand side inlined into it): fused
+multiply-adds, and x / y as x * (1 / y) (a divisor such as m is inverted once). Each result
+is within an ulp or two of the strict one, 9 % faster here; no flag that assumes finite
+values, so the NaN and bound checks stand. The RK4 loop and the LSODA right-hand side stay
+strict (RK4 matches the C loop of benchmarks/bench_sweep.py to the bit)."""
+
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _bad(y: np.ndarray, bound: float) -> int:
@@ -564,7 +571,7 @@ def _rms(v: np.ndarray, n: int) -> float:
     return math.sqrt(s / n)
 
 
-@njit(cache=True, error_model="numpy", _nrt=False)
+@njit(cache=True, error_model="numpy", _nrt=False, fastmath=DP5_FASTMATH)
 def _integrate_dp5(y: np.ndarray, ynew: np.ndarray, yt: np.ndarray, dy: np.ndarray, K: np.ndarray, Q: np.ndarray,
                    X: np.ndarray, Y: np.ndarray, u: np.ndarray, a_pre: np.ndarray, a: np.ndarray, I: np.ndarray,
                    F: np.ndarray, t0: float, out_dt: float, n_out: int, tol: float, M: np.ndarray,
@@ -802,10 +809,14 @@ def _rk4_stage(stage: int, dt: float, y: np.ndarray, yt: np.ndarray, dy: np.ndar
             y[i] = y[i] + dt / 6.0 * (acc[i] + dy[i])
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
+@njit(cache=True, parallel=True, nogil=True, error_model="numpy")
 def run_batch(Y0: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float, dt: float, n_steps: int,
               sample_every: int, tol: np.ndarray, M: np.ndarray, Yout: np.ndarray, scheme: int) -> None:
-    """:func:`run_one` for every row of Y0 / F / tol, in parallel threads over runs."""
+    """:func:`run_one` for every row of Y0 / F / tol, in parallel threads over runs.
+
+    Releases the GIL (``nogil``): :mod:`eatrun.sweep` calls it from a worker thread while its
+    main thread builds the next block and saves the rows of the last one. Call it from one
+    thread at a time (numba's default threading layer is not re-entrant)."""
     for k in prange(Y0.shape[0]):
         run_one(Y0[k], I, F[k], t0, dt, n_steps, sample_every, tol[k], M[k], Yout[k], scheme)
 

@@ -879,13 +879,19 @@ class SweepOutcome:
 
 
 class _Executor:
-    """Runs tasks locally (compiled: in this process; scipy: a process pool) or on Dask."""
+    """Runs tasks locally (compiled: in this process, one block at a time in a worker thread,
+    the kernel's numba threads on every core; scipy: a process pool) or on Dask.
+
+    The worker thread lets the main thread build the next block and save the last block's rows
+    while a block integrates (the kernel releases the GIL), instead of leaving a core idle."""
 
     def __init__(self, scheduler: str | None, jobs: int) -> None:
         self.jobs = jobs if jobs > 0 else (os.cpu_count() or 1)
         self.client: Any = None
         self.pool: ProcessPoolExecutor | None = None
+        self.thread: Any = None
         self.pending: set[Any] = set()
+        self.error: BaseException | None = None
         self.ready: list[TaskResult] = []
         if scheduler is not None:
             try:
@@ -901,8 +907,14 @@ class _Executor:
     def submit(self, task: CompiledBlock | ScipyChunk) -> None:
         if self.client is not None:
             self.pending.add(self.client.submit(run_task, task, pure=False))
-        elif isinstance(task, CompiledBlock) or self.jobs == 1:
-            self.ready.append(run_task(task))  # compiled: numba threads use every core
+        elif isinstance(task, CompiledBlock):
+            if self.thread is None:
+                from concurrent.futures import ThreadPoolExecutor
+
+                self.thread = ThreadPoolExecutor(max_workers=1, thread_name_prefix="eatrun-kernel")
+            self.pending.add(self.thread.submit(run_task, task))
+        elif self.jobs == 1:
+            self.ready.append(run_task(task))
         else:
             if self.pool is None:  # spawn: this process runs numba threads, which a fork would copy badly
                 self.pool = ProcessPoolExecutor(max_workers=self.jobs, mp_context=multiprocessing.get_context("spawn"))
@@ -920,18 +932,47 @@ class _Executor:
                 done, _ = wait(self.pending, return_when=FIRST_COMPLETED)
         else:
             done = {f for f in self.pending if f.done()}
+        error: BaseException | None = None
         for f in done:
             self.pending.discard(f)
-            out.append(f.result())
+            exc = f.exception()
+            if exc is None:
+                out.append(f.result())
+            elif error is None:
+                error = exc
+        if error is not None:  # the caller saves the finished results first (see raise_error)
+            self.error = error
+        return out
+
+    def raise_error(self) -> None:
+        """Raise the first exception a task ended with (after its siblings' rows were saved)."""
+        if self.error is not None:
+            error, self.error = self.error, None
+            raise error
+
+    def salvage(self) -> list[TaskResult]:
+        """After :meth:`close`: the results of tasks that finished meanwhile."""
+        out, self.ready = self.ready, []
+        for f in list(self.pending):
+            if f.done() and not f.cancelled() and f.exception() is None:
+                out.append(f.result())
+            self.pending.discard(f)
         return out
 
     def close(self, cancel: bool) -> None:
+        """Shut the executors down (idempotent)."""
         if self.client is not None:
             if cancel and self.pending:
                 self.client.cancel(list(self.pending))
             self.client.close()
+            self.client = None
+            self.pending.clear()  # Dask futures are gone with the client
         if self.pool is not None:
             self.pool.shutdown(wait=not cancel, cancel_futures=cancel)
+            self.pool = None
+        if self.thread is not None:  # a block already integrating finishes (under a second)
+            self.thread.shutdown(wait=True, cancel_futures=cancel)
+            self.thread = None
 
 
 def _write_rows(partial: Path, seq: int, rows: list[dict[str, Any]]) -> None:
@@ -1114,10 +1155,17 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
             ex.submit(task)
             for res in ex.collect(block=False):
                 save(res)
+            ex.raise_error()
         while ex.pending or ex.ready:
             for res in ex.collect(block=True):
                 save(res)
+            ex.raise_error()
         ok = True
+    except BaseException:
+        ex.close(cancel=True)  # lets a block already integrating finish, then keeps its rows
+        for res in ex.salvage():
+            save(res)
+        raise
     finally:
         ex.close(cancel=not ok)
         if not ok and painter is not None:

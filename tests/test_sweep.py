@@ -334,17 +334,20 @@ def test_interrupt_then_resume_skips_saved_rows(tmp_path: Path, monkeypatch: pyt
     monkeypatch.setattr(S, "run_task", flaky)
     code, _, stderr = _sweep(*args)
     assert code == 130 and "--resume" in stderr
+    # the blocks run in a worker thread, so blocks after the interrupted one may have finished
+    # (and been saved) before the interruption reached the main thread; the interrupted one not
     saved, _ = S.read_partial(out / ".partial")
-    assert len(saved) == 4 and not (out / "sweep.parquet").exists()
+    n_saved = len(saved)
+    assert 4 <= n_saved <= 8 and n_saved % 4 == 0 and not (out / "sweep.parquet").exists()
     assert _sweep(*args)[0] == 2  # exists: neither --resume nor --force
     monkeypatch.setattr(S, "run_task", real)
     code, stdout, stderr = _sweep(*args, "--resume")
     assert code == 0, stderr
-    assert "4 resumed" in stdout
+    assert f"{n_saved} resumed" in stdout
     df = pd.read_parquet(out / "sweep.parquet")
     assert list(df["run"]) == list(range(12))
     man = json.loads((out / "manifest.json").read_text())
-    assert man["resumed_rows"] == 4
+    assert man["resumed_rows"] == n_saved
     fresh = tmp_path / "fresh"
     assert _sweep(*args[:-1], str(fresh))[0] == 0
     pd.testing.assert_frame_equal(df, pd.read_parquet(fresh / "sweep.parquet"))
@@ -365,13 +368,16 @@ def test_resume_via_progress_callback_interrupt(tmp_path: Path) -> None:
 
     with pytest.raises(KeyboardInterrupt):
         S.run_sweep(loaded, spec, out, block=2, progress=stop, formats=("png",))
-    assert len(S.read_partial(out / ".partial")[0]) == 2
+    # the interrupted block's rows are saved, and so are those of blocks the kernel thread
+    # finished meanwhile
+    n_saved = len(S.read_partial(out / ".partial")[0])
+    assert 2 <= n_saved < 8 and n_saved % 2 == 0
     other = S.make_spec(["tt"], ["initial.error.x=-1,-0.5,0.5,1"])
     with pytest.raises(Exception, match="different sweep"):
         S.run_sweep(loaded, other, out, resume=True, formats=("png",))
     seen: list[S.SweepProgress] = []
     res = S.run_sweep(loaded, spec, out, resume=True, block=2, progress=seen.append, formats=("png",))
-    assert res.resumed == 2 and seen[0].skipped == 2 and seen[-1].final and seen[-1].done == 8
+    assert res.resumed == n_saved and seen[0].skipped == n_saved and seen[-1].final and seen[-1].done == 8
     assert len(pd.read_parquet(out / "sweep.parquet")) == 8
 
 
