@@ -366,6 +366,9 @@ class LeafTemplate:
         self.scenario = scenario
         self.dump = scenario.model_dump(mode="json")
         self.loop = build_loop(scenario)
+        self.plant = PLANTS.get(scenario.plant.type).plant(scenario.plant)
+        self.initial_state: Any = None
+        """The initial state of the last variant whose loop is the template's (else None)."""
 
     def _leaf_ok(self, path: tuple[str, ...], value: Any) -> bool:
         if len(path) < 2 or path[0] not in self.dump or isinstance(value, bool) \
@@ -399,12 +402,13 @@ class LeafTemplate:
             return None
         s = self.scenario.model_copy(update=update)
         locs = Locations("<template>")
+        self.initial_state = None
         try:
-            _cross_checks(s, locs)
+            _cross_checks(s, locs, None if "plant" in sections else self.plant)
             if set(sections) <= LOOP_FREE_SECTIONS:
                 from .build import initial_state
 
-                _numerically(locs, ("initial",), lambda: initial_state(s, self.loop))
+                self.initial_state = _numerically(locs, ("initial",), lambda: initial_state(s, self.loop))
             else:
                 from .feasibility import refuse_infeasible_path
                 from .perturbations import check_perturbations
@@ -438,6 +442,9 @@ def _numerically(locs: Locations, path: tuple[str, ...], compute: Callable[[], o
     import numpy as np
 
     try:
+        err = np.geterr()
+        if err["over"] == err["invalid"] == err["divide"] == "ignore":  # the caller ignores them (sweeps)
+            return compute()
         with np.errstate(all="ignore"):
             return compute()
     except ScenarioError:
@@ -466,9 +473,11 @@ def _check_buildable(s: Scenario, locs: Locations) -> None:
     _numerically(locs, ("initial",), lambda: initial_state(s, loop))
 
 
-def _cross_checks(s: Scenario, locs: Locations) -> None:
+def _cross_checks(s: Scenario, locs: Locations, plant: Any = None) -> None:
+    """Checks across sections; ``plant``: the plant model of ``s.plant`` if already built."""
     spec = PLANTS.get(s.plant.type)
-    plant = spec.plant(s.plant)
+    if plant is None:
+        plant = spec.plant(s.plant)
     if s.tracking.form == "section1" and not spec.section1_methods:
         raise _err(locs, ("tracking", "form"), f"the section1 form exists only for the integrator, "
                    f"not for plant '{s.plant.type}'", "lyapunov")

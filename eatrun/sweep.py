@@ -434,6 +434,8 @@ class RunDef:
     loop_key: str | None = None
     """The scenario's sections that the loop reads, as JSON, when validation already knows them
     (see :func:`plan_tasks`)."""
+    y0: Any = None
+    """The initial state, when validation computed it for this run's loop (else None)."""
 
 
 def _option_of(key: str | None, spec: SweepSpec) -> str:
@@ -475,8 +477,8 @@ def validate_runs(loaded: LoadedScenario, spec: SweepSpec, skip: set[int] | None
         The first invalid run: ``file`` is ``<--grid>`` or ``<--draw>`` (whichever swept the
         key at fault), ``key`` the dotted key, and the message names the run's values.
     """
-    from .scenario import LOOP_FREE_SECTIONS, LeafTemplate, resolve
-    from .yamlio import apply_overrides, load_yaml_text, parse_override
+    from .scenario import LeafTemplate
+    from .yamlio import load_yaml_text, parse_override
 
     data, locs = load_yaml_text(loaded.text, loaded.source)
     if not isinstance(data, dict):
@@ -495,10 +497,20 @@ def validate_runs(loaded: LoadedScenario, spec: SweepSpec, skip: set[int] | None
 
     methods = [parse_override(f"tracking.method={m}") for m in spec.methods]
     runs: list[RunDef] = []
+    templates: list[tuple[LeafTemplate, str] | None] = [None] * len(spec.methods)
+    with np.errstate(all="ignore"):  # once for every run (the checks evaluate with it)
+        _validate_points(spec, data, locs, base, override, methods, templates, runs, skip)
+    return runs
+
+
+def _validate_points(spec: SweepSpec, data: Any, locs: Any, base: list[Any], pov_of: Callable[..., Any],
+                     methods: list[Any], templates: list[Any], runs: list[RunDef], skip: set[int] | None) -> None:
+    from .scenario import LOOP_FREE_SECTIONS, LeafTemplate, resolve
+    from .yamlio import apply_overrides
+
     n_m = len(spec.methods)
-    templates: list[tuple[LeafTemplate, str] | None] = [None] * n_m
     for p, point in enumerate(points(spec)):
-        pov = [override(k, v, t) for k, v, t in point]
+        pov = [pov_of(k, v, t) for k, v, t in point]
         params = {k: v for k, v, _ in point}
         changes = [(o[0], o[1]) for o in pov]
         loop_free = all(o[0][0] in LOOP_FREE_SECTIONS for o in pov)
@@ -510,7 +522,7 @@ def validate_runs(loaded: LoadedScenario, spec: SweepSpec, skip: set[int] | None
             if s is not None:
                 if skip is None or index not in skip:
                     runs.append(RunDef(index, method, params, [o[2] for o in pov] + [methods[mi][2]], s,
-                                       tpl[1] if loop_free else None))
+                                       tpl[1] if loop_free else None, tpl[0].initial_state if loop_free else None))
                 continue
             try:
                 s = resolve(apply_overrides(data, locs, ovs), locs)
@@ -525,7 +537,6 @@ def validate_runs(loaded: LoadedScenario, spec: SweepSpec, skip: set[int] | None
             if skip is not None and index in skip:
                 continue
             runs.append(RunDef(index, method, params, [o[2] for o in pov] + [methods[mi][2]], s))
-    return runs
 
 
 def _show(v: Any) -> str:
@@ -795,7 +806,8 @@ def plan_tasks(runs: Sequence[RunDef], loaded: LoadedScenario, block: int = DEFA
         g = groups.get(key)
         if g is None:
             g = groups[key] = {"I": spec.I, "dt": dt, "n_steps": n_steps, "every": every, "rows": [], "emitted": 0}
-        g["rows"].append((r.index, initial_state(s, loop), spec.F, float(s.metrics.tolerance), naming))
+        y0 = r.y0 if r.y0 is not None else initial_state(s, loop)
+        g["rows"].append((r.index, y0, spec.F, float(s.metrics.tolerance), naming))
         want = min(FIRST_BLOCK if g["emitted"] == 0 else block, block)
         if len(g["rows"]) >= want:
             g["emitted"] += 1

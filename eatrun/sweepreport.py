@@ -106,7 +106,7 @@ def _painter_imports() -> None:
     import matplotlib.figure  # noqa: F401
     import pandas  # noqa: F401
 
-    from . import plots, sweep  # noqa: F401
+    from . import plots  # noqa: F401
 
 
 class Painter:
@@ -124,7 +124,13 @@ class Painter:
         self.pool.submit(int)  # start the process (and its import) now
 
     def submit(self, folder: Path, df: Any, spec: Any, formats: Sequence[str]) -> Any:
-        return self.pool.submit(write_figures, folder, df, spec, tuple(formats))
+        from types import SimpleNamespace as NS
+
+        # what write_figures reads of the SweepSpec, as plain objects: unpickling the spec itself
+        # would import eatrun.sweep and the scenario models there (0.3 s)
+        light = NS(keys=tuple(spec.keys), monte_carlo=spec.monte_carlo, grid=[NS(key=a.key) for a in spec.grid],
+                   draws=[NS(key=d.key, spec=d.spec) for d in spec.draws])
+        return self.pool.submit(write_figures, folder, df, light, tuple(formats))
 
     def close(self, cancel: bool) -> None:
         self.pool.shutdown(wait=not cancel, cancel_futures=cancel)
