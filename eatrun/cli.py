@@ -210,17 +210,22 @@ def sweep(
     """Run a scenario over a parameter grid or Monte Carlo draws; one row of metrics per run."""
     from .compare import parse_methods
     from .output import utc_stamp
-    from .scenario import load_scenario
-    from .sweep import make_spec, progress_printer, run_sweep
+    from .sweep import PAINTER_RUNS, make_spec, progress_printer, run_sweep
+    from .sweepreport import Painter
 
     target = out
+    painter: Painter | bool = True
     try:
-        loaded = load_scenario(scenario, set_ or [])
         spec = make_spec(parse_methods(methods), grid or [], draw or [], monte_carlo, seed)
+        if spec.n_runs >= PAINTER_RUNS and not resume:  # start its imports before the scenario's
+            painter = Painter()
+        from .scenario import load_scenario
+
+        loaded = load_scenario(scenario, set_ or [])
         target = out if out is not None else Path("results") / "runs" / loaded.scenario.name / f"sweep-{utc_stamp()}"
         outcome = run_sweep(loaded, spec, target, resume=resume, force=force, keep_logs=keep_logs,
                             scheduler=scheduler, jobs=jobs, block=block, progress=progress_printer(sys.stderr),
-                            formats=("png", _vector(fmt)), scheme=scheme, figure_process=True)
+                            formats=("png", _vector(fmt)), scheme=scheme, figure_process=painter)
     except EatrunError as exc:
         _fail(exc)
         return
@@ -228,6 +233,9 @@ def sweep(
         typer.echo(f"\ninterrupted: the finished rows are saved in {target}/.partial; run the same command with "
                    "--resume to continue", err=True)
         raise typer.Exit(130) from None
+    finally:
+        if isinstance(painter, Painter):  # idempotent; run_sweep has closed it unless it failed early
+            painter.close(cancel=True)
     counts = ", ".join(f"{v} {k}" for k, v in outcome.status_counts.items())
     typer.echo(f"{outcome.folder}: {outcome.n_runs} runs ({counts}) in {outcome.wall_time_s:.1f} s"
                + (f", {outcome.resumed} resumed" if outcome.resumed else ""))

@@ -1020,7 +1020,7 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
               keep_logs: bool = False, scheduler: str | None = None, jobs: int = 0, block: int = DEFAULT_BLOCK,
               progress: ProgressFn | None = None, formats: tuple[str, ...] = ("png", "svg"),
               command: list[str] | None = None, scheme: str = SCHEMES[0],
-              figure_process: bool = False) -> SweepOutcome:
+              figure_process: Any = False) -> SweepOutcome:
     """Run a sweep and write its folder.
 
     Parameters
@@ -1054,10 +1054,11 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
     scheme
         Integration scheme of the compiled engine, one of :data:`SCHEMES`.
     figure_process
-        Draw the figures of a sweep of :data:`PAINTER_RUNS` runs or more in a spawned process
-        started at the outset (the CLI does). Off by default: a spawned process re-imports the
-        caller's main module, which a script without an ``if __name__ == "__main__":`` guard
-        does not survive.
+        True: draw the figures of a sweep of :data:`PAINTER_RUNS` runs or more in a spawned
+        process started at the outset; a :class:`eatrun.sweepreport.Painter`: draw them there
+        (the CLI starts one before it loads the scenario); closed when the sweep ends. Off by
+        default: a spawned process re-imports the caller's main module, which a script without
+        an ``if __name__ == "__main__":`` guard does not survive.
 
     Returns
     -------
@@ -1110,10 +1111,10 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
     runs = validate_runs(loaded, spec, skip=done)  # raises before anything is written
     timings = {"validate": time.perf_counter() - t_val, "build": 0.0, "tasks": 0.0, "write": 0.0}
     ex = _Executor(scheduler, jobs)  # connects to the scheduler before anything is written
-    painter = None
-    if figure_process and spec.n_runs - len(done) >= PAINTER_RUNS and formats:
-        from .sweepreport import Painter
+    from .sweepreport import Painter
 
+    painter = figure_process if isinstance(figure_process, Painter) else None
+    if figure_process is True and spec.n_runs - len(done) >= PAINTER_RUNS and formats:
         painter = Painter()
     ok = False
     try:

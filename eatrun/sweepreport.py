@@ -133,7 +133,9 @@ class Painter:
         return self.pool.submit(write_figures, folder, df, light, tuple(formats))
 
     def close(self, cancel: bool) -> None:
-        self.pool.shutdown(wait=not cancel, cancel_futures=cancel)
+        """Stop the process (idempotent). Not waited for: once the figures are written it only has
+        to exit, which the interpreter's exit joins."""
+        self.pool.shutdown(wait=False, cancel_futures=cancel)
 
 
 # --------------------------------------------------------------------------- tables
