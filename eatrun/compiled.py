@@ -397,7 +397,8 @@ def run_one(y0: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float, dt: float, 
     """
     n = y0.shape[0]
     Ys = np.empty((n, 1))
-    _run(y0, I, F, t0, dt, n_steps, sample_every, tol, M, Yout, scheme, Ys, False)
+    keep = n_steps < 0  # False, as a run-time value: a literal False would compile _run a second time
+    _run(y0, I, F, t0, dt, n_steps, sample_every, tol, M, Yout, scheme, Ys, keep)
 
 
 @njit(cache=True, error_model="numpy")
@@ -827,7 +828,8 @@ def run_one_samples(y0: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float, dt:
     """:func:`run_one` keeping every sample's state in Ys (n_y, n_samples); returns the number
     of samples written (fewer if the run failed)."""
     M, Yout = np.empty(N_M), np.empty(y0.shape[0])
-    _run(y0, I, F, t0, dt, n_steps, sample_every, math.inf, M, Yout, scheme, Ys, True)
+    keep = n_steps >= 0  # True, as a run-time value (see run_one): one compiled _run serves both
+    _run(y0, I, F, t0, dt, n_steps, sample_every, math.inf, M, Yout, scheme, Ys, keep)
     return int(M[M_N_SAMPLES])
 
 
