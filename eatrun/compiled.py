@@ -17,6 +17,18 @@ scipy engine run by run (sweeps, :mod:`eatrun.sweep`).
 A loop is described by two arrays: ``I`` (int64 codes and counts) and ``F`` (float64
 parameters at the fixed offsets below), so one compiled function serves every scenario and
 the parameters of a sweep can differ run by run (``F`` per run).
+
+Batch engine (:func:`run_batch`, numba threads over runs, metrics folded in on the fly at the
+output samples): ``SCHEME_DP5`` is the Dormand-Prince 5(4) pair with scipy RK45's step control
+at ``F[F_RTOL]`` / ``F[F_ATOL]``, the samples taken from its dense output (for a 7.5 s Table 1
+PVTOL run: ~8,600 right-hand-side calls for the steps plus one per sample, 2.2-2.5 ms);
+``SCHEME_RK4`` is classical RK4 at a fixed step (4 calls per step, ~3.5 ms). Speed notes for
+whoever changes this file: the right-hand side is inlined (``inline="always"``) at one call
+site per loop, because every inlined copy adds seconds of compile time (eight copies took the
+first compile to 160 s); the loops are compiled without reference counting (``_nrt=False``);
+custom sin/cos, a hand-unrolled interpolation and cheaper bookkeeping were measured and gave
+nothing (libm's sin/cos are not the cost); ``fastmath`` flags beyond contraction and reciprocal
+division gave nothing more, and those that assume finite values would break the NaN checks.
 """
 
 from __future__ import annotations
