@@ -545,12 +545,7 @@ def _integrate(y: np.ndarray, yt: np.ndarray, dy: np.ndarray, acc: np.ndarray, X
         if status != 0 or step == n_steps:
             break
         M[M_N_STEPS] += 1.0
-    if status != 0 or M[M_LAST_ABOVE] == M[M_N_SAMPLES] - 1:
-        M[M_CONV] = np.nan
-    M[M_STATUS] = status
-    M[M_T_EVENT] = t_event
-    M[M_REASON] = reason
-    M[M_NFEV] = nfev
+    _finish(M, status, t_event, reason, nfev)
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
@@ -560,6 +555,18 @@ def _eval_call(t: float, y: np.ndarray, I: np.ndarray, F: np.ndarray, X: np.ndar
     loop evaluates at eight places, and inlining eight copies made numba's first compile take
     minutes."""
     return _eval(t, y, I, F, X, Y, u, a_pre, a, dy)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _finish(M: np.ndarray, status: int, t_event: float, reason: int, nfev: int) -> None:
+    """The end of a run in M: status, event time, reason, calls; no convergence time for a
+    failed run or one whose last sample is still above the tolerance."""
+    if status != 0 or M[M_LAST_ABOVE] == M[M_N_SAMPLES] - 1:
+        M[M_CONV] = np.nan
+    M[M_STATUS] = status
+    M[M_T_EVENT] = t_event
+    M[M_REASON] = reason
+    M[M_NFEV] = nfev
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -787,12 +794,7 @@ def _integrate_dp5(y: np.ndarray, ynew: np.ndarray, yt: np.ndarray, dy: np.ndarr
                 K[0, i] = K[6, i]
             if t >= t_end:
                 break
-    if status != 0 or M[M_LAST_ABOVE] == M[M_N_SAMPLES] - 1:
-        M[M_CONV] = np.nan
-    M[M_STATUS] = status
-    M[M_T_EVENT] = t_event
-    M[M_REASON] = reason
-    M[M_NFEV] = nfev
+    _finish(M, status, t_event, reason, nfev)
     M[M_N_STEPS] = n_acc
     M[M_N_REJECTED] = n_rej
 
