@@ -18,7 +18,7 @@ Prints:
 (d) the time from starting ``eatrun sweep`` (1,000 runs, warm numba cache) to its first saved
     rows (goal < 2 s), and where that time goes.
 
-Run: ``python benchmarks/bench_sweep.py`` (about 1-2 minutes). Timings are the best of a few
+Run: ``python benchmarks/bench_sweep.py`` (about 2-3 minutes). Timings are the best of a few
 repeats where cheap; other work on the machine inflates all of them.
 """
 
