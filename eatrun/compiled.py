@@ -551,9 +551,9 @@ def _integrate(y: np.ndarray, yt: np.ndarray, dy: np.ndarray, acc: np.ndarray, X
 @njit(cache=True, error_model="numpy", _nrt=False)
 def _eval_call(t: float, y: np.ndarray, I: np.ndarray, F: np.ndarray, X: np.ndarray, Y: np.ndarray,
                u: np.ndarray, a_pre: np.ndarray, a: np.ndarray, dy: np.ndarray) -> tuple[float, float, float, bool]:
-    """:func:`_eval` as a called (not inlined) function without reference counting: the DP5
-    loop evaluates at eight places, and inlining eight copies made numba's first compile take
-    minutes."""
+    """:func:`_eval` as a called (not inlined) function without reference counting, for the DP5
+    loop's two one-off evaluations (the first sample, the first-step probe): its stages and its
+    samples each inline one copy, and every further inlined copy costs seconds of first compile."""
     return _eval(t, y, I, F, X, Y, u, a_pre, a, dy)
 
 

@@ -442,9 +442,6 @@ def _numerically(locs: Locations, path: tuple[str, ...], compute: Callable[[], o
     import numpy as np
 
     try:
-        err = np.geterr()
-        if err["over"] == err["invalid"] == err["divide"] == "ignore":  # the caller ignores them (sweeps)
-            return compute()
         with np.errstate(all="ignore"):
             return compute()
     except ScenarioError:

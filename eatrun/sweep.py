@@ -477,8 +477,8 @@ def validate_runs(loaded: LoadedScenario, spec: SweepSpec, skip: set[int] | None
         The first invalid run: ``file`` is ``<--grid>`` or ``<--draw>`` (whichever swept the
         key at fault), ``key`` the dotted key, and the message names the run's values.
     """
-    from .scenario import LeafTemplate
-    from .yamlio import load_yaml_text, parse_override
+    from .scenario import LOOP_FREE_SECTIONS, LeafTemplate, resolve
+    from .yamlio import apply_overrides, load_yaml_text, parse_override
 
     data, locs = load_yaml_text(loaded.text, loaded.source)
     if not isinstance(data, dict):
@@ -498,45 +498,34 @@ def validate_runs(loaded: LoadedScenario, spec: SweepSpec, skip: set[int] | None
     methods = [parse_override(f"tracking.method={m}") for m in spec.methods]
     runs: list[RunDef] = []
     templates: list[tuple[LeafTemplate, str] | None] = [None] * len(spec.methods)
-    with np.errstate(all="ignore"):  # once for every run (the checks evaluate with it)
-        _validate_points(spec, data, locs, base, override, methods, templates, runs, skip)
-    return runs
-
-
-def _validate_points(spec: SweepSpec, data: Any, locs: Any, base: list[Any], pov_of: Callable[..., Any],
-                     methods: list[Any], templates: list[Any], runs: list[RunDef], skip: set[int] | None) -> None:
-    from .scenario import LOOP_FREE_SECTIONS, LeafTemplate, resolve
-    from .yamlio import apply_overrides
-
     n_m = len(spec.methods)
     for p, point in enumerate(points(spec)):
-        pov = [pov_of(k, v, t) for k, v, t in point]
+        pov = [override(k, v, t) for k, v, t in point]
         params = {k: v for k, v, _ in point}
         changes = [(o[0], o[1]) for o in pov]
         loop_free = all(o[0][0] in LOOP_FREE_SECTIONS for o in pov)
         for mi, method in enumerate(spec.methods):
             index = p * n_m + mi
-            ovs = [*base, *pov, methods[mi]]
             tpl = templates[mi]
             s = tpl[0].variant(changes) if tpl is not None else None
-            if s is not None:
-                if skip is None or index not in skip:
-                    runs.append(RunDef(index, method, params, [o[2] for o in pov] + [methods[mi][2]], s,
-                                       tpl[1] if loop_free else None, tpl[0].initial_state if loop_free else None))
-                continue
-            try:
-                s = resolve(apply_overrides(data, locs, ovs), locs)
+            fast = s is not None
+            if not fast:
+                try:
+                    s = resolve(apply_overrides(data, locs, [*base, *pov, methods[mi]]), locs)
+                except ScenarioError as exc:
+                    option = _option_of(exc.key, spec)
+                    where = ", ".join(f"{k}={_show(v)}" for k, v in params.items())
+                    msg = exc.message.replace("(from --set ", f"(from {option.strip('<>')} ")
+                    raise ScenarioError(f"{msg} (run {index}: {where}, method {method})", file=option,
+                                        key=exc.key, allowed=exc.allowed) from None
                 if tpl is None:
                     tpl = templates[mi] = (LeafTemplate(s), s.model_dump_json(exclude=set(LOOP_FREE_SECTIONS)))
-            except ScenarioError as exc:
-                option = _option_of(exc.key, spec)
-                where = ", ".join(f"{k}={_show(v)}" for k, v in params.items())
-                msg = exc.message.replace("(from --set ", f"(from {option.strip('<>')} ")
-                raise ScenarioError(f"{msg} (run {index}: {where}, method {method})", file=option,
-                                    key=exc.key, allowed=exc.allowed) from None
             if skip is not None and index in skip:
                 continue
-            runs.append(RunDef(index, method, params, [o[2] for o in pov] + [methods[mi][2]], s))
+            known = fast and loop_free  # the template's loop, and the initial state variant computed
+            runs.append(RunDef(index, method, params, [o[2] for o in pov] + [methods[mi][2]], s,
+                               tpl[1] if known else None, tpl[0].initial_state if known else None))
+    return runs
 
 
 def _show(v: Any) -> str:

@@ -132,9 +132,9 @@ def test_leaf_template_variants_equal_full_resolution(name: str) -> None:
     from eatrun.scenario import LeafTemplate, load_scenario
 
     base = load_scenario(Path(__file__).parents[1] / "scenarios" / f"{name}.yaml")
-    tpl = S_template = LeafTemplate(base.scenario)
+    tpl = LeafTemplate(base.scenario)
     for changes in LEAF_CHANGES:
-        got = S_template.variant(changes)
+        got = tpl.variant(changes)
         items = [".".join(k) + "=" + repr(v) for k, v in changes]
         try:
             want = with_overrides(base, items).scenario
