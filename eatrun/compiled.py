@@ -21,14 +21,17 @@ the parameters of a sweep can differ run by run (``F`` per run).
 Batch engine (:func:`run_batch`, numba threads over runs, metrics folded in on the fly at the
 output samples): ``SCHEME_DP5`` is the Dormand-Prince 5(4) pair with scipy RK45's step control
 at ``F[F_RTOL]`` / ``F[F_ATOL]``, the samples taken from its dense output (for a 7.5 s Table 1
-PVTOL run: ~8,600 right-hand-side calls for the steps plus one per sample, 2.2-2.5 ms);
+PVTOL run: ~8,600 right-hand-side calls for the steps plus one per sample, 1.9 ms);
 ``SCHEME_RK4`` is classical RK4 at a fixed step (4 calls per step, ~3.5 ms). Speed notes for
 whoever changes this file: the right-hand side is inlined (``inline="always"``) at one call
-site per loop, because every inlined copy adds seconds of compile time (eight copies took the
-first compile to 160 s); the loops are compiled without reference counting (``_nrt=False``);
-custom sin/cos, a hand-unrolled interpolation and cheaper bookkeeping were measured and gave
-nothing (libm's sin/cos are not the cost); ``fastmath`` flags beyond contraction and reciprocal
-division gave nothing more, and those that assume finite values would break the NaN checks.
+site per loop (two in DP5: stages, samples), because every inlined copy adds seconds of compile
+time (eight copies took the first compile to 160 s); the loops are compiled without reference
+counting (``_nrt=False``); the DP5 loop takes sin and cos from the inlined :func:`_sincos`
+(14 % faster than two libm calls per angle, which make every live register be saved; it adds
+about 10 s to the first compile); a single evaluation site for stages and samples compiles as
+fast as before but runs 9 % slower; a hand-unrolled interpolation and cheaper bookkeeping gave
+nothing; ``fastmath`` flags beyond contraction and reciprocal division gave nothing more, and
+those that assume finite values would break the NaN checks.
 """
 
 from __future__ import annotations
@@ -180,13 +183,71 @@ def kernel_spec(loop: Any, divergence_bound: float, rtol: float = 1e-8, atol: fl
                       clipped_signals=tuple(dict.fromkeys(clipped)))
 
 
+# sin and cos in one inlined call, for the DP5 loop: fdlibm's argument reduction (x - n pi/2,
+# pi/2 in three parts; exact products for |n| < 2^20) and its kernels __kernel_sin/__kernel_cos
+# on [-pi/4, pi/4] (Sun Microsystems, 1993; the coefficients are fdlibm's).
+_INV_PIO2 = 6.36619772367581382433e-01
+_PIO4 = 0.7853981633974483
+_PIO2_1, _PIO2_2, _PIO2_2T = 1.57079632673412561417e+00, 6.07710050630396597660e-11, 2.02226624879595063154e-21
+_S1, _S2, _S3 = -1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04
+_S4, _S5, _S6 = 2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10
+_C1, _C2, _C3 = 4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05
+_C4, _C5, _C6 = -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11
+SINCOS_MAX_ARG = 1.0e6
+"""Beyond this |x| (and for non-finite x), :func:`_sincos` calls libm's sin and cos."""
+
+
 @njit(cache=True, error_model="numpy", inline="always")
-def _flat(I: np.ndarray, F: np.ndarray, r: float, X: np.ndarray, Y: np.ndarray) -> None:
-    """Path derivatives 0..4 into X, Y (see eatrun.paths)."""
+def _sincos(x: float) -> tuple[float, float]:
+    """(sin x, cos x), each within 2 ulp of libm's (tested), without a library call.
+
+    Why: in the DP5 loop two libm calls per angle (theta, and the path's angle) cost 14 % of a
+    run more than this, mostly through the registers every call must save. Arguments within
+    pi/4 (theta, most of the time) skip the reduction; beyond :data:`SINCOS_MAX_ARG` and for
+    non-finite x it calls libm."""
+    ax = abs(x)
+    fn = 0.0  # then y = x exactly
+    if ax > _PIO4 and ax < SINCOS_MAX_ARG:
+        fn = math.floor(x * _INV_PIO2 + 0.5)
+    y = ((x - fn * _PIO2_1) - fn * _PIO2_2) - fn * _PIO2_2T
+    z = y * y
+    sn = y + z * y * (_S1 + z * (_S2 + z * (_S3 + z * (_S4 + z * (_S5 + z * _S6)))))
+    r = z * (_C1 + z * (_C2 + z * (_C3 + z * (_C4 + z * (_C5 + z * _C6)))))
+    hz = 0.5 * z
+    w = 1.0 - hz
+    cs = w + (((1.0 - w) - hz) + z * r)
+    q = int(fn) & 3
+    if q & 1:
+        sn, cs = cs, -sn
+    if q & 2:
+        sn, cs = -sn, -cs
+    if not ax < SINCOS_MAX_ARG:  # also NaN
+        sn, cs = math.sin(x), math.cos(x)
+    return sn, cs
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _angles(I: np.ndarray, F: np.ndarray, y: np.ndarray) -> tuple[float, float]:
+    """The loop's two angles: the path's (sine: w r; circle: phi_0 + w r; line: 0) and
+    theta (PVTOL; else 0). :func:`_eval` takes their sines and cosines."""
+    r = y[I[I_NQ]]
+    kind = I[I_PATH]
+    if kind == PATH_SINE:
+        ang = F[F_PATH + 1] * r
+    elif kind == PATH_CIRCLE:
+        ang = F[F_PATH + 4] + F[F_PATH + 3] * r
+    else:
+        ang = 0.0
+    return ang, (y[4] if I[I_PLANT] == PLANT_PVTOL else 0.0)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _flat(I: np.ndarray, F: np.ndarray, r: float, X: np.ndarray, Y: np.ndarray, s: float, c: float) -> None:
+    """Path derivatives 0..4 into X, Y (see eatrun.paths); s, c: sine and cosine of the path's
+    angle (:func:`_angles`)."""
     kind = I[I_PATH]
     if kind == PATH_SINE:
         A, w, x0, y0, axis = F[F_PATH], F[F_PATH + 1], F[F_PATH + 2], F[F_PATH + 3], F[F_PATH + 4]
-        s, c = math.sin(w * r), math.cos(w * r)
         m0, m1, m2, m3, m4 = A * s, A * w * c, -A * w * w * s, -A * w * w * w * c, A * w * w * w * w * s
         if axis == 0.0:
             X[0], X[1], X[2], X[3], X[4] = m0 + x0, m1, m2, m3, m4
@@ -195,9 +256,7 @@ def _flat(I: np.ndarray, F: np.ndarray, r: float, X: np.ndarray, Y: np.ndarray) 
             Y[0], Y[1], Y[2], Y[3], Y[4] = m0 + y0, m1, m2, m3, m4
             X[0], X[1], X[2], X[3], X[4] = x0, 0.0, 0.0, 0.0, 0.0
     elif kind == PATH_CIRCLE:
-        cx, cy, R, w, phi0 = F[F_PATH], F[F_PATH + 1], F[F_PATH + 2], F[F_PATH + 3], F[F_PATH + 4]
-        phi = phi0 + w * r
-        s, c = math.sin(phi), math.cos(phi)
+        cx, cy, R, w = F[F_PATH], F[F_PATH + 1], F[F_PATH + 2], F[F_PATH + 3]
         w2 = w * w
         X[0], X[1], X[2], X[3], X[4] = cx + R * c, -R * w * s, -R * w2 * c, R * w2 * w * s, R * w2 * w2 * c
         Y[0], Y[1], Y[2], Y[3], Y[4] = cy + R * s, R * w * c, -R * w2 * s, -R * w2 * w * c, R * w2 * w2 * s
@@ -208,21 +267,22 @@ def _flat(I: np.ndarray, F: np.ndarray, r: float, X: np.ndarray, Y: np.ndarray) 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _eval(t: float, y: np.ndarray, I: np.ndarray, F: np.ndarray, X: np.ndarray, Y: np.ndarray,
-          u: np.ndarray, a_pre: np.ndarray, a: np.ndarray, dy: np.ndarray) -> tuple[float, float, float, bool]:
-    """One evaluation of the loop: fills u, a_pre, a, dy; returns (V, g, sigma, singular)."""
+          u: np.ndarray, a_pre: np.ndarray, a: np.ndarray, dy: np.ndarray, s_p: float, c_p: float,
+          s_th: float, c_th: float) -> tuple[float, float, float, bool]:
+    """One evaluation of the loop: fills u, a_pre, a, dy; returns (V, g, sigma, singular).
+    s_p, c_p, s_th, c_th: sines and cosines of :func:`_angles` (called through
+    :func:`_eval_libm` or :func:`_eval_fast`)."""
     nq = I[I_NQ]
     r = y[nq]
-    _flat(I, F, r, X, Y)
+    _flat(I, F, r, X, Y, s_p, c_p)
     singular = False
-    s_th, c_th = 0.0, 1.0
     if I[I_PLANT] == PLANT_PVTOL:
         c0 = F_CTRL
         m, grav, k_t, k_s, wn2 = F[c0], F[c0 + 1], F[c0 + 2], F[c0 + 3], F[c0 + 4]
         K0, K1, K2, K3 = F[c0 + 5], F[c0 + 6], F[c0 + 7], F[c0 + 8]
         thrust_min = F[c0 + 25]
         x, xd, yy, yd, th, w, T, T_d = y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7]
-        s, c = math.sin(th), math.cos(th)
-        s_th, c_th = s, c
+        s, c = s_th, c_th
         Tdot = -k_t * (T - T_d)
         sT, cT = s * T, c * T
         ex0, ex1, ex2, ex3 = x - X[0], xd - X[1], -sT / m - X[2], -(cT * w + s * Tdot) / m - X[3]
@@ -284,7 +344,7 @@ def _eval(t: float, y: np.ndarray, I: np.ndarray, F: np.ndarray, X: np.ndarray, 
     if I[I_PLANT] == PLANT_PVTOL:
         m, grav, wn2, k_s, k_t = F[F_PLANT], F[F_PLANT + 1], F[F_PLANT + 2], F[F_PLANT + 3], F[F_PLANT + 4]
         T = y[6]
-        s, c = s_th, c_th  # sin, cos of theta = y[4], computed once above (a second sincos costs 15 %)
+        s, c = s_th, c_th  # of theta = y[4], as above (a second sincos costs 15 %)
         dy[0] = y[1]
         dy[1] = -s * T / m
         dy[2] = y[3]
@@ -298,6 +358,30 @@ def _eval(t: float, y: np.ndarray, I: np.ndarray, F: np.ndarray, X: np.ndarray, 
     dy[nq] = sigma
     return V, g, sigma, singular
 
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _eval_libm(t: float, y: np.ndarray, I: np.ndarray, F: np.ndarray, X: np.ndarray, Y: np.ndarray,
+               u: np.ndarray, a_pre: np.ndarray, a: np.ndarray, dy: np.ndarray) -> tuple[float, float, float, bool]:
+    """:func:`_eval` with libm's sin and cos (the LSODA right-hand side and RK4, which matches
+    the C loop of benchmarks/bench_sweep.py to the bit)."""
+    ang, th = _angles(I, F, y)
+    s_p, c_p, s_th, c_th = 0.0, 1.0, 0.0, 1.0  # a line path, the integrator: no library call
+    if I[I_PATH] != PATH_LINE:
+        s_p, c_p = math.sin(ang), math.cos(ang)
+    if I[I_PLANT] == PLANT_PVTOL:
+        s_th, c_th = math.sin(th), math.cos(th)
+    return _eval(t, y, I, F, X, Y, u, a_pre, a, dy, s_p, c_p, s_th, c_th)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _eval_fast(t: float, y: np.ndarray, I: np.ndarray, F: np.ndarray, X: np.ndarray, Y: np.ndarray,
+               u: np.ndarray, a_pre: np.ndarray, a: np.ndarray, dy: np.ndarray) -> tuple[float, float, float, bool]:
+    """:func:`_eval` with :func:`_sincos` (the DP5 loop)."""
+    ang, th = _angles(I, F, y)
+    s_p, c_p = _sincos(ang)
+    s_th, c_th = _sincos(th)
+    return _eval(t, y, I, F, X, Y, u, a_pre, a, dy, s_p, c_p, s_th, c_th)
 
 
 @njit(cache=True, error_model="numpy")
@@ -317,7 +401,7 @@ def rhs(t: float, y: np.ndarray, I: np.ndarray, F: np.ndarray, G: np.ndarray) ->
             return dy
     X, Y = np.empty(5), np.empty(5)
     u, a_pre, a = np.empty(2), np.empty(MAX_ACT), np.empty(MAX_ACT)
-    _eval(t, y, I, F, X, Y, u, a_pre, a, dy)
+    _eval_libm(t, y, I, F, X, Y, u, a_pre, a, dy)
     for i in range(n):
         if not math.isfinite(dy[i]):
             if t < G[0]:
@@ -373,7 +457,7 @@ DP5_FASTMATH = {"contract", "arcp"}
 multiply-adds, and x / y as x * (1 / y) (a divisor such as m is inverted once). Each result
 is within an ulp or two of the strict one, 9 % faster here; no flag that assumes finite
 values, so the NaN and bound checks stand. The RK4 loop and the LSODA right-hand side stay
-strict (RK4 matches the C loop of benchmarks/bench_sweep.py to the bit)."""
+strict, with libm's sin and cos (RK4 matches the C loop of benchmarks/bench_sweep.py to the bit)."""
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -526,7 +610,7 @@ def _integrate(y: np.ndarray, yt: np.ndarray, dy: np.ndarray, acc: np.ndarray, X
         # small, so numba compiles it in seconds
         for stage in range(4):
             ts = t if stage == 0 else (t + dt if stage == 3 else t + h2)
-            V, _, sigma, singular = _eval(ts, yt, I, F, X, Y, u, a_pre, a, dy)
+            V, _, sigma, singular = _eval_libm(ts, yt, I, F, X, Y, u, a_pre, a, dy)
             nfev += 1
             if stage == 0:
                 if singular:
@@ -554,7 +638,7 @@ def _eval_call(t: float, y: np.ndarray, I: np.ndarray, F: np.ndarray, X: np.ndar
     """:func:`_eval` as a called (not inlined) function without reference counting, for the DP5
     loop's two one-off evaluations (the first sample, the first-step probe): its stages and its
     samples each inline one copy, and every further inlined copy costs seconds of first compile."""
-    return _eval(t, y, I, F, X, Y, u, a_pre, a, dy)
+    return _eval_fast(t, y, I, F, X, Y, u, a_pre, a, dy)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -713,7 +797,7 @@ def _integrate_dp5(y: np.ndarray, ynew: np.ndarray, yt: np.ndarray, dy: np.ndarr
                                                 - 2187 / 6784 * K[4, i] + 11 / 84 * K[5, i])
                             ynew[i] = yt[i]
                         ts = t + h
-                    _eval(ts, yt, I, F, X, Y, u, a_pre, a, dy)
+                    _eval_fast(ts, yt, I, F, X, Y, u, a_pre, a, dy)
                     for i in range(n):
                         K[s, i] = dy[i]
                 nfev += 6
@@ -775,7 +859,7 @@ def _integrate_dp5(y: np.ndarray, ynew: np.ndarray, yt: np.ndarray, dy: np.ndarr
                 if reason != 0:
                     status, t_event = 1, tk
                     break
-                V, _, sigma, singular = _eval(tk, yt, I, F, X, Y, u, a_pre, a, dy)
+                V, _, sigma, singular = _eval_fast(tk, yt, I, F, X, Y, u, a_pre, a, dy)
                 nfev += 1
                 if singular:
                     reason = REASON_SINGULAR

@@ -89,6 +89,34 @@ def test_dp5_constants_are_scipys() -> None:
     assert np.allclose(C.DP_P, RK45.P, rtol=1e-14, atol=0)
 
 
+def test_sincos_is_within_2_ulp_of_libm() -> None:
+    """The DP5 loop's sin and cos (fdlibm's reduction and kernels, no library call) against
+    libm's, over small angles, path phases up to 1e5 rad, the multiples of pi/2 where one of
+    them vanishes, and the libm fallback beyond SINCOS_MAX_ARG and for non-finite x."""
+    from numba import njit
+
+    @njit
+    def both(xs: np.ndarray, S: np.ndarray, Cc: np.ndarray) -> None:
+        for i in range(xs.size):
+            S[i], Cc[i] = C._sincos(xs[i])
+
+    rng = np.random.default_rng(3)
+    k = np.arange(-3000, 3001) * (np.pi / 2)
+    xs = np.concatenate([rng.uniform(-1.0, 1.0, 20000), rng.uniform(-100.0, 100.0, 20000),
+                         rng.uniform(-1e5, 1e5, 20000), rng.uniform(-1e-8, 1e-8, 1000), k,
+                         np.nextafter(k, np.inf), np.nextafter(k, -np.inf),
+                         [0.0, -0.0, 5e-324, np.pi / 4, np.nextafter(np.pi / 4, 1.0), 0.9999e6, 1e6, -3e7, 1e300]])
+    S, Cc = np.empty_like(xs), np.empty_like(xs)
+    both(xs, S, Cc)
+    for got, ref in ((S, np.sin(xs)), (Cc, np.cos(xs))):
+        ulps = np.abs(got - ref) / np.spacing(np.abs(ref))
+        assert ulps.max() <= 2.0
+    special = np.array([np.nan, np.inf, -np.inf])
+    S3, C3 = np.empty(3), np.empty(3)
+    both(special, S3, C3)
+    assert np.isnan(S3).all() and np.isnan(C3).all()
+
+
 def test_dp5_takes_the_steps_of_scipys_rk45() -> None:
     """The same algorithm as scipy's RK45 (stages, error norm, step control, first step, dense
     output): on a smooth loop (no saturation) the samples agree to rounding and the number of
