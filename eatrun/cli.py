@@ -316,4 +316,7 @@ def main() -> None:  # pragma: no cover - console entry point
     if signum is not None:
         typer.echo(interrupt.describe(signum), err=True)
         code = interrupt.EXIT_CODES[signum]
+    import gc
+
+    gc.freeze()  # the interpreter's last collection of a sweep's heap takes 0.2-0.5 s; the OS frees it at once
     sys.exit(code)

@@ -103,10 +103,14 @@ def write_results(out: Path, rows: Sequence[dict[str, Any]], spec: Any, info: di
 
 def _painter_imports() -> None:
     """What drawing needs: matplotlib, and pandas to unpickle the table."""
+    import gc
+
     import matplotlib.figure  # noqa: F401
     import pandas  # noqa: F401
 
     from . import plots  # noqa: F401
+
+    gc.freeze()  # the modules' objects need no collection: neither while drawing nor at exit
 
 
 class Painter:
