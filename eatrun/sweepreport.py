@@ -292,6 +292,10 @@ GRID_PANELS = (("success", "success rate"), ("convergence_time", "median converg
                ("saturation_time", "median saturation time (s)"), ("iae", "median iae (m s)"))
 MC_PANELS = (("convergence_time", "convergence time (s)"), ("iae", "iae (m s)"), ("max_error", "max error (m)"),
              ("min_y", "min y (m)"), ("saturation_time", "saturation time (s)"))
+# Fixed margins (fractions of the figure) instead of the constrained layout, which took 0.47 s
+# of a 10,000-run sweep's 1.5 s of figures: the panels and their labels are always these.
+GRID_MARGINS = {"left": 0.075, "right": 0.985, "bottom": 0.08, "top": 0.93, "wspace": 0.22, "hspace": 0.12}
+MC_MARGINS = {"left": 0.055, "right": 0.99, "bottom": 0.075, "top": 0.93, "wspace": 0.2, "hspace": 0.28}
 
 
 def _numeric(values: list[Any]) -> bool:
@@ -314,7 +318,8 @@ def write_figures(folder: Path, df: Any, spec: Any, formats: Sequence[str]) -> l
         if len(xs) < 2:
             continue
         numeric = _numeric(xs)
-        fig = Figure(figsize=(10, 6.5), layout="constrained")
+        fig = Figure(figsize=(10, 6.5))
+        fig.subplots_adjust(**GRID_MARGINS)
         axes = fig.subplots(2, 2, sharex=True).ravel()
         for ax, (metric, label) in zip(axes, GRID_PANELS):
             for m in ordered:
@@ -341,7 +346,8 @@ def write_figures(folder: Path, df: Any, spec: Any, formats: Sequence[str]) -> l
         written.append(save_figure(fig, folder / f"vs_{_safe(a.key)}", formats)[0])
     if spec.monte_carlo:
         panels = [(k, lab) for k, lab in MC_PANELS if k in df and df[k].notna().any()]
-        fig = Figure(figsize=(11, 6.5), layout="constrained")
+        fig = Figure(figsize=(11, 6.5))
+        fig.subplots_adjust(**MC_MARGINS)
         ncols = 3
         nrows = math.ceil(len(panels) / ncols)
         axes = np.atleast_1d(fig.subplots(nrows, ncols)).ravel()
