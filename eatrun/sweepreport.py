@@ -43,11 +43,12 @@ def columns(rows: Sequence[dict[str, Any]], keys: Sequence[str]) -> list[str]:
     return cols + [k for k in seen if k not in cols]
 
 
-def frame(rows: Sequence[dict[str, Any]], keys: Sequence[str]) -> Any:
-    """The rows as a pandas DataFrame sorted by run index (missing values NaN)."""
+def frame(rows: Sequence[dict[str, Any]], keys: Sequence[str], cols: Sequence[str] | None = None) -> Any:
+    """The rows as a pandas DataFrame sorted by run index (missing values NaN); ``cols``:
+    :func:`columns` of the rows, if known."""
     import pandas as pd
 
-    cols = columns(rows, keys)
+    cols = list(cols) if cols is not None else columns(rows, keys)
     df = pd.DataFrame(list(rows), columns=cols)
     df = df.sort_values("run", kind="stable").reset_index(drop=True)
     for k in keys:  # a swept column mixing text and numbers (choice(sine, 1)) is stored as text
@@ -59,6 +60,21 @@ def frame(rows: Sequence[dict[str, Any]], keys: Sequence[str]) -> Any:
         if c in df and not df[c].isna().any():
             df[c] = df[c].astype("int64")
     return df
+
+
+def csv_text(df: Any) -> str:
+    """``df.to_csv(index=False, lineterminator="\\n")``, byte for byte (tested), through the csv
+    module: 0.36 s instead of 0.47 s for 10,000 rows. NaN and None are empty fields, floats
+    their shortest repr, text quoted where it must be."""
+    import csv
+    import io
+
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow([str(c) for c in df.columns])
+    data = [df[c].tolist() for c in df.columns]
+    w.writerows(["" if isinstance(v, float) and v != v else v for v in row] for row in zip(*data))
+    return buf.getvalue()
 
 
 def _yaml_text(v: Any) -> str:
@@ -91,11 +107,12 @@ def write_results(out: Path, rows: Sequence[dict[str, Any]], spec: Any, info: di
     pandas.DataFrame
         The table written.
     """
+    # the painter builds its own table from the rows: it starts drawing while this process
+    # imports pandas (0.35 s) and writes the tables
+    drawing = painter.submit(out / "figures", rows, spec, formats) if painter is not None else None
     df = frame(rows, spec.keys)
-    drawing = painter.submit(out / "figures", df, spec, formats) if painter is not None else None
     atomic_write(out / "sweep.parquet", lambda f: df.to_parquet(f, index=False, engine="pyarrow"), mode="wb")
-    text = df.to_csv(index=False, lineterminator="\n")
-    write_text(out / "sweep.csv", text)
+    write_text(out / "sweep.csv", csv_text(df))
     figures = drawing.result() if drawing is not None else write_figures(out / "figures", df, spec, formats)
     write_text(out / "summary.md", summary(df, spec, info, figures))
     return df
@@ -113,6 +130,11 @@ def _painter_imports() -> None:
     gc.freeze()  # the modules' objects need no collection: neither while drawing nor at exit
 
 
+def _draw_rows(folder: Path, rows: Sequence[dict[str, Any]], spec: Any, formats: Sequence[str]) -> list[Path]:
+    """In the painter: :func:`write_figures` of the rows' table."""
+    return write_figures(folder, frame(rows, spec.keys, spec.cols), spec, formats)
+
+
 class Painter:
     """A spawned process that imports matplotlib and pandas as soon as it starts (about 1 s,
     while the sweep validates and integrates) and later draws the figures (:func:`write_figures`) while
@@ -127,14 +149,15 @@ class Painter:
                                         initializer=_painter_imports)
         self.pool.submit(int)  # start the process (and its import) now
 
-    def submit(self, folder: Path, df: Any, spec: Any, formats: Sequence[str]) -> Any:
+    def submit(self, folder: Path, rows: Sequence[dict[str, Any]], spec: Any, formats: Sequence[str]) -> Any:
         from types import SimpleNamespace as NS
 
-        # what write_figures reads of the SweepSpec, as plain objects: unpickling the spec itself
-        # would import eatrun.sweep and the scenario models there (0.3 s)
+        # what write_figures reads of the SweepSpec, and the column order, as plain objects:
+        # unpickling the spec itself (or calling columns() there) would import eatrun.sweep and
+        # the scenario models there (0.3 s)
         light = NS(keys=tuple(spec.keys), monte_carlo=spec.monte_carlo, grid=[NS(key=a.key) for a in spec.grid],
-                   draws=[NS(key=d.key, spec=d.spec) for d in spec.draws])
-        return self.pool.submit(write_figures, folder, df, light, tuple(formats))
+                   draws=[NS(key=d.key, spec=d.spec) for d in spec.draws], cols=columns(rows, spec.keys))
+        return self.pool.submit(_draw_rows, folder, rows, light, tuple(formats))
 
     def close(self, cancel: bool) -> None:
         """Stop the process (idempotent). Not waited for: once the figures are written it only has

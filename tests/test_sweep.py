@@ -259,6 +259,22 @@ def test_figures_drawn_in_a_separate_process_are_the_same_files(tmp_path: Path,
         pd.read_parquet(tmp_path / "there" / "sweep.parquet"))
 
 
+def test_csv_text_is_pandas_to_csv_byte_for_byte() -> None:
+    from eatrun.sweepreport import csv_text
+
+    df = pd.DataFrame({
+        "run": np.array([0, 1, 2, 3], dtype=np.int64),
+        "method": ["tt", "ndeat", "sdeat", "tt"],
+        "path.type": ["sine", "a,b", 'say "x"', "line\nbreak"],
+        "x": [0.1, -0.0, 1e-05, math.nan],
+        "big": [1e16, 123456789.123, -2.5e-300, 3.0],
+        "flag": [True, False, True, False],
+        "mixed": [None, "1", 2.5, math.nan],
+        "nfev": np.array([16064, 0, 7, 1], dtype=np.int64),
+    })
+    assert csv_text(df) == df.to_csv(index=False, lineterminator="\n")
+
+
 def test_ecdf_points_thin_to_evenly_spaced_order_statistics() -> None:
     from eatrun.sweepreport import ecdf_points
 
