@@ -12,13 +12,13 @@ Prints:
     the sweep default), with their right-hand-side calls and their position error against a
     DOP853 run at rtol 1e-12;
 (b) 10,000 such runs (one method, metrics only): each kernel alone (``run_batch`` on 2 cores)
-    and the whole ``eatrun sweep --monte-carlo 10000`` command (dp5), with the per-core ratio
+    and the whole ``eatrun sweep --monte-carlo 10000`` command (dp5, twice), with the per-core ratio
     to C (goals: under 15 s, at most 2x C per core);
 (c) the peak memory of that sweep process (goal < 2 GiB);
 (d) the time from starting ``eatrun sweep`` (1,000 runs, warm numba cache) to its first saved
     rows (goal < 2 s), and where that time goes.
 
-Run: ``python benchmarks/bench_sweep.py`` (about 2-3 minutes). Timings are the best of a few
+Run: ``python benchmarks/bench_sweep.py`` (about 1.5 minutes). Timings are the best of a few
 repeats where cheap; other work on the machine inflates all of them.
 """
 
@@ -219,11 +219,13 @@ def main() -> None:
 
         run_sweep_cli(8, work / "warm")  # make sure the numba cache is warm for the subprocesses
         before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-        wall, _, _, man = run_sweep_cli(N_BIG, work / "big")
+        big = [run_sweep_cli(N_BIG, work / f"big{k}") for k in range(2)]  # two runs: one can be unlucky
         peak_kib = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+        wall, _, _, man = min(big, key=lambda b: b[0])
         t = man["timings_s"]
         per_core = t["tasks"] * CORES / N_BIG
         print(f"    eatrun sweep --monte-carlo {N_BIG} (dp5, one method, metrics only, files and figures): {wall:.1f} s wall "
+              f"(best of 2, the other {max(b[0] for b in big):.1f} s; goal < 15 s) "
               f"(validate {t['validate']:.1f} s, build {t['build']:.1f} s, integrate {t['tasks']:.1f} s, "
               f"write {t['write']:.1f} s, start-up and imports {wall - man['wall_time_s']:.1f} s); "
               f"integration {per_core * 1e3:.2f} ms per run per core = {per_core / c_per_run:.2f}x C; "
