@@ -119,7 +119,7 @@ def write_results(out: Path, rows: Sequence[dict[str, Any]], spec: Any, info: di
 
 
 def _painter_imports() -> None:
-    """What drawing needs: matplotlib, and pandas to unpickle the table."""
+    """What drawing needs: matplotlib, and pandas to build the table."""
     import gc
 
     import matplotlib.figure  # noqa: F401
@@ -317,8 +317,8 @@ MC_PANELS = (("convergence_time", "convergence time (s)"), ("iae", "iae (m s)"),
              ("min_y", "min y (m)"), ("saturation_time", "saturation time (s)"))
 # Fixed margins (fractions of the figure) instead of the constrained layout, which took 0.47 s
 # of a 10,000-run sweep's 1.5 s of figures: the panels and their labels are always these.
-GRID_MARGINS = {"left": 0.075, "right": 0.985, "bottom": 0.08, "top": 0.93, "wspace": 0.22, "hspace": 0.12}
-MC_MARGINS = {"left": 0.055, "right": 0.99, "bottom": 0.075, "top": 0.93, "wspace": 0.2, "hspace": 0.28}
+GRID_MARGINS = {"left": 0.075, "right": 0.965, "bottom": 0.08, "top": 0.93, "wspace": 0.22, "hspace": 0.12}
+MC_MARGINS = {"left": 0.055, "right": 0.975, "bottom": 0.075, "top": 0.93, "wspace": 0.2, "hspace": 0.28}
 
 
 def _numeric(values: list[Any]) -> bool:
