@@ -315,7 +315,7 @@ def main() -> None:  # pragma: no cover - console entry point
     signum = interrupt.received()
     if signum is not None:
         typer.echo(interrupt.describe(signum), err=True)
-        code = interrupt.EXIT_CODES[signum]
+        interrupt.exit_now(interrupt.EXIT_CODES[signum])
     import gc
 
     gc.freeze()  # the interpreter's last collection of a sweep's heap takes 0.2-0.5 s; the OS frees it at once

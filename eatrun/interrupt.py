@@ -11,7 +11,8 @@ removes its temporary files: SIGINT raises ``KeyboardInterrupt``, SIGTERM
   (:func:`~eatrun.output.request_stop`), because an exception raised by a signal handler is lost
   when the signal lands where Python ignores exceptions (an at-fork hook, a ``__del__``).
 
-A forked worker that inherited the handler just dies of the signal.
+A forked worker that inherited the handler just dies of the signal. Once the command has
+unwound, :func:`eatrun.cli.main` ends the process with :func:`exit_now`.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from __future__ import annotations
 import os
 import signal
 import sys
-from typing import Any
+from typing import Any, NoReturn
 
 from .errors import Terminated
 
@@ -65,6 +66,33 @@ def install() -> None:
     for signum in EXIT_CODES:
         signal.signal(signum, _on_signal)
     sys.unraisablehook = _unraisable
+
+
+def exit_now(code: int) -> NoReturn:
+    """Exit with ``code`` after a signal, skipping the interpreter's shutdown.
+
+    The unwinding has removed every temporary file by then; what the shutdown would still do is
+    join the executors' threads and worker processes, and a pool whose workers the signal handler
+    stopped can leave such a join waiting for ever (a reproduce run hung so, once, after printing
+    "interrupted"). Workers still alive are stopped (SIGTERM, then SIGKILL after 2 s) first, and
+    the standard streams flushed.
+    """
+    mp = sys.modules.get("multiprocessing")
+    if mp is not None:
+        children = mp.active_children()
+        for child in children:
+            child.terminate()
+        for child in children:
+            child.join(timeout=2.0)
+            if child.is_alive():
+                child.kill()
+                child.join(timeout=1.0)
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(code)
 
 
 def received() -> int | None:
