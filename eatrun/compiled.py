@@ -344,7 +344,7 @@ def _eval(t: float, y: np.ndarray, I: np.ndarray, F: np.ndarray, X: np.ndarray, 
     if I[I_PLANT] == PLANT_PVTOL:
         m, grav, wn2, k_s, k_t = F[F_PLANT], F[F_PLANT + 1], F[F_PLANT + 2], F[F_PLANT + 3], F[F_PLANT + 4]
         T = y[6]
-        s, c = s_th, c_th  # of theta = y[4], as above (a second sincos costs 15 %)
+        s, c = s_th, c_th  # of theta = y[4], as above
         dy[0] = y[1]
         dy[1] = -s * T / m
         dy[2] = y[3]

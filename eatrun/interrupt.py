@@ -43,14 +43,24 @@ def _on_signal(signum: int, frame: Any) -> None:
     from .output import request_stop
 
     request_stop(lambda: _exception(signum))
-    mp = sys.modules.get("multiprocessing")
-    if mp is not None:
-        children = mp.active_children()
-        for child in children:
-            child.terminate()
-        for child in children:  # wait until they are gone, so no worker writes into a temporary
-            child.join(timeout=2.0)  # folder while this process removes it
+    _stop_workers(kill=False)  # gone before this process removes the temporary folders they write into
     raise _exception(signum)
+
+
+def _stop_workers(kill: bool) -> None:
+    """SIGTERM every live worker process and wait up to 2 s for each; with ``kill``, SIGKILL
+    those still alive."""
+    mp = sys.modules.get("multiprocessing")
+    if mp is None:
+        return
+    children = mp.active_children()
+    for child in children:
+        child.terminate()
+    for child in children:
+        child.join(timeout=2.0)
+        if kill and child.is_alive():
+            child.kill()
+            child.join(timeout=1.0)
 
 
 def _unraisable(info: Any) -> None:
@@ -77,16 +87,7 @@ def exit_now(code: int) -> NoReturn:
     "interrupted"). Workers still alive are stopped (SIGTERM, then SIGKILL after 2 s) first, and
     the standard streams flushed.
     """
-    mp = sys.modules.get("multiprocessing")
-    if mp is not None:
-        children = mp.active_children()
-        for child in children:
-            child.terminate()
-        for child in children:
-            child.join(timeout=2.0)
-            if child.is_alive():
-                child.kill()
-                child.join(timeout=1.0)
+    _stop_workers(kill=True)
     for stream in (sys.stdout, sys.stderr):
         try:
             stream.flush()

@@ -345,6 +345,11 @@ LOOP_FREE_SECTIONS = frozenset({"name", "description", "initial", "metrics", "ou
 """Scenario sections the closed loop (:func:`eatrun.build.build_loop`) does not read."""
 
 
+def loop_key(s: Scenario) -> str:
+    """The sections of ``s`` the closed loop reads, as JSON: runs with equal keys share a loop."""
+    return s.model_dump_json(exclude=set(LOOP_FREE_SECTIONS))
+
+
 class LeafTemplate:
     """A resolved scenario from which variants that differ only in numeric leaves are
     validated quickly (sweeps: thousands of runs that change ``initial.error.x``, say).

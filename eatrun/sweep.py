@@ -477,7 +477,7 @@ def validate_runs(loaded: LoadedScenario, spec: SweepSpec, skip: set[int] | None
         The first invalid run: ``file`` is ``<--grid>`` or ``<--draw>`` (whichever swept the
         key at fault), ``key`` the dotted key, and the message names the run's values.
     """
-    from .scenario import LOOP_FREE_SECTIONS, LeafTemplate, resolve
+    from .scenario import LOOP_FREE_SECTIONS, LeafTemplate, loop_key, resolve
     from .yamlio import apply_overrides, load_yaml_text, parse_override
 
     data, locs = load_yaml_text(loaded.text, loaded.source)
@@ -519,7 +519,7 @@ def validate_runs(loaded: LoadedScenario, spec: SweepSpec, skip: set[int] | None
                     raise ScenarioError(f"{msg} (run {index}: {where}, method {method})", file=option,
                                         key=exc.key, allowed=exc.allowed) from None
                 if tpl is None:
-                    tpl = templates[mi] = (LeafTemplate(s), s.model_dump_json(exclude=set(LOOP_FREE_SECTIONS)))
+                    tpl = templates[mi] = (LeafTemplate(s), loop_key(s))
             if skip is not None and index in skip:
                 continue
             known = fast and loop_free  # the template's loop, and the initial state variant computed
@@ -735,8 +735,6 @@ def _naming(loop: Any, spec: Any, s: Any) -> Naming:
                   "T_d" in loop.plant.state_names, float(s.simulation.output_dt), float(s.simulation.divergence_bound))
 
 
-
-
 def plan_tasks(runs: Sequence[RunDef], loaded: LoadedScenario, block: int = DEFAULT_BLOCK,
                keep_logs: Path | None = None, scheme: str = SCHEMES[0]) -> Iterator[CompiledBlock | ScipyChunk]:
     """Build every run's kernel arrays in order and yield the tasks as they fill.
@@ -766,16 +764,15 @@ def plan_tasks(runs: Sequence[RunDef], loaded: LoadedScenario, block: int = DEFA
                           [str(keep_logs / f"{r.index:06d}-{r.method}") if keep_logs is not None else None
                            for r in rs])
 
-    from .scenario import LOOP_FREE_SECTIONS
+    from .scenario import loop_key
 
     built: dict[str, tuple[Any, Any, Any]] = {}
-    exclude = set(LOOP_FREE_SECTIONS)
     for r in runs:
         s = r.scenario
         spec = None
         if keep_logs is None and C.HAVE_NUMBA:
             # runs that differ only in initial / metrics / outputs share their loop and kernel arrays
-            key = r.loop_key or s.model_dump_json(exclude=exclude)
+            key = r.loop_key or loop_key(s)
             if key not in built:
                 if len(built) >= 256:
                     built.clear()
