@@ -1,5 +1,5 @@
-"""Time the run-folder logging: timeseries.csv (eatrun.output.write_csv) against log.mcap
-(eatrun.mcaplog.write_mcap) for scenarios/pvtol_delayed.yaml (7.5 s at 1 ms: 7,501 samples).
+"""Time the run-folder logging: timeseries.csv (eatrun.io.output.write_csv) against log.mcap
+(eatrun.io.mcap.writer.write_mcap) for scenarios/pvtol_delayed.yaml (7.5 s at 1 ms: 7,501 samples).
 
     python benchmarks/bench_logging.py [--repeat 5] [--scenario FILE]
 
@@ -23,13 +23,13 @@ from typing import Any, Callable
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from eatrun import mcaplog  # noqa: E402
-from eatrun.build import run  # noqa: E402
-from eatrun.metrics import compute_metrics  # noqa: E402
-from eatrun.output import write_csv  # noqa: E402
-from eatrun.scenario import load_scenario  # noqa: E402
-from eatrun.timeseries import columns  # noqa: E402
-
+from eatrun.analysis.metrics import compute_metrics
+from eatrun.io import mcap as mcaplog
+from eatrun.io.mcap import writer as mcap_writer
+from eatrun.io.output import write_csv
+from eatrun.io.timeseries import columns
+from eatrun.scenario.build import run
+from eatrun.scenario.load import load_scenario
 
 BUDGET_S = 0.5
 """Writing both logs of this run must take less than this (issue 3)."""
@@ -81,10 +81,10 @@ def main() -> None:
         show("read_mcap_columns (log.mcap)", read_times)
 
     # Where the MCAP time goes.
-    run_ = mcaplog._run_from_result(loaded, res, cols, metrics)
-    show("  JSON text + message list", timed(lambda: mcaplog._build_log(run_), args.repeat))
-    log = mcaplog._build_log(run_)
-    show("  MCAP container (to memory)", timed(lambda: mcaplog._write_container(io.BytesIO(), log), args.repeat))
+    run_ = mcap_writer._run_from_result(loaded, res, cols, metrics)
+    show("  JSON text + message list", timed(lambda: mcap_writer._build_log(run_), args.repeat))
+    log = mcap_writer._build_log(run_)
+    show("  MCAP container (to memory)", timed(lambda: mcap_writer._write_container(io.BytesIO(), log), args.repeat))
     total = statistics.median(csv_times) + statistics.median(mcap_times)
     print(f"ratio write_mcap / write_csv: {statistics.median(mcap_times) / statistics.median(csv_times):.2f}")
     print(f"both logs: {total * 1e3:.1f} ms (budget {BUDGET_S * 1e3:.0f} ms, issue 3)")

@@ -20,15 +20,15 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from eatrun.build import run  # noqa: E402
-from eatrun.scenario import load_scenario  # noqa: E402
+from eatrun.scenario.build import run
+from eatrun.scenario.load import load_scenario
 
 
 def main() -> None:
-    from eatrun import compiled
+    from eatrun.scenario import warmup
 
     t0 = time.perf_counter()
-    compiled.warm_up()
+    warmup.warm_up()
     print(f"loading the compiled kernels: {time.perf_counter() - t0:.2f} s (once per process)")
     scen = ROOT / "scenarios" / "pvtol_delayed.yaml"
     for method in ("tt", "ndeat", "sdeat"):

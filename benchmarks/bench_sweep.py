@@ -112,10 +112,10 @@ def best(fn, repeats: int) -> float:  # type: ignore[no-untyped-def]
 
 
 def kernel_case():  # type: ignore[no-untyped-def]
-    from eatrun import compiled as C
-    from eatrun.build import build_loop, initial_state
-    from eatrun.models.pvtol import lyapunov_P
-    from eatrun.scenario import load_scenario
+    from eatrun.engine import compiled as C
+    from eatrun.model.plants.pvtol import lyapunov_P
+    from eatrun.scenario.build import build_loop, initial_state
+    from eatrun.scenario.load import load_scenario
 
     s = load_scenario(SCENARIO).scenario
     assert s.tracking.method == "ndeat" and s.path.type == "sine"
@@ -209,8 +209,10 @@ def run_sweep_cli(n: int, out: Path, watch_first: bool = False) -> tuple[float, 
 
 
 def main() -> None:
+    from eatrun.scenario.warmup import warm_up
+
     C, _, spec, y0 = kernel_case()
-    C.warm_up()
+    warm_up()
     with tempfile.TemporaryDirectory() as d:
         work = Path(d)
         c_per_run = part_a(C, spec, y0, work)

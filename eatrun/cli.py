@@ -6,13 +6,14 @@ Errors are caught here and nowhere else.
 from __future__ import annotations
 
 import sys
+from collections.abc import Callable
 from enum import Enum
 from pathlib import Path
 from typing import Annotated, Optional
 
 import typer
 
-from .errors import EatrunError
+from eatrun.errors import EatrunError
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="eatrun: tracking-rate regulation experiments (TT, NDEAT, SDEAT).")
@@ -26,6 +27,20 @@ SetOpt = Annotated[Optional[list[str]], typer.Option("--set", help="Override KEY
 def _fail(exc: Exception) -> None:
     typer.echo(f"error: {exc}", err=True)
     raise typer.Exit(EXIT_INVALID)
+
+
+def _report_writer(formats: tuple[str, ...] | None) -> Callable[[Path], None] | None:
+    """What ``simulate --plot`` writes into the run folder before it is put in place: the run's
+    figures and report (``figures/``, ``report.md``, ``comparison.*``), as ``eatrun report``."""
+    if not formats:
+        return None
+
+    def write(folder: Path) -> None:
+        from eatrun.report.tables import write_report
+
+        write_report(folder, formats=formats, figures=True, jobs=2)
+
+    return write
 
 
 @app.command()
@@ -42,13 +57,13 @@ def simulate(
                                                       "pdf.")] = "svg",
 ) -> None:
     """Run one scenario and write its run folder."""
-    from .runs import load_run_input, simulate_to_folder
+    from eatrun.io.runs import load_run_input, simulate_to_folder
 
     try:
         formats = ("png", _vector(fmt)) if plot else None
         loaded, provenance = load_run_input(scenario, set_ or [], rerun=rerun)
         outcome = simulate_to_folder(loaded, out, force=force, mcap=False if no_mcap else None,
-                                     provenance=provenance, plot_formats=formats)
+                                     provenance=provenance, before_commit=_report_writer(formats))
     except EatrunError as exc:
         _fail(exc)
         return
@@ -78,7 +93,7 @@ def export(
     force: Annotated[bool, typer.Option("--force", help="Replace the target file if it exists.")] = False,
 ) -> None:
     """Rebuild one log of a run folder from the other (nothing is simulated)."""
-    from .mcaplog import export_run
+    from eatrun.io.mcap.reader import export_run
 
     try:
         written = export_run(run_dir, to.value, force=force)
@@ -94,7 +109,7 @@ def inspect(
     scenario: Annotated[bool, typer.Option("--scenario", help="Print only the embedded resolved scenario YAML.")] = False,
 ) -> None:
     """Channels, message counts, time range, attachments and metadata of an MCAP log."""
-    from .mcaplog import format_inspection, inspect_mcap, mcap_scenario_text
+    from eatrun.io.mcap.reader import format_inspection, inspect_mcap, mcap_scenario_text
 
     log = path / "log.mcap" if path.is_dir() else path
     try:
@@ -111,7 +126,7 @@ def validate(
     set_: SetOpt = None,
 ) -> None:
     """Load and check scenarios without simulating."""
-    from .scenario import load_scenario
+    from eatrun.scenario.load import load_scenario
 
     bad = 0
     for path in scenarios:
@@ -133,8 +148,8 @@ def schema(
     out: Annotated[Optional[Path], typer.Option("--out", help="Write the schema to FILE (atomically) instead of printing it.")] = None,  # noqa: UP045
 ) -> None:
     """Print the JSON Schema of scenario files (for a YAML language server: key completion and checks)."""
-    from .output import write_text
-    from .schema import schema_text
+    from eatrun.io.output import write_text
+    from eatrun.scenario.jsonschema import schema_text
 
     text = schema_text()
     if out is None:
@@ -151,7 +166,7 @@ def schema(
 @app.command("list")
 def list_() -> None:
     """Plants, controllers, paths, tracking methods, perturbations and solvers."""
-    from .catalog import catalog
+    from eatrun.commands.catalog import catalog
 
     for section, entries in catalog().items():
         typer.echo(f"{section}:")
@@ -171,9 +186,9 @@ def compare(
     fmt: Annotated[str, typer.Option("--format", help="Vector figure format besides PNG: svg or pdf.")] = "svg",
 ) -> None:
     """Run one scenario under several tracking methods and compare them."""
-    from .compare import compare as run_compare
-    from .compare import parse_methods
-    from .scenario import load_scenario
+    from eatrun.commands.compare import compare as run_compare
+    from eatrun.commands.compare import parse_methods
+    from eatrun.scenario.load import load_scenario
 
     try:
         loaded = load_scenario(scenario, set_ or [])
@@ -208,10 +223,11 @@ def sweep(
     fmt: Annotated[str, typer.Option("--format", help="Vector figure format besides PNG: svg or pdf.")] = "svg",
 ) -> None:
     """Run a scenario over a parameter grid or Monte Carlo draws; one row of metrics per run."""
-    from .compare import parse_methods
-    from .output import utc_stamp
-    from .sweep import PAINTER_RUNS, make_spec, progress_printer, run_sweep
-    from .sweepreport import Painter
+    from eatrun.commands.compare import parse_methods
+    from eatrun.io.output import utc_stamp
+    from eatrun.report.sweep import Painter
+    from eatrun.sweep.execute import progress_printer, run_sweep
+    from eatrun.sweep.spec import PAINTER_RUNS, make_spec
 
     target = out
     painter: Painter | bool = True
@@ -219,7 +235,7 @@ def sweep(
         spec = make_spec(parse_methods(methods), grid or [], draw or [], monte_carlo, seed)
         if spec.n_runs >= PAINTER_RUNS and not resume:  # start its imports before the scenario's
             painter = Painter()
-        from .scenario import load_scenario
+        from eatrun.scenario.load import load_scenario
 
         loaded = load_scenario(scenario, set_ or [])
         target = out if out is not None else Path("results") / "runs" / loaded.scenario.name / f"sweep-{utc_stamp()}"
@@ -244,7 +260,7 @@ def sweep(
 
 def _vector(fmt: str) -> str:
     if fmt not in ("svg", "pdf"):
-        from .errors import ScenarioError
+        from eatrun.errors import ScenarioError
 
         raise ScenarioError(f"unknown figure format '{fmt}'", file="<--format>", allowed="svg, pdf")
     return fmt
@@ -256,7 +272,7 @@ def report(
     fmt: Annotated[str, typer.Option("--format", help="Vector figure format besides PNG: svg or pdf.")] = "svg",
 ) -> None:
     """Rebuild tables, figures and report.md from the logs (no re-simulation)."""
-    from .report import write_report
+    from eatrun.report.tables import write_report
 
     try:
         write_report(folder, formats=("png", _vector(fmt)))
@@ -264,7 +280,7 @@ def report(
         _fail(exc)
         return
     except (KeyError, TypeError, ValueError, IndexError) as exc:  # run folders edited or made by hand
-        from .errors import OutputError
+        from eatrun.errors import OutputError
 
         _fail(OutputError(f"{folder}: the run folders do not hold what a report needs ({type(exc).__name__}: {exc})"))
         return
@@ -278,8 +294,8 @@ def reproduce(
     check: Annotated[bool, typer.Option("--check", help="Exit 1 if a verdict differs from results/paper/verdicts.json.")] = False,
 ) -> None:
     """Run the paper's experiments, evaluate claims C1-C13 and write the reproduction report."""
-    from .reproduce import check as check_verdicts
-    from .reproduce import reproduce as run_reproduce
+    from eatrun.commands.reproduce import check as check_verdicts
+    from eatrun.commands.reproduce import reproduce as run_reproduce
 
     default = Path("results/runs/reproduce-check") if check else Path("results/paper")
     try:
@@ -298,8 +314,8 @@ def reproduce(
 
 def main() -> None:  # pragma: no cover - console entry point
     """The console entry point: :data:`app`, with SIGINT and SIGTERM exiting 130 and 143 after
-    removing every temporary file (:mod:`eatrun.interrupt`)."""
-    from . import interrupt
+    removing every temporary file (:mod:`eatrun.commands.interrupt`)."""
+    from eatrun.commands import interrupt
 
     interrupt.install()
     code: int | str | None = 0

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-from eatrun.build import run
-from eatrun.scenario import LoadedScenario, load_scenario_text
-from eatrun.simulate import SimulationResult
+from eatrun.engine.simulate import SimulationResult
+from eatrun.scenario.build import run
+from eatrun.scenario.load import load_scenario_text
+from eatrun.scenario.sections import LoadedScenario
 
 PVTOL = "name: t\nplant: {type: pvtol}\n"
 INTEGRATOR = "name: t\nplant: {type: integrator}\n"

@@ -13,7 +13,7 @@ from mcap.writer import Writer
 from typer.testing import CliRunner
 
 from eatrun.cli import app
-from eatrun.mcaplog import iter_mcap_json, mcap_eatrun_metadata, read_mcap_columns
+from eatrun.io.mcap.reader import iter_mcap_json, mcap_eatrun_metadata, read_mcap_columns
 
 runner = CliRunner()
 ROOT = Path(__file__).resolve().parents[1]

@@ -36,7 +36,7 @@ SCEN = ROOT / "scenarios"
 runner = CliRunner()
 ENTRY = "from eatrun.cli import main; main()"
 SLOW_WRITE = """
-import os, time, eatrun.output as o
+import os, time, eatrun.io.output as o
 _fdopen = os.fdopen
 class Slow:
     def __init__(self, f): self.f = f
@@ -244,7 +244,7 @@ def test_full_disk_is_a_clear_error_and_keeps_the_old_run(tmp_path: Path, monkey
     args = ["simulate", str(SCEN / "integrator_fig3.yaml"), "--out", str(out), "--set", "simulation.duration=1"]
     assert runner.invoke(app, args).exit_code == 0
     before = _tree(out)
-    from eatrun import output
+    from eatrun.io import output
 
     real = os.fdopen
     monkeypatch.setattr(output.os, "fdopen", lambda *a, **k: _FullDisk(real(*a, **k)))
@@ -279,7 +279,7 @@ def test_missing_scenario_and_existing_output_are_clear_errors_and_lose_nothing(
 
 def _nan_beyond_half_a_second(monkeypatch: pytest.MonkeyPatch) -> None:
     """Make the sine path's reference NaN for r > 0.5 (a fault no scenario value produces)."""
-    from eatrun import paths
+    from eatrun.model import paths
 
     real = paths.SinePath.flat
 
@@ -336,7 +336,7 @@ def test_files_and_folders_get_the_umask_permissions(tmp_path: Path) -> None:
 
 
 def test_a_failed_run_removes_the_parent_folders_it_made(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    from eatrun import output
+    from eatrun.io import output
 
     real = os.fdopen
     monkeypatch.setattr(output.os, "fdopen", lambda *a, **k: _FullDisk(real(*a, **k)))

@@ -1,0 +1,96 @@
+"""``eatrun compare``: one scenario under several tracking methods, side by side.
+
+Runs go in parallel processes into ``OUT/<method>/`` run folders; then ``comparison.csv``,
+``comparison.md`` (best value per column in bold), ``figures/`` and ``report.md`` are written
+from the run folders (see :mod:`eatrun.report.tables`). The whole OUT folder is assembled under a
+temporary name and renamed into place.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from eatrun.errors import ScenarioError
+from eatrun.io.output import RunFolder, command_line, utc_stamp
+from eatrun.model.tracking import METHODS
+from eatrun.scenario.load import with_overrides
+from eatrun.scenario.sections import LoadedScenario
+from eatrun.util.registry import UnknownNameError
+
+
+@dataclass
+class CompareOutcome:
+    folder: Path
+    metrics: dict[str, dict[str, Any]]
+
+    @property
+    def all_completed(self) -> bool:
+        return all(m["status"] == "completed" for m in self.metrics.values())
+
+
+def parse_methods(text: str) -> list[str]:
+    methods = [m.strip() for m in text.split(",") if m.strip()]
+    if not methods:
+        raise ScenarioError("no tracking method given", file="<--methods>", allowed="one of: " + ", ".join(METHODS))
+    for m in methods:
+        if m not in METHODS:
+            exc = UnknownNameError("tracking method", m, METHODS.names())
+            raise ScenarioError(exc.message, file="<--methods>", allowed=exc.allowed_text)
+    if len(set(methods)) != len(methods):
+        raise ScenarioError("a method is listed twice", file="<--methods>")
+    return methods
+
+
+def _run_one(text: str, source: str, overrides: list[str], folder: str, command: list[str],
+             mcap: bool | None) -> tuple[str, dict[str, Any], float]:
+    from eatrun.io.runs import simulate_to_folder
+    from eatrun.scenario.load import load_scenario_text
+
+    t0 = time.perf_counter()
+    loaded = load_scenario_text(text, source, overrides)
+    out = simulate_to_folder(loaded, Path(folder), command=command, mcap=mcap)
+    return folder, out.metrics, time.perf_counter() - t0
+
+
+def compare(loaded: LoadedScenario, methods: list[str], out: Path | None = None, force: bool = False,
+            jobs: int = 0, mcap: bool | None = None, formats: tuple[str, ...] = ("png", "svg"),
+            progress: bool = True, figures: bool = True) -> CompareOutcome:
+    """Run ``loaded`` under each method and write the comparison folder."""
+    from eatrun.report.tables import write_report
+
+    # validate every variant before anything is written
+    variants = {m: with_overrides(loaded, [f"tracking.method={m}"]) for m in methods}
+    target = Path(out) if out is not None else Path("results") / "runs" / loaded.scenario.name / f"compare-{utc_stamp()}"
+    command = command_line()
+    metrics: dict[str, dict[str, Any]] = {}
+    with RunFolder(target, force=force) as folder:
+        n_jobs = jobs if jobs > 0 else min(len(methods), 2)
+        tasks = [(v.text, v.source, v.overrides, str(folder.path(m)), command, mcap) for m, v in variants.items()]
+        if n_jobs == 1:
+            results = [_run_one(*t) for t in tasks]
+            for i, (f, m, dt) in enumerate(results, 1):
+                _progress(progress, i, len(tasks), Path(f).name, m, dt)
+                metrics[Path(f).name] = m
+        else:
+            with ProcessPoolExecutor(max_workers=n_jobs) as pool:
+                futures = [pool.submit(_run_one, *t) for t in tasks]
+                if figures:
+                    pass
+                for i, fut in enumerate(as_completed(futures), 1):
+                    f, m, dt = fut.result()
+                    _progress(progress, i, len(tasks), Path(f).name, m, dt)
+                    metrics[Path(f).name] = m
+        metrics = {m: metrics[m] for m in methods}
+        write_report(folder.tmp, formats=formats, figures=figures, jobs=n_jobs)
+        final = folder.commit()
+    return CompareOutcome(final, metrics)
+
+
+def _progress(enabled: bool, i: int, n: int, method: str, m: dict[str, Any], dt: float) -> None:
+    if enabled:
+        print(f"[{i}/{n}] {method}: {m['status']} in {dt:.2f} s", file=sys.stderr, flush=True)

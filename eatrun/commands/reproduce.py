@@ -1,0 +1,256 @@
+"""``eatrun reproduce``: the paper's experiments and claims, with a reproduction report.
+
+Each experiment is an ordinary compare run of a shipped scenario (so it can be rerun by hand
+with the command printed in the report). Claims are computed fresh from the run data on every
+call (:mod:`eatrun.analysis.claims`); ``--check`` compares them with the committed ``verdicts.json``.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from eatrun import __version__
+from eatrun.analysis import claims
+from eatrun.commands.compare import compare
+from eatrun.errors import OutputError, ScenarioError
+from eatrun.io.output import copy_file, write_json, write_text
+from eatrun.io.rundata import load_run_data
+from eatrun.report.tables import find_runs, modelling_choices
+from eatrun.scenario.load import load_scenario
+
+SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
+DELTAS = (-0.3, -0.1, 0.1, 0.2, 0.5)
+CASES = ("delayed", "ahead", "neither")
+MODES = ("reference", "hover")
+UNICYCLE_CASES = ("circle", "figure8")
+
+
+@dataclass(frozen=True)
+class Experiment:
+    name: str
+    group: str
+    scenario: str
+    methods: tuple[str, ...]
+    overrides: tuple[str, ...] = ()
+    figures: bool = True
+
+    def command(self) -> str:
+        sets = "".join(f" --set {o}" for o in self.overrides)
+        return f"eatrun compare scenarios/{self.scenario} --methods {','.join(self.methods)}{sets}"
+
+
+def experiments() -> list[Experiment]:
+    ex = [
+        Experiment("fig3_section1", "fig3", "integrator_fig3.yaml", ("tt", "ndeat", "sdeat")),
+        Experiment("fig3_lyapunov", "fig3", "integrator_fig3.yaml", ("tt", "ndeat", "sdeat"), ("tracking.form=lyapunov",)),
+    ]
+    ex += [Experiment(f"delta_{d:+.2f}", "delta", "integrator_delta.yaml", ("tt", "ndeat"),
+                      (f"perturbations.delta={d}",), figures=False) for d in DELTAS]
+    ex += [Experiment(f"table1_{c}_{m}", "table1", f"pvtol_{c}.yaml", ("tt", "ndeat", "sdeat"), (f"initial.mode={m}",))
+           for m in MODES for c in CASES]
+    ex += [Experiment("test2_equidistant", "test2", "pvtol_equidistant.yaml", ("tt", "ndeat", "sdeat", "pf"))]
+    ex += [Experiment(f"unicycle_{c}", "unicycle", f"unicycle_{c}.yaml", ("tt", "ndeat", "sdeat"))
+           for c in UNICYCLE_CASES]
+    return ex
+
+
+GROUPS = ("fig3", "delta", "table1", "test2", "unicycle", "c12")
+
+C12_FAMILIES = (
+    ("delta", "pvtol_delayed.yaml", "perturbations.delta=-0.3:0.3:7"),
+    ("thrust_limit", "pvtol_delayed.yaml", "perturbations.saturation.limits.T_d=[0, 12],[0, 14],[0, 16],[0, 20],[0, 30]"),
+    ("actuator_lag", "pvtol_delayed.yaml", "perturbations.actuator_lag.u2=0.01,0.03,0.05,0.1"),
+    ("corner", "pvtol_corner.yaml", "path.speed=0.5,1.0,1.5"),
+)
+"""Claim C12's sweeps: (family, scenario, --grid) under tt, ndeat and sdeat."""
+
+
+def c12_command(scenario: str, grid: str) -> str:
+    return f"eatrun sweep scenarios/{scenario} --methods tt,ndeat,sdeat --grid '{grid}'"
+
+
+def run_c12(out: Path, progress: bool = True) -> dict[str, Path]:
+    """Run the C12 sweeps into ``out/runs/c12_<family>`` (each replaced when complete)."""
+    from eatrun.sweep.execute import run_sweep
+    from eatrun.sweep.spec import make_spec
+
+    folders = {}
+    for fam, scen, grid in C12_FAMILIES:
+        if progress:
+            print(f"== c12_{fam}: {c12_command(scen, grid)}", flush=True)
+        loaded = load_scenario(SCENARIOS / scen, [])
+        res = run_sweep(loaded, make_spec(["tt", "ndeat", "sdeat"], grid=[grid]), out / "runs" / f"c12_{fam}",
+                        force=True)
+        folders[f"c12_{fam}"] = res.folder
+    return folders
+
+
+def c12_rows(folder: Path) -> list[dict[str, Any]]:
+    """The rows of a C12 sweep (``sweep.csv``) with NaN as None."""
+    import csv
+    import math
+
+    rows = []
+    with open(folder / "sweep.csv", newline="", encoding="utf-8") as f:
+        for r in csv.DictReader(f):
+            row: dict[str, Any] = dict(r)
+            for k in ("convergence_time", "iae"):
+                v = row.get(k)
+                try:
+                    x = float(v) if v not in (None, "") else math.nan
+                except ValueError:
+                    x = math.nan
+                row[k] = None if math.isnan(x) else x
+            rows.append(row)
+    return rows
+
+
+def run_experiments(out: Path, only: str | None, progress: bool = True) -> dict[str, Path]:
+    if only is not None and only not in GROUPS:
+        raise ScenarioError(f"unknown experiment group '{only}'", file="<--only>", allowed=", ".join(GROUPS))
+    folders = {}
+    for e in experiments():
+        if only is not None and e.group != only:
+            continue
+        loaded = load_scenario(SCENARIOS / e.scenario, list(e.overrides))
+        if progress:
+            print(f"== {e.name}: {e.command()}", flush=True)
+        res = compare(loaded, list(e.methods), out / "runs" / e.name, force=True, mcap=False, figures=e.figures,
+                      progress=progress, formats=("png", "svg"))
+        folders[e.name] = res.folder
+    if only in (None, "c12"):
+        folders.update(run_c12(out, progress))
+    return folders
+
+
+def evaluate(folders: dict[str, Path]) -> list[claims.Verdict]:
+    data = {name: {m: load_run_data(p) for m, p in find_runs(f).items()} for name, f in folders.items()
+            if not name.startswith("c12_")}
+    v: list[claims.Verdict] = []
+    for form in ("section1", "lyapunov"):
+        if f"fig3_{form}" in data:
+            v.append(claims.claim_c1(data[f"fig3_{form}"], f"form={form}"))
+    deltas = {float(n.split("_")[1]): d for n, d in data.items() if n.startswith("delta_")}
+    if deltas:
+        v.append(claims.claim_c2(deltas))
+    v.append(claims.claim_c3())
+    for mode in MODES:
+        cases = {c: data[f"table1_{c}_{mode}"] for c in CASES if f"table1_{c}_{mode}" in data}
+        if len(cases) == len(CASES):
+            var = f"initial.mode={mode}"
+            v += [claims.claim_c4(cases, var), claims.claim_c5(cases, var), claims.claim_c6(cases, var),
+                  claims.claim_c7(cases, var), claims.claim_c8(cases["ahead"], var),
+                  claims.claim_c9(cases["neither"], var), claims.claim_c10(cases["delayed"], var)]
+    if "test2_equidistant" in data:
+        v.append(claims.claim_c11(data["test2_equidistant"], "initial.mode=hover"))
+    for c in UNICYCLE_CASES:
+        if f"unicycle_{c}" in data:
+            v.append(claims.claim_c13(data[f"unicycle_{c}"], f"unicycle_{c}"))
+    c12 = {n[len("c12_"):]: c12_rows(f) for n, f in folders.items() if n.startswith("c12_")}
+    v += [claims.claim_c12(c12)] if c12 else claims.claims_not_built()
+    order = {f"C{i}": i for i in range(1, 14)}
+    return sorted(v, key=lambda x: (order[x.claim], x.variant))
+
+
+def verdict_map(verdicts: list[claims.Verdict]) -> dict[str, str]:
+    return {f"{v.claim} [{v.variant}]": v.verdict for v in verdicts}
+
+
+def write_paper_report(out: Path, folders: dict[str, Path], verdicts: list[claims.Verdict]) -> None:
+    figdir = out / "figures"
+    _make_folder(figdir)
+    lines = ["# Reproduction report", "",
+             "Diaz-del-Rio et al., \"Improving Tracking of Trajectories through Tracking Rate Regulation: "
+             "Application to UAVs\", Sensors 2022, 22, 9795, reproduced with eatrun " + __version__ + ".",
+             "Generated by `eatrun reproduce`; every verdict is computed from the runs, with the rule stated "
+             "before the results were looked at (see `eatrun/analysis/claims.py`). Thresholds are never tuned to turn a verdict.",
+             "", "## Claims", "", "| claim | variant | verdict | rule | evidence |", "|---|---|---|---|---|"]
+    for v in verdicts:
+        ev = "<br>".join(v.evidence)
+        lines.append(f"| **{v.claim}** {v.statement} | {v.variant} | **{v.verdict}** | {v.rule} | {ev} |")
+    dev = [v for v in verdicts if v.verdict == claims.DEVIATES]
+    lines += ["", "## Deviations", ""]
+    if not dev:
+        lines.append("None.")
+    for v in dev:
+        lines.append(f"- **{v.claim} [{v.variant}]**: " + "; ".join(v.evidence))
+    lines += ["", "See `DISCUSSION.md` beside this report for what each deviation depends on.", "",
+              "## Experiments", ""]
+    for e in experiments():
+        if e.name not in folders:
+            continue
+        f = folders[e.name]
+        lines += [f"### {e.name}", "", f"`{e.command()}`", ""]
+        lines.append((f / "comparison.md").read_text())
+        first_run = next(iter(find_runs(f).values()))
+        scen = yaml.safe_load((first_run / "scenario.resolved.yaml").read_text())
+        lines += [f"- {c}" for c in modelling_choices(scen)] + [""]
+        if (f / "figures").exists():
+            for png in sorted((f / "figures").glob("*.png")):
+                dest = figdir / f"{e.name}_{png.name}"
+                copy_file(png, dest)
+                lines.append(f"![{e.name} {png.stem}](figures/{dest.name})")
+            lines.append("")
+    for fam, scen, grid in C12_FAMILIES:
+        f = folders.get(f"c12_{fam}")
+        if f is None:
+            continue
+        lines += [f"### c12_{fam}", "", f"`{c12_command(scen, grid)}`", ""]
+        lines.append((f / "summary.md").read_text())
+        for png in sorted((f / "figures").glob("*.png")) if (f / "figures").exists() else []:
+            dest = figdir / f"c12_{fam}_{png.name}"
+            copy_file(png, dest)
+            lines.append(f"![c12_{fam} {png.stem}](figures/{dest.name})")
+        lines.append("")
+    write_text(out / "REPORT.md", "\n".join(lines) + "\n")
+    write_json(out / "verdicts.json", {"eatrun_version": __version__, "verdicts": verdict_map(verdicts),
+                                       "details": [v.as_dict() for v in verdicts]})
+
+
+def _make_folder(folder: Path) -> None:
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"{folder}: cannot create the report folder: {exc.strerror or exc}") from None
+
+
+def reproduce(out: Path, only: str | None = None, progress: bool = True) -> list[claims.Verdict]:
+    """Run the experiments (of group ``only``, or all), evaluate the claims and write the report.
+
+    Each experiment's compare folder ``out/runs/<name>`` is replaced only when complete, and
+    ``REPORT.md`` and ``verdicts.json`` at the end: an interrupted reproduce keeps the
+    experiments that finished (and the old report).
+
+    Raises
+    ------
+    ScenarioError
+        ``only`` is not a group (nothing is written).
+    OutputError
+        ``out`` cannot be created or written.
+    """
+    out = Path(out)
+    if only is not None and only not in GROUPS:
+        raise ScenarioError(f"unknown experiment group '{only}'", file="<--only>", allowed=", ".join(GROUPS))
+    _make_folder(out)
+    folders = run_experiments(out, only, progress)
+    verdicts = evaluate(folders)
+    write_paper_report(out, folders, verdicts)
+    return verdicts
+
+
+def check(fresh: list[claims.Verdict], committed: Path) -> list[str]:
+    """Differences between fresh verdicts and the committed verdicts.json (empty: identical)."""
+    if not committed.exists():
+        raise OutputError(f"{committed}: no committed verdicts to check against")
+    old: dict[str, Any] = json.loads(committed.read_text())["verdicts"]
+    new = verdict_map(fresh)
+    diffs = []
+    for k in sorted(set(old) | set(new)):
+        if old.get(k) != new.get(k):
+            diffs.append(f"{k}: committed {old.get(k)!r}, now {new.get(k)!r}")
+    return diffs

@@ -1,0 +1,544 @@
+"""The batch engine's integrators (DP5 with error control, fixed-step RK4) and the metrics
+they fold in at the output samples; ``run_batch`` runs many runs on numba threads.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from eatrun.engine.compiled.jit import njit, prange
+from eatrun.engine.compiled.loop import _eval_fast, _eval_libm
+from eatrun.engine.compiled.spec import (
+    F_ATOL,
+    F_BOUND,
+    F_HMAX,
+    F_MAXSTEPS,
+    F_RTOL,
+    I_NACT,
+    I_NIN,
+    I_NQ,
+    I_PLANT,
+    MAX_ACT,
+    PLANT_PVTOL,
+)
+
+# Columns of the batch engine's metrics array (one row per run).
+M_STATUS, M_T_EVENT, M_T_END, M_IAE, M_ISE, M_MAX_ERR, M_FINAL_ERR, M_CONV = 0, 1, 2, 3, 4, 5, 6, 7
+M_V0, M_VF, M_T1PCT, M_FINAL_R, M_FINAL_RMT, M_SIG_MIN, M_SIG_MAX, M_CLIP_ANY = 8, 9, 10, 11, 12, 13, 14, 15
+M_CLIP = 16          # MAX_ACT columns: clipped-sample count per actuator signal
+M_PEAK_U = 20        # 2 columns: max |u| per demanded input
+M_MIN_Y, M_MAX_TD, M_MIN_TD, M_N_SAMPLES, M_REASON = 22, 23, 24, 25, 26
+M_NFEV = 27          # right-hand-side evaluations
+M_N_STEPS = 28       # steps taken (DP5: accepted; RK4: fixed steps)
+M_N_REJECTED = 29    # DP5: rejected steps
+M_LAST_ABOVE = 30    # internal: index of the last sample with error >= tolerance (-1: none)
+N_M = 31
+REASON_NONFINITE, REASON_BOUND, REASON_SINGULAR, REASON_STEP_SMALL, REASON_MAX_STEPS = 1, 2, 3, 4, 5
+
+SCHEME_RK4, SCHEME_DP5 = 0, 1
+"""Schemes of the batch engine: fixed-step classical RK4 (:func:`_integrate`), or the
+Dormand-Prince 5(4) pair with error control and dense output (:func:`_integrate_dp5`)."""
+SCHEMES = {"rk4": SCHEME_RK4, "dp5": SCHEME_DP5}
+
+# Dormand-Prince 5(4) (Dormand & Prince 1980), as scipy.integrate.RK45 (tests compare them):
+# stage times, Butcher matrix, 5th-order weights, error weights (b - b_hat, incl. the FSAL
+# stage) and Shampine's 4th-order dense output (y(t + x h) = y + h K^T P [x, x^2, x^3, x^4]).
+DP_C = np.array([0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0])
+DP_A = np.array([
+    [0.0, 0.0, 0.0, 0.0, 0.0],
+    [1 / 5, 0.0, 0.0, 0.0, 0.0],
+    [3 / 40, 9 / 40, 0.0, 0.0, 0.0],
+    [44 / 45, -56 / 15, 32 / 9, 0.0, 0.0],
+    [19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729, 0.0],
+    [9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656]])
+DP_B = np.array([35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84])
+DP_E = np.array([-71 / 57600, 0.0, 71 / 16695, -71 / 1920, 17253 / 339200, -22 / 525, 1 / 40])
+DP_P = np.array([
+    [1.0, -8048581381 / 2820520608, 8663915743 / 2820520608, -12715105075 / 11282082432],
+    [0.0, 0.0, 0.0, 0.0],
+    [0.0, 131558114200 / 32700410799, -68118460800 / 10900136933, 87487479700 / 32700410799],
+    [0.0, -1754552775 / 470086768, 14199869525 / 1410260304, -10690763975 / 1880347072],
+    [0.0, 127303824393 / 49829197408, -318862633887 / 49829197408, 701980252875 / 199316789632],
+    [0.0, -282668133 / 205662961, 2019193451 / 616988883, -1453857185 / 822651844],
+    [0.0, 40617522 / 29380423, -110615467 / 29380423, 69997945 / 29380423]])
+DP_SAFETY, DP_MIN_FACTOR, DP_MAX_FACTOR = 0.9, 0.2, 10.0
+
+DP5_FASTMATH = {"contract", "arcp"}
+"""LLVM fast-math flags of the DP5 loop (and the right-hand side inlined into it): fused
+multiply-adds, and x / y as x * (1 / y) (a divisor such as m is inverted once). Each result
+is within an ulp or two of the strict one, 9 % faster here; no flag that assumes finite
+values, so the NaN and bound checks stand. The RK4 loop and the LSODA right-hand side stay
+strict, with libm's sin and cos (RK4 matches the C loop of benchmarks/bench_sweep.py to the bit)."""
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _bad(y: np.ndarray, bound: float) -> int:
+    """0, or why the state is bad (non-finite first). One comparison per state on the good
+    path (``not |v| <= bound`` is also true for NaN)."""
+    for i in range(y.shape[0]):
+        if not abs(y[i]) <= bound:
+            for j in range(y.shape[0]):
+                if not math.isfinite(y[j]):
+                    return REASON_NONFINITE
+            return REASON_BOUND
+    return 0
+
+
+@njit(cache=True, error_model="numpy")
+def run_one(y0: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float, dt: float, n_steps: int,
+            sample_every: int, tol: float, M: np.ndarray, Yout: np.ndarray, scheme: int) -> None:
+    """Integrate from y0 with ``scheme`` and fold the samples into the metrics M (columns M_*,
+    definitions as eatrun.analysis.metrics); final state into Yout.
+
+    The samples are at t0 + k dt sample_every, k = 0 .. n_steps / sample_every (the output
+    grid of :func:`eatrun.engine.simulate.simulate`). :data:`SCHEME_RK4` steps by dt;
+    :data:`SCHEME_DP5` chooses its own steps (tolerances F[F_RTOL], F[F_ATOL], largest step
+    F[F_HMAX]) and evaluates the samples on its dense output.
+
+    A state that is non-finite, beyond F[F_BOUND], or where the controller is singular ends
+    the run: status 1 and the time of that sample (RK4: of that step); metrics cover the
+    samples before it.
+
+    This allocates the scratch arrays and hands them to :func:`_integrate` or
+    :func:`_integrate_dp5`, which do the work without reference counting (see there).
+    """
+    n = y0.shape[0]
+    Ys = np.empty((n, 1))
+    keep = n_steps < 0  # False, as a run-time value: a literal False would compile _run a second time
+    _run(y0, I, F, t0, dt, n_steps, sample_every, tol, M, Yout, scheme, Ys, keep)
+
+
+@njit(cache=True, error_model="numpy")
+def _run(y0: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float, dt: float, n_steps: int, sample_every: int,
+         tol: float, M: np.ndarray, Yout: np.ndarray, scheme: int, Ys: np.ndarray, keep: bool) -> None:
+    n = y0.shape[0]
+    y = y0.copy()
+    yt, dy, acc = np.empty(n), np.empty(n), np.empty(n)
+    X, Y, u = np.empty(5), np.empty(5), np.empty(2)
+    a_pre, a = np.empty(MAX_ACT), np.empty(MAX_ACT)
+    if scheme == SCHEME_DP5:
+        K, Q, ynew = np.empty((7, n)), np.empty((n, 4)), np.empty(n)
+        _integrate_dp5(y, ynew, yt, dy, K, Q, X, Y, u, a_pre, a, I, F, t0, dt * sample_every,
+                       n_steps // sample_every, tol, M, Ys, keep, DP_P)
+    else:
+        _integrate(y, yt, dy, acc, X, Y, u, a_pre, a, I, F, t0, dt, n_steps, sample_every, tol, M, Ys, keep)
+    for i in range(n):
+        Yout[i] = y[i]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _sample(t: float, y: np.ndarray, X: np.ndarray, Y: np.ndarray, u: np.ndarray, a_pre: np.ndarray,
+            a: np.ndarray, V: float, sigma: float, tol: float, pvtol: bool, nq: int, n_act: int, n_in: int,
+            M: np.ndarray) -> None:
+    """Fold the sample at time t (state y, with X, Y, u, a_pre, a, V, sigma of its evaluation)
+    into the running metrics M (definitions as :func:`eatrun.analysis.metrics.compute_metrics`: IAE and
+    ISE by the trapezoid rule over the samples, convergence time = first sample of the final
+    stretch below ``tol``, clipping counted per sample)."""
+    if pvtol:
+        e = math.sqrt((y[0] - X[0]) ** 2 + (y[2] - Y[0]) ** 2)
+    else:
+        e = abs(y[0] - X[0])
+    k = int(M[M_N_SAMPLES])
+    if k == 0:
+        M[M_V0] = V
+        M[M_MAX_ERR] = e
+    else:
+        h = t - M[M_T_END]
+        e_prev = M[M_FINAL_ERR]
+        M[M_IAE] += 0.5 * (e_prev + e) * h
+        M[M_ISE] += 0.5 * (e_prev * e_prev + e * e) * h
+        if e > M[M_MAX_ERR]:
+            M[M_MAX_ERR] = e
+    if not e < tol:
+        M[M_LAST_ABOVE] = k
+    elif M[M_LAST_ABOVE] == k - 1:
+        M[M_CONV] = t  # first sample of the final stretch below tolerance
+    V0 = M[M_V0]
+    if V0 > 0.0 and V < 0.01 * V0 and math.isnan(M[M_T1PCT]):
+        M[M_T1PCT] = t
+    M[M_SIG_MIN] = min(M[M_SIG_MIN], sigma)
+    M[M_SIG_MAX] = max(M[M_SIG_MAX], sigma)
+    any_clip = False
+    for i in range(n_act):
+        if a_pre[i] != a[i]:
+            M[M_CLIP + i] += 1.0
+            any_clip = True
+    if any_clip:
+        M[M_CLIP_ANY] += 1.0
+    for i in range(n_in):
+        M[M_PEAK_U + i] = max(M[M_PEAK_U + i], abs(u[i]))
+    if pvtol:
+        M[M_MIN_Y] = min(M[M_MIN_Y], y[2])
+        M[M_MAX_TD] = max(M[M_MAX_TD], y[7])
+        M[M_MIN_TD] = min(M[M_MIN_TD], y[7])
+    M[M_VF] = V
+    M[M_FINAL_ERR] = e
+    M[M_FINAL_R] = y[nq]
+    M[M_FINAL_RMT] = y[nq] - t
+    M[M_T_END] = t
+    M[M_N_SAMPLES] = k + 1
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _integrate(y: np.ndarray, yt: np.ndarray, dy: np.ndarray, acc: np.ndarray, X: np.ndarray,
+               Y: np.ndarray, u: np.ndarray, a_pre: np.ndarray, a: np.ndarray, I: np.ndarray, F: np.ndarray,
+               t0: float, dt: float, n_steps: int, sample_every: int, tol: float, M: np.ndarray,
+               Ys: np.ndarray, keep: bool) -> None:
+    """The fixed-step RK4 loop on caller-owned arrays (y is advanced in place): metrics into
+    M, and with ``keep`` every ``sample_every``-th state into the columns of Ys as well (the
+    number written is M[M_N_SAMPLES]).
+
+    Each step starts with one evaluation at (t, y); it gives the sample's metrics, the
+    failure checks and k1. The stages accumulate k1 + 2 k2 + 2 k3 + k4 in that order, so the
+    result is the same to the bit as the textbook form (and as the C loop of
+    ``benchmarks/bench_sweep.py``).
+
+    Speed: compiled without numba's reference counting (``_nrt=False``: this function
+    allocates nothing, and every array it touches is owned by the caller for the whole call).
+    With reference counting, each inlined call of :func:`_eval` increments and decrements
+    the count of each of its ten array arguments (atomic operations, and in
+    :func:`run_batch` on counts shared by every thread), which cost four times the right-hand
+    side itself.
+    """
+    n = y.shape[0]
+    nq = I[I_NQ]
+    n_act, n_in = I[I_NACT], I[I_NIN]
+    pvtol = I[I_PLANT] == PLANT_PVTOL
+    bound = F[F_BOUND]
+    _init_metrics(M, pvtol)
+    h2 = 0.5 * dt
+    status, t_event, reason = 0, np.nan, 0
+    nfev = 0
+    for step in range(n_steps + 1):
+        t = t0 + step * dt
+        reason = _bad(y, bound)
+        if reason != 0:
+            status, t_event = 1, t
+            break
+        for i in range(n):
+            yt[i] = y[i]
+        # one call site of the (inlined) right-hand side for the four stages: the function stays
+        # small, so numba compiles it in seconds
+        for stage in range(4):
+            ts = t if stage == 0 else (t + dt if stage == 3 else t + h2)
+            V, _, sigma, singular = _eval_libm(ts, yt, I, F, X, Y, u, a_pre, a, dy)
+            nfev += 1
+            if stage == 0:
+                if singular:
+                    reason = REASON_SINGULAR
+                    status, t_event = 1, t
+                    break
+                if step % sample_every == 0:
+                    if keep:
+                        k = int(M[M_N_SAMPLES])
+                        for i in range(n):
+                            Ys[i, k] = y[i]
+                    _sample(t, y, X, Y, u, a_pre, a, V, sigma, tol, pvtol, nq, n_act, n_in, M)
+                if step == n_steps:
+                    break
+            _rk4_stage(stage, dt, y, yt, dy, acc)
+        if status != 0 or step == n_steps:
+            break
+        M[M_N_STEPS] += 1.0
+    _finish(M, status, t_event, reason, nfev)
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _eval_call(t: float, y: np.ndarray, I: np.ndarray, F: np.ndarray, X: np.ndarray, Y: np.ndarray,
+               u: np.ndarray, a_pre: np.ndarray, a: np.ndarray, dy: np.ndarray) -> tuple[float, float, float, bool]:
+    """:func:`_eval` as a called (not inlined) function without reference counting, for the DP5
+    loop's two one-off evaluations (the first sample, the first-step probe): its stages and its
+    samples each inline one copy, and every further inlined copy costs seconds of first compile."""
+    return _eval_fast(t, y, I, F, X, Y, u, a_pre, a, dy)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _finish(M: np.ndarray, status: int, t_event: float, reason: int, nfev: int) -> None:
+    """The end of a run in M: status, event time, reason, calls; no convergence time for a
+    failed run or one whose last sample is still above the tolerance."""
+    if status != 0 or M[M_LAST_ABOVE] == M[M_N_SAMPLES] - 1:
+        M[M_CONV] = np.nan
+    M[M_STATUS] = status
+    M[M_T_EVENT] = t_event
+    M[M_REASON] = reason
+    M[M_NFEV] = nfev
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _init_metrics(M: np.ndarray, pvtol: bool) -> None:
+    for j in range(N_M):
+        M[j] = 0.0
+    M[M_CONV] = np.nan
+    M[M_T1PCT] = np.nan
+    M[M_SIG_MIN] = np.inf
+    M[M_SIG_MAX] = -np.inf
+    M[M_MIN_Y] = np.inf if pvtol else np.nan
+    M[M_MAX_TD] = -np.inf if pvtol else np.nan
+    M[M_MIN_TD] = np.inf if pvtol else np.nan
+    M[M_LAST_ABOVE] = -1.0
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _rms(v: np.ndarray, n: int) -> float:
+    s = 0.0
+    for i in range(n):
+        s += v[i] * v[i]
+    return math.sqrt(s / n)
+
+
+@njit(cache=True, error_model="numpy", _nrt=False, fastmath=DP5_FASTMATH)
+def _integrate_dp5(y: np.ndarray, ynew: np.ndarray, yt: np.ndarray, dy: np.ndarray, K: np.ndarray, Q: np.ndarray,
+                   X: np.ndarray, Y: np.ndarray, u: np.ndarray, a_pre: np.ndarray, a: np.ndarray, I: np.ndarray,
+                   F: np.ndarray, t0: float, out_dt: float, n_out: int, tol: float, M: np.ndarray,
+                   Ys: np.ndarray, keep: bool, P: np.ndarray) -> None:
+    """Dormand-Prince 5(4) with error control on caller-owned arrays (y is advanced in place);
+    samples at t0 + k out_dt, k = 0..n_out, from the dense output, each evaluated once for
+    the metrics (and kept in Ys with ``keep``).
+
+    Step control as scipy's RK45 (the same algorithm, so the same steps up to rounding):
+    error norm rms(h K^T E / (atol + rtol max(|y|, |y_new|))), accept below 1, new step
+    h min(10, 0.9 err^-1/5) (not growing right after a rejection), rejection h max(0.2, 0.9
+    err^-1/5); first step from Hairer, Norsett & Wanner II.4 (as scipy's select_initial_step).
+    A step below 10 ulp of t ends the run (REASON_STEP_SMALL), as do F[F_MAXSTEPS] steps
+    (REASON_MAX_STEPS). A non-finite error estimate counts as a rejection, so a step that
+    overflows is retried shorter rather than accepted.
+
+    The samples' evaluations do not enter the integration: they give the metrics, and the
+    failure checks (non-finite, beyond the bound, singular) at the resolution of the output
+    grid, as :func:`eatrun.engine.simulate.simulate` samples them.
+    """
+    n = y.shape[0]
+    nq = I[I_NQ]
+    n_act, n_in = I[I_NACT], I[I_NIN]
+    pvtol = I[I_PLANT] == PLANT_PVTOL
+    bound = F[F_BOUND]
+    rtol, atol, hmax = F[F_RTOL], F[F_ATOL], F[F_HMAX]
+    max_steps = F[F_MAXSTEPS]
+    _init_metrics(M, pvtol)
+    status, t_event, reason = 0, np.nan, 0
+    nfev, n_acc, n_rej = 0, 0, 0
+    t_end = t0 + n_out * out_dt
+    t = t0
+    # sample 0 and f(t0, y0)
+    reason = _bad(y, bound)
+    if reason == 0:
+        V, _, sigma, singular = _eval_call(t, y, I, F, X, Y, u, a_pre, a, dy)
+        nfev += 1
+        if singular:
+            reason = REASON_SINGULAR
+        else:
+            if keep:
+                for i in range(n):
+                    Ys[i, 0] = y[i]
+            _sample(t, y, X, Y, u, a_pre, a, V, sigma, tol, pvtol, nq, n_act, n_in, M)
+    if reason != 0:
+        status, t_event = 1, t
+    k_next = 1
+    if status == 0 and n_out > 0:
+        for i in range(n):
+            K[0, i] = dy[i]
+        # initial step (Hairer, Norsett & Wanner II.4)
+        for i in range(n):
+            sc = atol + abs(y[i]) * rtol
+            yt[i] = y[i] / sc
+            ynew[i] = K[0, i] / sc
+        d0, d1 = _rms(yt, n), _rms(ynew, n)
+        h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
+        h0 = min(h0, t_end - t0)
+        for i in range(n):
+            yt[i] = y[i] + h0 * K[0, i]
+        _eval_call(t0 + h0, yt, I, F, X, Y, u, a_pre, a, dy)
+        nfev += 1
+        for i in range(n):
+            ynew[i] = (dy[i] - K[0, i]) / (atol + abs(y[i]) * rtol)
+        d2 = _rms(ynew, n) / h0
+        if d1 <= 1e-15 and d2 <= 1e-15:
+            h1 = max(1e-6, h0 * 1e-3)
+        else:
+            h1 = (0.01 / max(d1, d2)) ** 0.2
+        h_abs = min(100.0 * h0, h1, t_end - t0, hmax)
+        while status == 0:
+            min_step = 10.0 * (np.nextafter(t, np.inf) - t)
+            if h_abs > hmax:
+                h_abs = hmax
+            elif h_abs < min_step:
+                h_abs = min_step
+            rejected = False
+            accepted = False
+            while not accepted:
+                if h_abs < min_step:
+                    reason = REASON_STEP_SMALL
+                    break
+                if n_acc + n_rej >= max_steps:
+                    reason = REASON_MAX_STEPS
+                    break
+                t_new = t + h_abs
+                if t_new > t_end:
+                    t_new = t_end
+                h = t_new - t
+                h_abs = abs(h)
+                # stages 2-7 through one call site of the inlined right-hand side (one copy keeps
+                # numba's compile short); the coefficients are written out as compile-time constants
+                for s in range(1, 7):
+                    if s == 1:
+                        for i in range(n):
+                            yt[i] = y[i] + h * (0.2 * K[0, i])
+                        ts = t + 0.2 * h
+                    elif s == 2:
+                        for i in range(n):
+                            yt[i] = y[i] + h * (3 / 40 * K[0, i] + 9 / 40 * K[1, i])
+                        ts = t + 0.3 * h
+                    elif s == 3:
+                        for i in range(n):
+                            yt[i] = y[i] + h * (44 / 45 * K[0, i] - 56 / 15 * K[1, i] + 32 / 9 * K[2, i])
+                        ts = t + 0.8 * h
+                    elif s == 4:
+                        for i in range(n):
+                            yt[i] = y[i] + h * (19372 / 6561 * K[0, i] - 25360 / 2187 * K[1, i]
+                                                + 64448 / 6561 * K[2, i] - 212 / 729 * K[3, i])
+                        ts = t + 8 / 9 * h
+                    elif s == 5:
+                        for i in range(n):
+                            yt[i] = y[i] + h * (9017 / 3168 * K[0, i] - 355 / 33 * K[1, i] + 46732 / 5247 * K[2, i]
+                                                + 49 / 176 * K[3, i] - 5103 / 18656 * K[4, i])
+                        ts = t + h
+                    else:  # the 5th-order solution; its derivative is the FSAL stage
+                        for i in range(n):
+                            yt[i] = y[i] + h * (35 / 384 * K[0, i] + 500 / 1113 * K[2, i] + 125 / 192 * K[3, i]
+                                                - 2187 / 6784 * K[4, i] + 11 / 84 * K[5, i])
+                            ynew[i] = yt[i]
+                        ts = t + h
+                    _eval_fast(ts, yt, I, F, X, Y, u, a_pre, a, dy)
+                    for i in range(n):
+                        K[s, i] = dy[i]
+                nfev += 6
+                err = 0.0
+                for i in range(n):
+                    e_i = (-71 / 57600 * K[0, i] + 71 / 16695 * K[2, i] - 71 / 1920 * K[3, i]
+                           + 17253 / 339200 * K[4, i] - 22 / 525 * K[5, i] + 1 / 40 * dy[i])
+                    r = e_i * h / (atol + max(abs(y[i]), abs(ynew[i])) * rtol)
+                    err += r * r
+                err = math.sqrt(err / n)
+                if err < 1.0:
+                    if err == 0.0:
+                        factor = DP_MAX_FACTOR
+                    else:
+                        factor = min(DP_MAX_FACTOR, DP_SAFETY * err ** -0.2)
+                    if rejected:
+                        factor = min(1.0, factor)
+                    h_abs *= factor
+                    accepted = True
+                    n_acc += 1
+                else:
+                    if math.isfinite(err):
+                        h_abs *= max(DP_MIN_FACTOR, DP_SAFETY * err ** -0.2)
+                    else:
+                        h_abs *= DP_MIN_FACTOR
+                    rejected = True
+                    n_rej += 1
+            if not accepted:
+                status, t_event = 1, t
+                break
+            # samples in (t, t_new] from the dense output y + h Q [x, x^2, x^3, x^4], Q = K^T P
+            have_q = False
+            while k_next <= n_out:
+                tk = t0 + k_next * out_dt
+                if k_next == n_out:  # the last sample is the end of the last step
+                    if t_new < t_end:
+                        break
+                    tk = t_end
+                    for i in range(n):
+                        yt[i] = ynew[i]
+                else:
+                    if tk > t_new:
+                        break
+                    if not have_q:
+                        for i in range(n):
+                            q0 = q1 = q2 = q3 = 0.0
+                            for j in range(7):
+                                kj = K[j, i]
+                                q0 += kj * P[j, 0]
+                                q1 += kj * P[j, 1]
+                                q2 += kj * P[j, 2]
+                                q3 += kj * P[j, 3]
+                            Q[i, 0], Q[i, 1], Q[i, 2], Q[i, 3] = q0, q1, q2, q3
+                        have_q = True
+                    x = (tk - t) / h
+                    for i in range(n):
+                        yt[i] = y[i] + h * x * (Q[i, 0] + x * (Q[i, 1] + x * (Q[i, 2] + x * Q[i, 3])))
+                reason = _bad(yt, bound)
+                if reason != 0:
+                    status, t_event = 1, tk
+                    break
+                V, _, sigma, singular = _eval_fast(tk, yt, I, F, X, Y, u, a_pre, a, dy)
+                nfev += 1
+                if singular:
+                    reason = REASON_SINGULAR
+                    status, t_event = 1, tk
+                    break
+                if keep:
+                    for i in range(n):
+                        Ys[i, k_next] = yt[i]
+                _sample(tk, yt, X, Y, u, a_pre, a, V, sigma, tol, pvtol, nq, n_act, n_in, M)
+                k_next += 1
+            if status != 0:
+                break
+            t = t_new
+            for i in range(n):
+                y[i] = ynew[i]
+                K[0, i] = K[6, i]
+            if t >= t_end:
+                break
+    _finish(M, status, t_event, reason, nfev)
+    M[M_N_STEPS] = n_acc
+    M[M_N_REJECTED] = n_rej
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _rk4_stage(stage: int, dt: float, y: np.ndarray, yt: np.ndarray, dy: np.ndarray, acc: np.ndarray) -> None:
+    """After stage ``stage`` (0-3) of a classical RK4 step with dy = k_(stage+1): accumulate
+    k1 + 2 k2 + 2 k3 + k4 in ``acc`` and set ``yt`` to the next stage's state, or (stage 3)
+    advance ``y`` by dt / 6 acc."""
+    n = y.shape[0]
+    if stage == 0:
+        h = 0.5 * dt
+        for i in range(n):
+            acc[i] = dy[i]
+            yt[i] = y[i] + h * dy[i]
+    elif stage == 1:
+        h = 0.5 * dt
+        for i in range(n):
+            acc[i] = acc[i] + 2.0 * dy[i]
+            yt[i] = y[i] + h * dy[i]
+    elif stage == 2:
+        for i in range(n):
+            acc[i] = acc[i] + 2.0 * dy[i]
+            yt[i] = y[i] + dt * dy[i]
+    else:
+        for i in range(n):
+            y[i] = y[i] + dt / 6.0 * (acc[i] + dy[i])
+
+
+@njit(cache=True, parallel=True, nogil=True, error_model="numpy")
+def run_batch(Y0: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float, dt: float, n_steps: int,
+              sample_every: int, tol: np.ndarray, M: np.ndarray, Yout: np.ndarray, scheme: int) -> None:
+    """:func:`run_one` for every row of Y0 / F / tol, in parallel threads over runs.
+
+    Releases the GIL (``nogil``): :mod:`eatrun.sweep` calls it from a worker thread while its
+    main thread builds the next block and saves the rows of the last one. Call it from one
+    thread at a time (numba's default threading layer is not re-entrant)."""
+    for k in prange(Y0.shape[0]):
+        run_one(Y0[k], I, F[k], t0, dt, n_steps, sample_every, tol[k], M[k], Yout[k], scheme)
+
+
+@njit(cache=True, error_model="numpy")
+def run_one_samples(y0: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float, dt: float, n_steps: int,
+                    sample_every: int, Ys: np.ndarray, scheme: int) -> int:
+    """:func:`run_one` keeping every sample's state in Ys (n_y, n_samples); returns the number
+    of samples written (fewer if the run failed)."""
+    M, Yout = np.empty(N_M), np.empty(y0.shape[0])
+    keep = n_steps >= 0  # True, as a run-time value (see run_one): one compiled _run serves both
+    _run(y0, I, F, t0, dt, n_steps, sample_every, math.inf, M, Yout, scheme, Ys, keep)
+    return int(M[M_N_SAMPLES])

@@ -1,0 +1,232 @@
+"""Run a loaded scenario and write its run folder (the I/O side of ``eatrun simulate``)."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from eatrun.analysis.metrics import compute_metrics
+from eatrun.engine.simulate import SimulationResult
+from eatrun.errors import OutputError, ScenarioError
+from eatrun.io.output import RunFolder, command_line, manifest, utc_now, utc_stamp, write_csv, write_json, write_text
+from eatrun.io.timeseries import columns
+from eatrun.scenario.build import run
+from eatrun.scenario.load import load_scenario, load_scenario_text
+from eatrun.scenario.sections import LoadedScenario
+
+RESULTS_ROOT = Path("results") / "runs"
+
+
+def default_run_dir(loaded: LoadedScenario) -> Path:
+    s = loaded.scenario
+    return RESULTS_ROOT / s.name / f"{s.tracking.method}-{utc_stamp()}"
+
+
+@dataclass
+class RunOutcome:
+    folder: Path
+    result: SimulationResult
+    metrics: dict[str, Any]
+
+
+def write_run(folder: RunFolder, loaded: LoadedScenario, res: SimulationResult, metrics: dict[str, Any],
+              started: str, wall0: float, command: list[str] | None, mcap: bool | None = None,
+              provenance: dict[str, Any] | None = None) -> None:
+    """Write every file of a run folder into ``folder`` (not yet committed).
+
+    Parameters
+    ----------
+    folder
+        The run folder being assembled.
+    loaded
+        The scenario that was run.
+    res
+        Its simulation result.
+    metrics
+        Its metrics (:func:`eatrun.analysis.metrics.compute_metrics`).
+    started, wall0
+        UTC start time (text) and ``time.perf_counter()`` at the start, for the manifest.
+    command
+        The command line to record (default: this process's).
+    mcap
+        Write ``log.mcap``; None: as ``outputs.mcap`` of the scenario says.
+    provenance
+        More entries for ``manifest.json`` (and, JSON-encoded, the log's metadata), such as
+        ``{"rerun_of": {...}}`` for ``eatrun simulate --rerun``.
+    """
+    s = loaded.scenario
+    cols = columns(res)
+    if s.outputs.csv:
+        write_csv(folder.path("timeseries.csv"), cols)
+    write_json(folder.path("metrics.json"), metrics)
+    write_text(folder.path("scenario.resolved.yaml"), loaded.resolved_yaml())
+    want_mcap = s.outputs.mcap if mcap is None else mcap
+    if want_mcap:
+        from eatrun.io.mcap.writer import write_mcap
+
+        write_mcap(folder.path("log.mcap"), loaded, res, cols, metrics, command=command or command_line(),
+                   provenance=provenance)
+    write_json(folder.path("manifest.json"), manifest(
+        command or command_line(), loaded.source, loaded.text, loaded.overrides, started,
+        time.perf_counter() - wall0,
+        {"solver": {"method": s.simulation.solver, "rtol": s.simulation.rtol, "atol": s.simulation.atol,
+                    "nfev": res.nfev, "n_steps": res.n_steps, "simulation_wall_time_s": res.wall_time},
+         **(provenance or {})}))
+
+
+def simulate_to_folder(loaded: LoadedScenario, out: Path | None = None, force: bool = False,
+                       command: list[str] | None = None, mcap: bool | None = None,
+                       provenance: dict[str, Any] | None = None,
+                       before_commit: Callable[[Path], None] | None = None) -> RunOutcome:
+    """Simulate ``loaded`` and write its run folder; returns the folder, result and metrics.
+
+    Parameters
+    ----------
+    loaded
+        The scenario to run.
+    out
+        The run folder (default :func:`default_run_dir`); an existing one is an error unless
+        ``force``.
+    force
+        Replace an existing run folder.
+    command
+        The command line to record (default: this process's).
+    mcap
+        Write ``log.mcap``; None: as ``outputs.mcap`` of the scenario says.
+    provenance
+        More manifest entries (see :func:`write_run`).
+    before_commit
+        Called with the temporary folder once the logs are in it, before the folder is put in
+        place (``simulate --plot`` writes the figures and report there), so an interrupted or
+        failed call leaves no folder.
+    """
+    started = utc_now()
+    wall0 = time.perf_counter()
+    target = Path(out) if out is not None else default_run_dir(loaded)
+    with RunFolder(target, force=force) as folder:
+        res = run(loaded.scenario)
+        metrics = compute_metrics(res, loaded.scenario.metrics.tolerance)
+        write_run(folder, loaded, res, metrics, started, wall0, command, mcap, provenance)
+        if before_commit is not None:
+            before_commit(folder.tmp)
+        final = folder.commit()
+    return RunOutcome(final, res, metrics)
+
+
+def _read_manifest(run_dir: Path) -> dict[str, Any]:
+    try:
+        data = json.loads((run_dir / "manifest.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+    return data if isinstance(data, dict) else {}
+
+
+_ORIGINAL_KEYS = ("scenario_file", "scenario_sha256", "overrides", "command", "eatrun_version", "started_utc")
+
+
+def load_for_rerun(path: Path, overrides: list[str] | None = None) -> tuple[LoadedScenario, dict[str, Any]]:
+    """The resolved scenario of an earlier run, to simulate it again, and where it came from.
+
+    Parameters
+    ----------
+    path
+        A ``log.mcap`` (its ``scenario.resolved.yaml`` attachment is replayed) or a run folder
+        (its ``scenario.resolved.yaml``; if the folder has none, its ``log.mcap``).
+    overrides
+        ``--set KEY=VALUE`` overrides applied on top, as for a scenario file.
+
+    Returns
+    -------
+    tuple
+        The loaded scenario, and the provenance ``{"rerun_of": {"path", "kind",
+        "scenario_sha256", "original"}}`` to record in the new run's manifest and log;
+        ``original`` is what the earlier run recorded of its own source (scenario file,
+        overrides, command, version), from its manifest or its log's metadata.
+
+    Raises
+    ------
+    OutputError
+        ``path`` is missing, or is neither an MCAP file nor a run folder with something to rerun.
+    McapLogError
+        The log cannot be read or has no embedded scenario.
+    ScenarioError
+        The embedded scenario (with the overrides) is invalid.
+    """
+    from eatrun.io.mcap.reader import is_mcap_file, mcap_eatrun_metadata, mcap_scenario_text
+    from eatrun.io.mcap.schemas import RESOLVED_ATTACHMENT
+
+    path = Path(path)
+    original: dict[str, Any] = {}
+    if path.is_dir():
+        resolved = path / "scenario.resolved.yaml"
+        if resolved.is_file():
+            try:
+                text = resolved.read_text(encoding="utf-8")
+            except (OSError, UnicodeDecodeError) as exc:
+                raise OutputError(f"{resolved}: cannot read: {exc}") from None
+            source, kind = str(resolved), "run folder"
+            m = _read_manifest(path)
+            original = {k: m[k] for k in _ORIGINAL_KEYS if k in m}
+            if "rerun_of" in m:
+                original["rerun_of"] = m["rerun_of"]
+        elif (path / "log.mcap").is_file():
+            path = path / "log.mcap"
+        else:
+            raise OutputError(f"{path}: neither scenario.resolved.yaml nor log.mcap in this folder; nothing to rerun")
+    elif not path.exists():
+        raise OutputError(f"{path}: no such file or folder")
+    elif not (path.suffix == ".mcap" or is_mcap_file(path)):
+        raise OutputError(f"{path}: --rerun takes a log.mcap or a run folder, and this is neither "
+                          "(to run a scenario file, leave out --rerun)")
+    if path.is_file():
+        text = mcap_scenario_text(path)
+        source, kind = f"{path}#{RESOLVED_ATTACHMENT}", "log.mcap"
+        meta = mcap_eatrun_metadata(path)
+        for key in _ORIGINAL_KEYS + ("rerun_of",):
+            if key in meta:
+                try:
+                    original[key] = json.loads(meta[key]) if key in ("overrides", "command", "rerun_of") else meta[key]
+                except ValueError:
+                    original[key] = meta[key]
+    loaded = load_scenario_text(text, file=source, overrides=list(overrides or []))
+    rerun_of = {"path": str(path), "kind": kind, "scenario_sha256": hashlib.sha256(text.encode()).hexdigest(),
+                "original": original}
+    return loaded, {"rerun_of": rerun_of}
+
+
+def load_run_input(path: Path, overrides: list[str] | None = None,
+                   rerun: bool = False) -> tuple[LoadedScenario, dict[str, Any] | None]:
+    """What ``eatrun simulate PATH`` runs: a scenario file, or with ``rerun`` an earlier run.
+
+    Parameters
+    ----------
+    path
+        A scenario YAML file; with ``rerun``, a ``log.mcap`` or a run folder.
+    overrides
+        ``--set`` overrides.
+    rerun
+        Replay the resolved scenario of an earlier run (:func:`load_for_rerun`).
+
+    Returns
+    -------
+    tuple
+        The loaded scenario and its provenance for the manifest (None for a scenario file).
+
+    Raises
+    ------
+    ScenarioError
+        An invalid scenario, or an MCAP log given without ``rerun``.
+    """
+    if rerun:
+        return load_for_rerun(path, overrides)
+    from eatrun.io.mcap.reader import is_mcap_file
+
+    if Path(path).is_file() and is_mcap_file(Path(path)):
+        raise ScenarioError("this is an MCAP log, not a scenario", file=str(path),
+                            allowed="a scenario YAML file; to replay the scenario stored in a log, add --rerun")
+    return load_scenario(path, list(overrides or [])), None

@@ -1,0 +1,354 @@
+"""Paths made of pieces: straight segments between corners (velocity jumps) and the smooth
+C4 waypoint mission (degree-9 splines), with the waypoint CSV reader.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+from bisect import bisect_right
+from dataclasses import dataclass
+from itertools import pairwise
+from typing import Any, ClassVar, Literal
+
+import numpy as np
+from pydantic import Field, field_validator, model_validator
+
+from eatrun.errors import ScenarioError
+from eatrun.model.paths.analytic import Flat, _set
+from eatrun.util.strict import Strict
+
+# ----------------------------------------------------------------------------------- polylines
+
+
+def _check_points(points: Any, where: str = "") -> tuple[tuple[float, float], ...]:
+    """At least two finite points, no two consecutive ones equal (each segment has a length).
+
+    ``where`` prefixes the error messages (the file the points come from).
+    """
+    pts = tuple((float(p[0]), float(p[1])) for p in points)
+    if len(pts) < 2:
+        raise ValueError(f"{where}{len(pts)} point(s) given; at least 2 are needed")
+    for i, (a, b) in enumerate(pairwise(pts)):
+        if not all(math.isfinite(v) for v in (*a, *b)):
+            raise ValueError(f"{where}point {i + 1} or {i + 2} is not finite")
+        if a == b:
+            raise ValueError(f"{where}points {i + 1} and {i + 2} are both ({a[0]:g}, {a[1]:g}); "
+                             "consecutive points must differ")
+    return pts
+
+
+def _segment_times(pts: tuple[tuple[float, float], ...], speed: float) -> list[float]:
+    """Breakpoints r_i: cumulative chord length / speed, r_0 = 0 (unit r)."""
+    t = [0.0]
+    for (x0, y0), (x1, y1) in pairwise(pts):
+        t.append(t[-1] + math.hypot(x1 - x0, y1 - y0) / speed)
+    return t
+
+
+@dataclass(frozen=True)
+class CornerPath:
+    """Straight segments between corner points at a constant speed, with NO smoothing.
+
+    Position is continuous, the velocity jumps at every interior corner and the higher
+    derivatives are 0 on each segment (the curvature-discontinuity perturbation of claim C12).
+    Segment i spans r in [r_i, r_{i+1}], r_i = (length up to point i) / speed; at a corner the
+    derivatives are those of the segment that starts there (right-continuous). Before r = 0 the
+    first segment, after the last point (r > duration) the last segment, continue as straight
+    lines at the same velocity.
+    """
+
+    name: ClassVar[str] = "corner"
+
+    class Config(Strict):
+        type: Literal["corner"] = "corner"
+        points: tuple[tuple[float, float], ...] = Field(
+            ((0.0, 0.0), (3.0, 0.0), (3.0, 3.0)), description="corner points [[x, y], ...], m (at least 2)")
+        speed: float = Field(1.0, gt=0, description="speed along every segment, m per unit r (m/s)")
+
+        @field_validator("points")
+        @classmethod
+        def _points(cls, v: tuple[tuple[float, float], ...]) -> tuple[tuple[float, float], ...]:
+            return _check_points(v)
+
+    config: Config
+
+    def __post_init__(self) -> None:
+        c = self.config
+        pts = c.points
+        t = _segment_times(pts, c.speed)
+        vel = [((x1 - x0) / (t1 - t0), (y1 - y0) / (t1 - t0))
+               for (x0, y0), (x1, y1), t0, t1 in zip(pts, pts[1:], t, t[1:])]
+        rows = tuple((t[i], pts[i][0], pts[i][1], vel[i][0], vel[i][1]) for i in range(len(vel)))
+        _set(self, _t=t, _inner=t[1:-1], _rows=rows,
+             _arr=np.array(rows, dtype=float).T.copy())
+
+    @property
+    def duration(self) -> float:
+        """Total length / speed (unit r): the time of the last point."""
+        return self._t[-1]
+
+    @property
+    def corner_times(self) -> tuple[float, ...]:
+        """r at which the reference passes each point (unit r)."""
+        return tuple(self._t)
+
+    def flat(self, r: Any, order: int, xp: Any) -> Flat:
+        """Derivatives 0..order of (x_des, y_des) at r; see :meth:`SinePath.flat`."""
+        if xp.is_array:
+            r = np.asarray(r, dtype=float)
+            t0, x0, y0, vx, vy = self._arr[:, np.searchsorted(self._inner, r, side="right")]
+        else:
+            t0, x0, y0, vx, vy = self._rows[bisect_right(self._inner, r)]
+        s = r - t0
+        if order == 4:
+            return (x0 + vx * s, vx, 0.0, 0.0, 0.0), (y0 + vy * s, vy, 0.0, 0.0, 0.0)
+        zeros = (0.0,) * max(order - 1, 0)
+        return (x0 + vx * s, vx, *zeros)[: order + 1], (y0 + vy * s, vy, *zeros)[: order + 1]
+
+
+# ----------------------------------------------------------------------------------- waypoints
+
+
+def read_waypoints_csv(file: str | os.PathLike[str]) -> tuple[tuple[float, float], ...]:
+    """Read waypoints (m) from a CSV file.
+
+    The file is either headed (a first row naming the columns, of which ``x`` and ``y`` are
+    used, case-insensitively; other columns are ignored) or bare (every row numeric, the first
+    two columns are x and y). Blank lines and lines starting with ``#`` are skipped.
+
+    Parameters
+    ----------
+    file
+        Path of the file, absolute or relative to the current directory.
+
+    Returns
+    -------
+    tuple of (x, y)
+        At least two points, consecutive points distinct.
+
+    Raises
+    ------
+    ValueError
+        The file cannot be read or parsed; the message says which and where.
+    """
+    try:
+        with open(file, encoding="utf-8", newline="") as fh:
+            rows = [(n, row) for n, row in enumerate(csv.reader(fh), start=1)
+                    if row and any(f.strip() for f in row) and not row[0].lstrip().startswith("#")]
+    except FileNotFoundError:
+        raise ValueError(f"waypoint file '{file}' not found (a relative path is taken from the "
+                         f"current directory, {os.getcwd()})") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ValueError(f"cannot read waypoint file '{file}': {exc}") from None
+    except csv.Error as exc:
+        raise ValueError(f"waypoint file '{file}' is not valid CSV: {exc}") from None
+    if not rows:
+        raise ValueError(f"waypoint file '{file}' is empty")
+    ix, iy = 0, 1
+    first = [f.strip() for f in rows[0][1]]
+    try:
+        [float(f) for f in first[:2]]
+    except ValueError:
+        names = [f.lower() for f in first]
+        if "x" not in names or "y" not in names:
+            raise ValueError(f"waypoint file '{file}': the header {first} has no 'x' and 'y' columns") from None
+        ix, iy = names.index("x"), names.index("y")
+        rows = rows[1:]
+    pts = []
+    for n, row in rows:
+        try:
+            pts.append((float(row[ix]), float(row[iy])))
+        except (ValueError, IndexError):
+            raise ValueError(f"waypoint file '{file}', line {n}: {','.join(row)!r} has no numeric x, y") from None
+    return _check_points(pts, f"waypoint file '{file}': ")
+
+
+def _waypoint_times(pts: tuple[tuple[float, float], ...], speed: float, v_start: tuple[float, float],
+                    v_end: tuple[float, float]) -> list[float]:
+    """Breakpoints r_i of a waypoint mission (unit r), r_0 = 0.
+
+    Each leg lasts length / speed; the first leg lasts an extra (1 - min(|v_start| / speed, 1))
+    length / speed to accelerate from rest, the last leg likewise to stop (a single
+    rest-to-rest leg lasts 3 length / speed).
+    """
+    legs = [math.hypot(x1 - x0, y1 - y0) / speed for (x0, y0), (x1, y1) in pairwise(pts)]
+    d = list(legs)
+    d[0] += legs[0] * (1.0 - min(math.hypot(*v_start) / speed, 1.0))
+    d[-1] += legs[-1] * (1.0 - min(math.hypot(*v_end) / speed, 1.0))
+    t = [0.0]
+    for di in d:
+        t.append(t[-1] + di)
+    return t
+
+
+_DEG = 9
+"""Degree of the waypoint spline: C8 inside, and 4 end conditions per end (C4 onto the extensions)."""
+_FACT = [math.factorial(k) for k in range(_DEG + 1)]
+
+
+@dataclass(frozen=True)
+class WaypointsPath:
+    """A smooth mission through waypoints at a cruise speed: an interpolating spline of degree 9.
+
+    Time allocation: each leg lasts its chord length / speed, so ``speed`` is the mean speed
+    of the inner legs; the first leg gets an extra (1 - min(|start_velocity| / speed, 1)) of its
+    length / speed to accelerate from rest, the last leg likewise to stop (from rest, a leg's
+    mean speed is speed / 2). The reference's peak speed is then near ``speed`` (about 1.25
+    speed for a zig-zag mission; a sharp turn between short legs needs more).
+    x(r) and y(r) are each the degree-9 spline with knots at the waypoint times r_i that
+    passes through the waypoints and has, at both ends, the given velocity and zero
+    acceleration, jerk and snap. It is C8 at interior waypoints; among all functions with
+    these end conditions it minimises the integral of the squared 5th derivative (the complete
+    spline of degree 2 * 5 - 1). Outside [0, duration] the reference continues
+    as a straight line at the end velocity (holds the end point when it is 0, the default):
+    since derivatives 2..4 vanish at both ends, the whole reference is C4, as the PVTOL's
+    flat map needs.
+
+    Evaluation: per leg, the Taylor coefficients about the leg's midpoint are precomputed;
+    a scalar call is one 10x10 matrix-vector product (about 4 us); arrays use Horner's rule.
+    """
+
+    name: ClassVar[str] = "waypoints"
+
+    class Config(Strict):
+        type: Literal["waypoints"] = "waypoints"
+        points: tuple[tuple[float, float], ...] | None = Field(
+            None, description="waypoints [[x, y], ...], m, at least 2; give either points or file")
+        file: str | None = Field(
+            None, description="CSV file of waypoints (columns x, y, m): an absolute path or a path "
+                              "relative to the current directory (stored resolved to an absolute path)")
+        speed: float = Field(1.0, gt=0, description="cruise speed, m/s: each leg lasts its length / speed, "
+                                                    "the first/last leg longer to start/stop at rest")
+        start_velocity: tuple[float, float] = Field((0.0, 0.0), description="velocity at the first waypoint, m/s")
+        end_velocity: tuple[float, float] = Field((0.0, 0.0), description="velocity at the last waypoint, m/s")
+
+        @field_validator("points")
+        @classmethod
+        def _points(cls, v: tuple[tuple[float, float], ...] | None) -> tuple[tuple[float, float], ...] | None:
+            return None if v is None else _check_points(v)
+
+        @field_validator("file")
+        @classmethod
+        def _file(cls, v: str | None) -> str | None:
+            if v is None:
+                return None
+            absolute = os.path.abspath(os.path.expanduser(v))
+            read_waypoints_csv(absolute)
+            return absolute
+
+        @model_validator(mode="after")
+        def _one_source(self) -> WaypointsPath.Config:
+            if (self.points is None) == (self.file is None):
+                raise ValueError("give the waypoints either inline (points: [[x, y], ...]) or as a CSV file "
+                                 "(file: name.csv); " + ("both are" if self.points is not None else "neither is")
+                                 + " given")
+            return self
+
+    config: Config
+
+    def __post_init__(self) -> None:
+        from scipy.interpolate import make_interp_spline
+
+        c = self.config
+        if c.points is not None:
+            pts = c.points
+        else:
+            try:
+                pts = read_waypoints_csv(c.file or "")
+            except ValueError as exc:
+                raise ScenarioError(str(exc), key="path.file") from None
+        t = _waypoint_times(pts, c.speed, c.start_velocity, c.end_velocity)
+        zero = np.zeros(2)
+        ends = [[(1, np.asarray(v, dtype=float)), (2, zero), (3, zero), (4, zero)]
+                for v in (c.start_velocity, c.end_velocity)]
+        spline = make_interp_spline(np.asarray(t), np.asarray(pts, dtype=float), k=_DEG, bc_type=(ends[0], ends[1]))
+        mids = 0.5 * (np.asarray(t[:-1]) + np.asarray(t[1:]))
+        D = np.array([spline(mids, nu=j) for j in range(_DEG + 1)])  # (derivative j, leg, coordinate)
+        # M[leg, coordinate * 10 + k, p]: coefficient of s^p in the k-th derivative, s = r - mid.
+        n_legs = len(mids)
+        M = np.zeros((n_legs, 2 * (_DEG + 1), _DEG + 1))
+        for k in range(_DEG + 1):
+            for p in range(_DEG + 1 - k):
+                M[:, k, p] = D[k + p, :, 0] / _FACT[p]
+                M[:, _DEG + 1 + k, p] = D[k + p, :, 1] / _FACT[p]
+        p0, p1 = pts[0], pts[-1]
+        v0, v1 = c.start_velocity, c.end_velocity
+        rows4 = [0, 1, 2, 3, 4, _DEG + 1, _DEG + 2, _DEG + 3, _DEG + 4, _DEG + 5]
+        _set(self, _t=t, _inner=t[1:-1], _mids=mids.tolist(), _M=[np.ascontiguousarray(m) for m in M],
+             _M4=[np.ascontiguousarray(m[rows4]) for m in M],
+             _M_all=M, _mids_arr=mids, _r_end=t[-1], _p0=p0, _p1=p1, _v0=v0, _v1=v1)
+
+    @property
+    def duration(self) -> float:
+        """r at the last waypoint (unit r): the sum of the leg durations (see the class docstring)."""
+        return self._r_end
+
+    @property
+    def waypoint_times(self) -> tuple[float, ...]:
+        """r at which the reference passes each waypoint (unit r)."""
+        return tuple(self._t)
+
+    def _line(self, r: float, order: int, start: bool) -> Flat:
+        (x, y), (vx, vy), r_ref = (self._p0, self._v0, 0.0) if start else (self._p1, self._v1, self._r_end)
+        zeros = (0.0,) * max(order - 1, 0)
+        d = r - r_ref
+        return (x + vx * d, vx, *zeros)[: order + 1], (y + vy * d, vy, *zeros)[: order + 1]
+
+    def flat(self, r: Any, order: int, xp: Any) -> Flat:
+        """Derivatives 0..order of (x_des, y_des) at r; see :meth:`SinePath.flat`."""
+        if xp.is_array:
+            return self._flat_array(np.asarray(r, dtype=float), order)
+        if r < 0.0:
+            return self._line(r, order, True)
+        if r > self._r_end:
+            return self._line(r, order, False)
+        i = bisect_right(self._inner, r)
+        s = r - self._mids[i]
+        s2 = s * s
+        s3 = s2 * s
+        s4 = s2 * s2
+        s5 = s4 * s
+        s6 = s3 * s3
+        s7 = s6 * s
+        s8 = s4 * s4
+        powers = (1.0, s, s2, s3, s4, s5, s6, s7, s8, s8 * s)
+        if order <= 4:
+            o = self._M4[i].dot(powers).tolist()
+            if order == 4:
+                return (o[0], o[1], o[2], o[3], o[4]), (o[5], o[6], o[7], o[8], o[9])
+            return tuple(o[: order + 1]), tuple(o[5: 6 + order])
+        o = self._M[i].dot(powers).tolist()
+        n = _DEG + 1
+        if order < n:
+            return tuple(o[: order + 1]), tuple(o[n: n + order + 1])
+        extra = (0.0,) * (order - _DEG)
+        return (*o[:n], *extra), (*o[n:], *extra)
+
+    def _flat_array(self, r: np.ndarray, order: int) -> Flat:
+        i = np.searchsorted(self._inner, r, side="right")
+        s = r - self._mids_arr[i]
+        M = self._M_all
+        n = _DEG + 1
+        out: list[list[np.ndarray]] = [[], []]
+        before, after = r < 0.0, r > self._r_end
+        outside = before | after
+        for coord, (p0, v0, p1, v1) in enumerate(((self._p0[0], self._v0[0], self._p1[0], self._v1[0]),
+                                                   (self._p0[1], self._v0[1], self._p1[1], self._v1[1]))):
+            for k in range(order + 1):
+                if k > _DEG:
+                    out[coord].append(np.zeros_like(r))
+                    continue
+                row = M[:, coord * n + k, :]
+                v = row[i, _DEG - k]
+                for p in range(_DEG - k - 1, -1, -1):
+                    v = v * s + row[i, p]
+                if k == 0:
+                    v = np.where(before, p0 + v0 * r, np.where(after, p1 + v1 * (r - self._r_end), v))
+                elif k == 1:
+                    v = np.where(before, v0, np.where(after, v1, v))
+                else:
+                    v = np.where(outside, 0.0, v)
+                out[coord].append(v)
+        return tuple(out[0]), tuple(out[1])

@@ -1,0 +1,300 @@
+"""Perturbations: wrappers between the controller's demand and the plant's actuators.
+
+A plant exposes named actuator signals (``Plant.actuator_names``; PVTOL: ``u1`` the rate of
+the thrust-command integrator, ``T_d`` the thrust command reaching the motor in N, ``u2`` the
+stabilator). Wrappers transform the tuple of these signals, in the order given in the
+scenario's ``perturbations`` section (delta first, then saturation):
+
+- :class:`InputScale` (``delta``): applied = (1 + delta) x demanded. A number applies to every
+  *input* channel (``Plant.input_names``: the integrator's u, the PVTOL's u1 and u2); a mapping
+  gives a delta per actuator signal (e.g. ``{T_d: 0.1}``: the motor receives 1.1 T_d).
+- :class:`Saturation`: clip each named signal to [lo, hi] (the paper's sigma_1, sigma_2).
+  With ``anti_windup: true`` an integrating input stops pushing its clipped signal further out
+  (PVTOL: u1 is zeroed while T_d > hi and u1 > 0, or T_d < lo and u1 < 0).
+
+The controller never sees these: it computes z from the measured state with its nominal model.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from eatrun.model.base import Plant
+
+
+@dataclass(frozen=True)
+class InputScale:
+    """Multiply actuator signal i by gains[i] = 1 + delta_i."""
+
+    gains: tuple[float, ...]
+
+    def apply(self, a: tuple[Any, ...], q: tuple[Any, ...], xp: Any) -> tuple[Any, ...]:
+        return tuple(ai * gi if gi != 1.0 else ai for ai, gi in zip(a, self.gains))
+
+
+@dataclass(frozen=True)
+class Saturation:
+    """Clip signals ``index -> (lo, hi)``; optional anti-windup ``clipped index -> input index``."""
+
+    limits: tuple[tuple[int, float, float], ...]
+    anti_windup: tuple[tuple[int, int, float, float], ...] = ()
+
+    def apply(self, a: tuple[Any, ...], q: tuple[Any, ...], xp: Any) -> tuple[Any, ...]:
+        out = list(a)
+        if xp.is_array:
+            for sig, inp, lo, hi in self.anti_windup:
+                s, u = a[sig], a[inp]
+                out[inp] = xp.where(((s >= hi) & (u > 0)) | ((s <= lo) & (u < 0)), 0.0 * u, u)
+            for i, lo, hi in self.limits:
+                out[i] = xp.minimum(xp.maximum(out[i], lo), hi)
+            return tuple(out)
+        # Scalar path (inside the solver): plain comparisons, no function calls.
+        for sig, inp, lo, hi in self.anti_windup:
+            s, u = a[sig], a[inp]
+            if (s >= hi and u > 0) or (s <= lo and u < 0):
+                out[inp] = 0.0
+        for i, lo, hi in self.limits:
+            v = out[i]
+            if v < lo:
+                out[i] = lo
+            elif v > hi:
+                out[i] = hi
+        return tuple(out)
+
+
+def build_wrappers(plant: Plant, delta: float | dict[str, float], limits: dict[str, tuple[float, float]],
+                   saturation_enabled: bool, anti_windup: bool) -> tuple[list[Any], list[Any]]:
+    """The wrapper chain for a scenario, split as (before saturation, saturation).
+
+    The split lets post-processing tell the demanded-and-scaled signal from the clipped one.
+    """
+    names = plant.actuator_names
+    index = {n: i for i, n in enumerate(names)}
+    pre: list[Any] = []
+    if isinstance(delta, dict):
+        gains = [1.0] * len(names)
+        for n, d in delta.items():
+            gains[index[n]] = 1.0 + d
+    else:
+        gains = [1.0 + delta if n in plant.input_names else 1.0 for n in names]
+    if any(g != 1.0 for g in gains):
+        pre.append(InputScale(tuple(gains)))
+    sat: list[Any] = []
+    if saturation_enabled and limits:
+        lim = tuple((index[n], float(lo), float(hi)) for n, (lo, hi) in limits.items())
+        aw = ()
+        if anti_windup:
+            aw = tuple((index[s], index[u], float(limits[s][0]), float(limits[s][1]))
+                       for s, u in plant.windup.items() if s in limits)
+        sat.append(Saturation(lim, aw))
+    return pre, sat
+
+
+# --------------------------------------------------------------------------- dynamic perturbations
+#
+# These need more than the instantaneous actuator tuple, so :class:`eatrun.model.system.ClosedLoop`
+# holds them in their own fields and calls them at fixed points of its chain:
+#   measured state  q_m = q + SensorNoise(t)            (the controller and rate law see q_m)
+#   delay           a_i(t) <- the chain's a_i at t - tau_i (from the state history)
+#   lag             a_i    <- w_k, w_k' = (a_i - w_k) / tau_k  (w: extra states of the loop)
+#   saturation      (static, above)
+#   wind            dq[force states] += F(t) / m   (a force on the true plant)
+# Every stochastic profile is drawn once, before the run, on a fixed time grid from the
+# scenario's seed, and interpolated linearly: the right-hand side stays a deterministic,
+# continuous function of t, so adaptive steps and reruns give the same result bit for bit.
+
+
+@dataclass(frozen=True)
+class ActuatorLag:
+    """First-order lag a_out = w, w' = (a_in - w) / tau on the named actuator signals.
+
+    ``index[k]`` is the actuator index of lag state k and ``tau[k]`` its time constant, s.
+    """
+
+    index: tuple[int, ...]
+    tau: tuple[float, ...]
+
+    @property
+    def n_states(self) -> int:
+        return len(self.index)
+
+    def apply(self, a: tuple[Any, ...], w: Any) -> tuple[tuple[Any, ...], tuple[Any, ...]]:
+        out = list(a)
+        dw = []
+        for k, (i, tau) in enumerate(zip(self.index, self.tau)):
+            dw.append((a[i] - w[k]) / tau)
+            out[i] = w[k]
+        return tuple(out), tuple(dw)
+
+
+@dataclass(frozen=True)
+class Delay:
+    """Transport delay: actuator signal ``index[k]`` is the chain's value ``tau[k]`` seconds ago.
+
+    Before the run started the history is the initial state (constant pre-history).
+    """
+
+    index: tuple[int, ...]
+    tau: tuple[float, ...]
+
+
+class Profile:
+    """A signal sampled on a uniform grid and interpolated linearly (constant outside).
+
+    Parameters
+    ----------
+    t0 : time of the first sample, s.
+    dt : grid step, s.
+    values : (n_samples, n_channels) samples.
+    """
+
+    def __init__(self, t0: float, dt: float, values: np.ndarray) -> None:
+        self.t0, self.dt = float(t0), float(dt)
+        self.values = np.ascontiguousarray(values, dtype=float)
+        self._rows = [tuple(float(v) for v in row) for row in self.values]
+        self.n = len(self.values)
+
+    def __call__(self, t: Any, xp: Any) -> tuple[Any, ...]:
+        if xp.is_array:
+            t = np.asarray(t, dtype=float)
+            x = np.clip((t - self.t0) / self.dt, 0.0, self.n - 1.0)
+            return tuple(np.interp(x, np.arange(self.n), self.values[:, j]) for j in range(self.values.shape[1]))
+        x = (t - self.t0) / self.dt
+        if x <= 0.0:
+            return self._rows[0]
+        if x >= self.n - 1:
+            return self._rows[-1]
+        k = int(x)
+        f = x - k
+        lo, hi = self._rows[k], self._rows[k + 1]
+        return tuple(a + f * (b - a) for a, b in zip(lo, hi))
+
+
+@dataclass(frozen=True)
+class SensorNoise:
+    """Gaussian noise on the measured state: q_m = q + n(t), n drawn on a grid (seeded).
+
+    ``index`` are the noisy state indices; ``profile`` gives their noise at time t.
+    """
+
+    index: tuple[int, ...]
+    profile: Profile
+
+    def measure(self, q: Any, t: Any, xp: Any) -> Any:
+        n = self.profile(t, xp)
+        out = list(q)
+        for k, i in enumerate(self.index):
+            out[i] = q[i] + n[k]
+        return out
+
+
+@dataclass(frozen=True)
+class Wind:
+    """A force (N) on the plant: dq[force_index[j]] += F_j(t) / mass (x then y component).
+
+    ``constant + gust amplitude sin(2 pi t / period) + random profile``.
+    """
+
+    force_index: tuple[int, ...]
+    mass: float
+    constant: tuple[float, ...]
+    amplitude: tuple[float, ...]
+    period: float
+    random: Profile | None
+
+    def add(self, dq: tuple[Any, ...], t: Any, xp: Any) -> tuple[Any, ...]:
+        out = list(dq)
+        s = xp.sin(2.0 * math.pi * t / self.period) if any(self.amplitude) else 0.0
+        rnd = self.random(t, xp) if self.random is not None else None
+        for j, i in enumerate(self.force_index):
+            F = self.constant[j] + self.amplitude[j] * s
+            if rnd is not None:
+                F = F + rnd[j]
+            out[i] = out[i] + F / self.mass
+        return tuple(out)
+
+
+def _rng(seed: int, stream: int) -> np.random.Generator:
+    """An independent generator per random profile (stream) of a scenario seed."""
+    return np.random.Generator(np.random.PCG64(np.random.SeedSequence([seed, stream])))
+
+
+def ou_profile(seed: int, stream: int, t_end: float, dt: float, std: Sequence[float], tau: float) -> Profile:
+    """Filtered white noise (Ornstein-Uhlenbeck, stationary std ``std``, correlation time tau s)
+    on the grid 0, dt, ..., >= t_end, exactly discretised."""
+    n = int(math.ceil(t_end / dt)) + 2
+    z = _rng(seed, stream).standard_normal((n, len(std)))
+    a = math.exp(-dt / tau)
+    b = math.sqrt(1.0 - a * a)
+    out = np.empty_like(z)
+    out[0] = z[0]
+    for k in range(1, n):
+        out[k] = a * out[k - 1] + b * z[k]
+    return Profile(0.0, dt, out * np.asarray(std, dtype=float))
+
+
+def white_profile(seed: int, stream: int, t_end: float, dt: float, std: Sequence[float]) -> Profile:
+    """Independent Gaussian samples of std ``std`` every dt s (interpolated linearly)."""
+    n = int(math.ceil(t_end / dt)) + 2
+    return Profile(0.0, dt, _rng(seed, stream).standard_normal((n, len(std))) * np.asarray(std, dtype=float))
+
+
+def check_perturbations(s: Any, locs: Any, plant: Any) -> None:
+    """Names in the scenario's dynamic perturbations against the plant; raises ScenarioError."""
+    p = s.perturbations
+    act = list(plant.actuator_names)
+    for key in ("actuator_lag", "delay"):
+        for name in getattr(p, key):
+            if name not in act:
+                raise locs.error(("perturbations", key, name), f"plant '{s.plant.type}' has no actuator signal "
+                                 f"'{name}'", "one of: " + ", ".join(act))
+    params = [f for f, info in type(s.plant).model_fields.items() if f != "type" and info.annotation is float]
+    for name in p.parameter_mismatch:
+        if name not in params:
+            raise locs.error(("perturbations", "parameter_mismatch", name),
+                             f"plant '{s.plant.type}' has no parameter '{name}'", "one of: " + ", ".join(params))
+    if p.sensor_noise is not None:
+        for name in p.sensor_noise.std:
+            if name not in plant.state_names:
+                raise locs.error(("perturbations", "sensor_noise", "std", name),
+                                 f"plant '{s.plant.type}' has no state '{name}'",
+                                 "one of: " + ", ".join(plant.state_names))
+    if p.wind is not None and getattr(plant, "force_states", None) is None:
+        raise locs.error(("perturbations", "wind"), f"plant '{s.plant.type}' takes no external force",
+                         "omit wind (it acts on the PVTOL)")
+
+
+def build_dynamic(s: Any, plant: Any) -> dict[str, Any]:
+    """The dynamic perturbations of a scenario as ClosedLoop keyword arguments.
+
+    Random profiles come from ``seed`` (0 when the scenario gives none, so every run is
+    reproducible): stream 1 is the sensor noise, stream 2 the random wind.
+    """
+    p = s.perturbations
+    names = plant.actuator_names
+    seed = 0 if s.seed is None else int(s.seed)
+    t_end = s.simulation.duration
+    out: dict[str, Any] = {}
+    lags = {k: v for k, v in p.actuator_lag.items() if v > 0}
+    if lags:
+        out["lag"] = ActuatorLag(tuple(names.index(k) for k in lags), tuple(float(v) for v in lags.values()))
+    delays = {k: v for k, v in p.delay.items() if v > 0}
+    if delays:
+        out["delay"] = Delay(tuple(names.index(k) for k in delays), tuple(float(v) for v in delays.values()))
+    if p.sensor_noise is not None:
+        std = {k: v for k, v in p.sensor_noise.std.items() if v > 0}
+        if std:
+            prof = white_profile(seed, 1, t_end, p.sensor_noise.sample_time, list(std.values()))
+            out["noise"] = SensorNoise(tuple(plant.state_names.index(k) for k in std), prof)
+    w = p.wind
+    if w is not None and (any(w.force) or any(w.gust_amplitude) or any(w.random_std)):
+        rnd = (ou_profile(seed, 2, t_end, w.sample_time, list(w.random_std), w.correlation_time)
+               if any(w.random_std) else None)
+        out["wind"] = Wind(tuple(plant.force_states), float(plant.config.m), tuple(w.force),
+                           tuple(w.gust_amplitude), float(w.gust_period), rnd)
+    return out

@@ -1,0 +1,47 @@
+"""Plant registry: each plant module provides its plant, its controllers and its defaults.
+
+Adding a plant: write ``model/plants/<name>.py`` with a plant class, at least one controller class
+(each with a pydantic ``Config`` whose ``type`` literal is its name) and ``DEFAULTS`` (the
+scenario values that differ from the generic ones), then add one ``PLANTS.register`` line.
+``initial_error_keys`` names the ``initial.error`` keys the plant's ``initial_state`` uses; a
+non-zero value of any other key is a scenario error.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from eatrun.model.plants import integrator, pvtol, unicycle
+from eatrun.util.registry import Registry
+
+
+@dataclass(frozen=True)
+class PlantSpec:
+    plant: type
+    controllers: dict[str, type]
+    defaults: dict[str, Any]
+    section1_methods: dict[str, type] = field(default_factory=dict)
+    initial_error_keys: tuple[str, ...] = field(kw_only=True)
+    """The ``initial.error`` keys the plant accepts (x, y in m; theta in rad)."""
+
+
+PLANTS: Registry[PlantSpec] = Registry("plant type")
+PLANTS.register(
+    "integrator",
+    PlantSpec(integrator.IntegratorPlant, {"proportional": integrator.ProportionalController},
+              integrator.DEFAULTS, integrator.SECTION1_METHODS, initial_error_keys=("x",)),
+    "one-state system x' = u (paper Section 1)",
+)
+PLANTS.register(
+    "pvtol",
+    PlantSpec(pvtol.PVTOLPlant, {"flat_linear": pvtol.FlatLinearController}, pvtol.DEFAULTS,
+              initial_error_keys=("x", "y")),
+    "planar VTOL aircraft, eq. (3), with feedback-linearising controller (4)-(6)",
+)
+PLANTS.register(
+    "unicycle",
+    PlantSpec(unicycle.UnicyclePlant, {"morin_samson": unicycle.MorinSamsonController}, unicycle.DEFAULTS,
+              initial_error_keys=("x", "y", "theta")),
+    "kinematic unicycle (Section 2) with the Morin-Samson TT controller (Handbook of Robotics 34.4.2)",
+)

@@ -1,0 +1,209 @@
+"""The closed loop: plant + controller + path + rate law + perturbation wrappers.
+
+The augmented state is y = (q, w, r): the plant's state, the states of dynamic perturbations
+(actuator lags; usually none) and the path parameter. One function,
+:meth:`ClosedLoop.evaluate`, computes every signal of the loop from (t, y) in either array
+namespace; the solver's right-hand side and the logged output samples both come from it, so
+what is logged is exactly what was integrated.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+
+from eatrun.model.perturbations import ActuatorLag, Delay, SensorNoise, Wind
+from eatrun.util.xp import ARRAY, SCALAR
+
+
+@dataclass(frozen=True)
+class LoopSignals:
+    """Every signal of the loop at one instant or over samples (floats or arrays)."""
+
+    q: tuple[Any, ...]
+    r: Any
+    ref: Any
+    sigma: Any
+    V: Any
+    g: Any
+    u: tuple[Any, ...]
+    a_pre: tuple[Any, ...]
+    """Actuator signals after the non-saturating wrappers (delta), before clipping."""
+    a: tuple[Any, ...]
+    """Applied actuator signals."""
+    singular: Any
+    dy: tuple[Any, ...]
+
+
+class StateHistory:
+    """The augmented state y(t) over the run so far, for transport delays.
+
+    The stepped engine appends the dense output of every accepted step; before the run's
+    start the history is the initial state (constant pre-history).
+    """
+
+    def __init__(self) -> None:
+        self.reset(0.0, np.zeros(0))
+
+    def reset(self, t0: float, y0: np.ndarray) -> None:
+        self.t0 = float(t0)
+        self.y0 = np.asarray(y0, dtype=float).copy()
+        self.starts: list[float] = []
+        self.dense: list[Any] = []
+
+    def append(self, t_start: float, sol: Any) -> None:
+        """Add the dense output ``sol`` of a step that starts at ``t_start``."""
+        self.starts.append(float(t_start))
+        self.dense.append(sol)
+
+    def __call__(self, t: Any, xp: Any) -> Any:
+        """y(t): a list for a float t, a tuple of arrays for an array of times."""
+        if not xp.is_array:
+            if t <= self.t0 or not self.dense:
+                return self.y0.tolist()
+            k = max(bisect.bisect_right(self.starts, t) - 1, 0)
+            return self.dense[k](t).tolist()
+        t = np.asarray(t, dtype=float)
+        out = np.repeat(self.y0[:, None], t.size, axis=1)
+        if self.dense:
+            seg = np.searchsorted(np.asarray(self.starts), t, side="right") - 1
+            for k in np.unique(seg[(seg >= 0) & (t > self.t0)]):
+                m = (seg == k) & (t > self.t0)
+                out[:, m] = self.dense[int(k)](t[m])
+        return tuple(out)
+
+
+@dataclass(frozen=True)
+class ClosedLoop:
+    """Plant, controller, path, rate law and perturbations, with y = (q, w, r): the plant's
+    state q, the perturbations' own states w (actuator lags), and the path parameter r."""
+
+    plant: Any
+    controller: Any
+    path: Any
+    rate: Any
+    pre: tuple[Any, ...]
+    sat: tuple[Any, ...]
+    lag: ActuatorLag | None = None
+    delay: Delay | None = None
+    noise: SensorNoise | None = None
+    wind: Wind | None = None
+    history: StateHistory | None = None
+    """The state history the delays read (set when ``delay`` is; filled by the engine)."""
+
+    n_states: int = field(init=False, repr=False, compare=False)
+    """Number of plant states."""
+    n_extra: int = field(init=False, repr=False, compare=False)
+    """Number of perturbation states w (between q and r in y)."""
+
+    uses_loop: bool = field(init=False, repr=False, compare=False)
+    """The rate law needs the loop (q', other (q, r)): see :mod:`eatrun.model.tracking`."""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "n_states", len(self.plant.state_names))
+        object.__setattr__(self, "n_extra", self.lag.n_states if self.lag is not None else 0)
+        object.__setattr__(self, "uses_loop", bool(getattr(self.rate, "uses_loop", False)))
+        if self.delay is not None and self.history is None:
+            object.__setattr__(self, "history", StateHistory())
+
+    @property
+    def plain(self) -> bool:
+        """No dynamic perturbation (lag, delay, noise, wind): the fast paths apply."""
+        return self.lag is None and self.delay is None and self.noise is None and self.wind is None
+
+    @property
+    def max_step(self) -> float:
+        """Largest solver step the loop allows (s): a delay must read the accepted past."""
+        return min(self.delay.tau) if self.delay is not None else math.inf
+
+    def _front(self, t: Any, q: Any, r: Any, xp: Any) -> tuple[Any, ...]:
+        """Measured state, reference, controller output and actuator signals after delta."""
+        qm = self.noise.measure(q, t, xp) if self.noise is not None else q
+        ref = self.path.flat(r, self.plant.path_order, xp)
+        out = self.controller.evaluate(qm, r, t, ref, xp)
+        a = self.plant.actuators(q, out.u)
+        for w in self.pre:
+            a = w.apply(a, q, xp)
+        return qm, ref, out, a
+
+    def _core(self, t: Any, y: Any, xp: Any) -> tuple[Any, ...]:
+        """The loop's signals at (t, y) as a plain tuple (no object construction: the solver's
+        right-hand side calls this ~1,500 times per run)."""
+        n, nw = self.n_states, self.n_extra
+        q = tuple(y[:n])
+        w = y[n:n + nw]
+        r = y[n + nw]
+        qm, ref, out, a = self._front(t, q, r, xp)
+        if self.delay is not None:
+            a = list(a)
+            for tau in sorted(set(self.delay.tau)):
+                yd = self.history(t - tau, xp)
+                ad = self._front(t - tau, tuple(yd[:n]), yd[n + nw], xp)[3]
+                for i, ti in zip(self.delay.index, self.delay.tau):
+                    if ti == tau:
+                        a[i] = ad[i]
+            a = tuple(a)
+        dw: tuple[Any, ...] = ()
+        if self.lag is not None:
+            a, dw = self.lag.apply(a, w)
+        a_pre = a
+        for wr in self.sat:
+            a = wr.apply(a, q, xp)
+        dq = self.plant.rhs(q, a, xp)
+        if self.wind is not None:
+            dq = self.wind.add(dq, t, xp)
+        if self.uses_loop:  # a projection (PF) needs q' and evaluations at other (q, r)
+            sigma = self.rate.sigma_loop(self, qm, r, t, ref, out, dq, xp)
+        else:
+            sigma = self.rate.sigma(out, r, t, ref, xp)
+        return q, r, ref, out, sigma, a_pre, a, dq, dw
+
+    def evaluate(self, t: Any, y: Any, xp: Any) -> LoopSignals:
+        q, r, ref, out, sigma, a_pre, a, dq, dw = self._core(t, y, xp)
+        return LoopSignals(q, r, ref, sigma, out.V, out.g, out.u, a_pre, a, out.singular, (*dq, *dw, sigma))
+
+    def rhs(self, t: float, y: np.ndarray) -> list[float]:
+        """dy/dt for scalar solvers (y a 1-D array)."""
+        c = self._core(t, y.tolist(), SCALAR)
+        return [*c[7], *c[8], c[4]]
+
+    def scalar_rhs(self) -> Callable[[float, list[float]], list[float]]:
+        """dy/dt as a closure over lists of floats: the same chain as :meth:`_core` with every
+        attribute looked up once (the fast path inside ``odeint``, ~1.5 us less per call)."""
+        flat, order = self.path.flat, self.plant.path_order
+        control, rate, actuators = self.controller.evaluate, self.rate.sigma, self.plant.actuators
+        wrappers = tuple(w.apply for w in (*self.pre, *self.sat))
+        plant_rhs, n, xp = self.plant.rhs, self.n_states, SCALAR
+        if self.uses_loop or not self.plain:
+            core = self._core
+
+            def rhs_general(t: float, y: list[float]) -> list[float]:
+                c = core(t, y, xp)
+                return [*c[7], *c[8], c[4]]
+
+            return rhs_general
+
+        def rhs(t: float, y: list[float]) -> list[float]:
+            q = y[:n]
+            r = y[n]
+            ref = flat(r, order, xp)
+            out = control(q, r, t, ref, xp)
+            a = actuators(q, out.u)
+            for apply in wrappers:
+                a = apply(a, q, xp)
+            return [*plant_rhs(q, a, xp), rate(out, r, t, ref, xp)]
+
+        return rhs
+
+    def rhs_batch(self, t: Any, Y: np.ndarray) -> np.ndarray:
+        """dy/dt with y along axis 0 and samples or runs along axis 1."""
+        s = self.evaluate(t, list(Y), ARRAY)
+        return np.array(np.broadcast_arrays(*s.dy))
+
+    def signals(self, t: np.ndarray, Y: np.ndarray) -> LoopSignals:
+        """All signals at sample times ``t`` (shape (n,)) for states ``Y`` (shape (n_y, n))."""
+        return self.evaluate(t, list(Y), ARRAY)

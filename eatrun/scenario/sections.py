@@ -1,0 +1,264 @@
+"""The scenario schema (pydantic) and its loader with file:line:col errors.
+
+Loading goes: YAML (:mod:`eatrun.scenario.yamlio`, positions kept) -> ``--set`` overrides -> the plant's
+defaults filled in -> names checked against the registries (with "did you mean") -> pydantic
+validation (``extra="forbid"``, finite floats) -> cross-section checks. Every error becomes one
+:class:`~eatrun.errors.ScenarioError` that names the file, line, column, dotted key, what is
+wrong and what is allowed.
+
+Defaults: the generic values below, overlaid with the plant module's ``DEFAULTS`` (the paper's
+values for that plant). A section with a ``type`` (plant, controller, path) takes the defaults
+of the type the user names, so changing ``path.type`` never drags in the old type's keys.
+"""
+
+from __future__ import annotations
+
+import copy
+from typing import Annotated, Any, Literal, Union
+
+import yaml
+from pydantic import Field, field_validator, model_validator
+
+from eatrun.engine.simulate import SOLVERS
+from eatrun.model.paths import PATHS
+from eatrun.model.plants import PLANTS
+from eatrun.util.strict import Strict
+
+
+def _union(classes: list[type]) -> Any:
+    if len(classes) == 1:
+        return classes[0]
+    return Annotated[Union[tuple(classes)], Field(discriminator="type")]  # noqa: UP007
+
+
+PLANT_CONFIGS = [PLANTS.get(n).plant.Config for n in PLANTS]
+CONTROLLER_CONFIGS = [c.Config for n in PLANTS for c in PLANTS.get(n).controllers.values()]
+PATH_CONFIGS = [PATHS.get(n).Config for n in PATHS]
+
+
+class TrackingConfig(Strict):
+    method: str = Field("tt", description="one of the tracking-method registry names")
+    k_sigma: float = Field(0.001, gt=0, description="K_sigma (paper: 0.001 for the PVTOL)")
+    a_rt: float = Field(400.0, gt=0, description="A_rt of SDEAT (paper: 400 m^2/s^2 for the PVTOL)")
+    k_pf: float = Field(20.0, gt=0, description="PF: rate k_pf (1/s) at which r is pulled back onto the "
+                                                 "minimiser (dD/dr decays as exp(-k_pf t))")
+    pf_window: float = Field(1.0, gt=0, description="PF: half-width of the local search around r, units of r "
+                                                    "(s of reference)")
+    pf_metric: Literal["lyapunov", "distance"] = Field(
+        "lyapunov", description="PF: r minimises the controller's V (lyapunov) or the position distance")
+    form: Literal["lyapunov", "section1"] = Field(
+        "lyapunov", description="lyapunov: the general rate laws; section1: the paper's Section 1 "
+                                "forms (integrator only)")
+
+
+class InitialError(Strict):
+    x: float = Field(0.0, description="initial x - x_des(r0), m")
+    y: float = Field(0.0, description="initial y - y_des(r0), m")
+    theta: float = Field(0.0, description="initial heading theta - theta_des(r0), rad (unicycle only)")
+
+
+class InitialConfig(Strict):
+    mode: Literal["reference", "hover"] = Field(
+        "reference", description="reference: on the reference's full state at r0, offset in position; "
+                                 "hover: at rest, level, at the offset position")
+    r0: float = Field(0.0, description="initial path parameter r(0)")
+    error: InitialError = InitialError()
+
+
+class SaturationConfig(Strict):
+    enabled: bool = True
+    limits: dict[str, tuple[float, float]] = Field(default_factory=dict,
+                                                   description="actuator signal -> [lo, hi]")
+    anti_windup: bool = Field(False, description="stop an integrating input at its clipped signal")
+
+    @field_validator("limits")
+    @classmethod
+    def _ordered(cls, v: dict[str, tuple[float, float]]) -> dict[str, tuple[float, float]]:
+        for name, (lo, hi) in v.items():
+            if not lo < hi:
+                raise ValueError(f"limits of '{name}' are reversed or empty: [{lo:g}, {hi:g}]; "
+                                 "give [lo, hi] with lo < hi")
+        return v
+
+
+class WindConfig(Strict):
+    force: tuple[float, float] = Field((0.0, 0.0), description="constant force (F_x, F_y) on the PVTOL, N")
+    gust_amplitude: tuple[float, float] = Field((0.0, 0.0), description="sinusoidal gust amplitude (x, y), N")
+    gust_period: float = Field(2.0, gt=0, description="gust period, s")
+    random_std: tuple[float, float] = Field((0.0, 0.0), description="std of the random force (x, y), N: "
+                                                                     "filtered white noise, seeded by `seed`")
+    correlation_time: float = Field(0.5, gt=0, description="correlation time of the random force, s")
+    sample_time: float = Field(0.01, gt=0, description="grid of the random force (linear in between), s")
+
+    @field_validator("random_std")
+    @classmethod
+    def _nonnegative(cls, v: tuple[float, float]) -> tuple[float, float]:
+        if min(v) < 0:
+            raise ValueError("a standard deviation must be >= 0")
+        return v
+
+
+class SensorNoiseConfig(Strict):
+    std: dict[str, float] = Field(default_factory=dict, description="state name -> std of its measurement "
+                                                                    "noise (state units), seeded by `seed`")
+    sample_time: float = Field(0.001, gt=0, description="noise sample spacing (linear in between), s")
+
+    @field_validator("std")
+    @classmethod
+    def _nonnegative(cls, v: dict[str, float]) -> dict[str, float]:
+        for name, std in v.items():
+            if std < 0:
+                raise ValueError(f"std of '{name}' must be >= 0")
+        return v
+
+
+def _positive_map(v: dict[str, float], what: str) -> dict[str, float]:
+    for name, x in v.items():
+        if not x > 0:
+            raise ValueError(f"{what} of '{name}' must be > 0 s")
+    return v
+
+
+class PerturbationsConfig(Strict):
+    delta: float | dict[str, float] = Field(
+        0.0, description="input scale: applied = (1 + delta) demanded; a number for every input, "
+                         "or a mapping per actuator signal")
+    saturation: SaturationConfig = SaturationConfig()
+    actuator_lag: dict[str, float] = Field(default_factory=dict, description="actuator signal -> time constant "
+                                           "of a first-order lag, s")
+    delay: dict[str, float] = Field(default_factory=dict, description="actuator signal -> transport delay, s")
+    parameter_mismatch: dict[str, float] = Field(
+        default_factory=dict, description="plant parameter -> relative error of the controller's model: the "
+                                          "true plant has (1 + value) x the nominal value")
+    wind: WindConfig | None = Field(None, description="force on the PVTOL: constant + gust + random")
+    sensor_noise: SensorNoiseConfig | None = Field(None, description="Gaussian noise on the measured state")
+
+    @field_validator("actuator_lag")
+    @classmethod
+    def _lag_positive(cls, v: dict[str, float]) -> dict[str, float]:
+        return _positive_map(v, "time constant")
+
+    @field_validator("delay")
+    @classmethod
+    def _delay_positive(cls, v: dict[str, float]) -> dict[str, float]:
+        return _positive_map(v, "delay")
+
+    @field_validator("parameter_mismatch")
+    @classmethod
+    def _mismatch_above_minus_one(cls, v: dict[str, float]) -> dict[str, float]:
+        for name, x in v.items():
+            if not x > -1.0:
+                raise ValueError(f"mismatch of '{name}' must be > -1 (a positive true value)")
+        return v
+
+    @field_validator("delta")
+    @classmethod
+    def _above_minus_one(cls, v: float | dict[str, float]) -> float | dict[str, float]:
+        values = v.values() if isinstance(v, dict) else [v]
+        if any(d <= -1.0 for d in values):
+            raise ValueError("delta must be > -1 (a scale 1 + delta > 0)")
+        return v
+
+
+class SimulationConfig(Strict):
+    duration: float = Field(7.5, gt=0, description="simulated time, s")
+    output_dt: float = Field(0.001, gt=0, description="output sample spacing, s")
+    solver: str = Field("LSODA", description="scipy integrator: " + ", ".join(SOLVERS))
+    rtol: float = Field(1e-8, gt=0, lt=1, description="relative tolerance")
+    atol: float = Field(1e-10, gt=0, description="absolute tolerance")
+    max_step: float | None = Field(None, gt=0, description="largest step, s (null: unlimited)")
+    divergence_bound: float = Field(1e6, gt=0, description="|state| above this ends the run")
+    max_steps: int = Field(100_000, gt=0, description="steps of the stepped solver after which the run ends "
+                                                      "solver_failed (instead of crawling)")
+    rhs: Literal["auto", "python", "compiled"] = Field(
+        "auto", description="right-hand side inside LSODA: python, compiled (numba, where the loop is "
+                            "covered), or auto (compiled once the process has loaded the kernels)")
+
+    @model_validator(mode="after")
+    def _steps(self) -> SimulationConfig:
+        if self.output_dt > self.duration:
+            raise ValueError(f"output_dt ({self.output_dt:g} s) is longer than the run "
+                             f"({self.duration:g} s)")
+        if self.duration / self.output_dt > 5e7:
+            raise ValueError("more than 5e7 output samples; raise output_dt")
+        return self
+
+
+class MetricsConfig(Strict):
+    tolerance: float = Field(0.05, gt=0, description="position-error norm for convergence, m")
+
+
+class OutputsConfig(Strict):
+    csv: bool = True
+    mcap: bool = True
+
+
+class Scenario(Strict):
+    """A complete, resolved scenario."""
+
+    name: str = Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9_.\-]*$", max_length=100,
+                      description="letters, digits, '_', '-', '.'; names the run folder")
+    description: str = ""
+    plant: _union(PLANT_CONFIGS)  # type: ignore[valid-type]
+    controller: _union(CONTROLLER_CONFIGS)  # type: ignore[valid-type]
+    path: _union(PATH_CONFIGS)  # type: ignore[valid-type]
+    tracking: TrackingConfig = TrackingConfig()
+    initial: InitialConfig = InitialConfig()
+    perturbations: PerturbationsConfig = PerturbationsConfig()
+    simulation: SimulationConfig = SimulationConfig()
+    metrics: MetricsConfig = MetricsConfig()
+    outputs: OutputsConfig = OutputsConfig()
+    seed: int | None = Field(None, ge=0, description="seed of every random draw in the run")
+
+
+GENERIC_DEFAULTS: dict[str, Any] = {
+    "tracking": {"method": "tt"},
+    "initial": {"mode": "reference", "r0": 0.0, "error": {"x": 0.0, "y": 0.0}},
+    "perturbations": {"delta": 0.0},
+    "simulation": {},
+    "metrics": {},
+    "outputs": {},
+}
+TOP_KEYS = list(Scenario.model_fields)
+
+
+_ATOMS = (str, int, float, bool, type(None))
+
+
+def _copy(v: Any) -> Any:
+    """A deep copy of YAML data (mappings, lists, scalars); scalars are shared, being immutable."""
+    if isinstance(v, _ATOMS):
+        return v
+    if isinstance(v, dict):
+        return {k: _copy(x) for k, x in v.items()}
+    if isinstance(v, list):
+        return [_copy(x) for x in v]
+    return copy.deepcopy(v)
+
+
+def deep_merge(base: Any, over: Any) -> Any:
+    """``over`` laid over ``base``: mappings merge key by key, anything else replaces (copied)."""
+    if isinstance(base, dict) and isinstance(over, dict):
+        out = {k: _copy(v) for k, v in base.items()}
+        for k, v in over.items():
+            out[k] = deep_merge(base[k], v) if k in base else _copy(v)
+        return out
+    return _copy(over)
+
+
+class LoadedScenario:
+    """A validated scenario with where it came from (for provenance and error messages)."""
+
+    def __init__(self, scenario: Scenario, source: str, text: str, overrides: list[str]) -> None:
+        self.scenario = scenario
+        self.source = source
+        self.text = text
+        self.overrides = overrides
+
+    def resolved_yaml(self) -> str:
+        return dump_scenario(self.scenario)
+
+
+def dump_scenario(s: Scenario) -> str:
+    return yaml.safe_dump(s.model_dump(mode="json"), sort_keys=False, default_flow_style=None,
+                          allow_unicode=True, width=100)

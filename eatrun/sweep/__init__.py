@@ -1,0 +1,98 @@
+"""``eatrun sweep``: one scenario over a grid of parameters or Monte Carlo draws, at scale.
+
+The pipeline is described in :mod:`eatrun.sweep.spec`: options and points
+(:mod:`~eatrun.sweep.spec`), every run validated up front (:mod:`~eatrun.sweep.validate`),
+runs grouped into compiled blocks and scipy chunks (:mod:`~eatrun.sweep.tasks`), and the
+tasks run and their rows saved (:mod:`~eatrun.sweep.execute`). Tables and figures are in
+:mod:`eatrun.report.sweep`.
+"""
+
+from __future__ import annotations
+
+from eatrun.sweep.execute import (
+    ProgressFn,
+    SweepOutcome,
+    SweepProgress,
+    progress_printer,
+    read_partial,
+    run_sweep,
+)
+from eatrun.sweep.spec import (
+    DEFAULT_BLOCK,
+    DRAW_FILE,
+    FIRST_BLOCK,
+    GRID_FILE,
+    MAX_RK4_DT,
+    MC_FILE,
+    PAINTER_RUNS,
+    PARTIAL,
+    SCHEMES,
+    SCIPY_CHUNK,
+    Draw,
+    GridAxis,
+    SweepError,
+    SweepSpec,
+    draw_values,
+    float_text,
+    make_spec,
+    parse_draw,
+    parse_grid,
+    points,
+)
+from eatrun.sweep.tasks import (
+    CompiledBlock,
+    Naming,
+    ScipyChunk,
+    TaskResult,
+    flatten_metrics,
+    kernel_metrics,
+    plan_tasks,
+    rk4_grid,
+    run_task,
+    step_grid,
+)
+from eatrun.sweep.validate import (
+    RunDef,
+    validate_runs,
+)
+
+__all__ = [
+    "CompiledBlock",
+    "DEFAULT_BLOCK",
+    "DRAW_FILE",
+    "Draw",
+    "FIRST_BLOCK",
+    "GRID_FILE",
+    "GridAxis",
+    "MAX_RK4_DT",
+    "MC_FILE",
+    "Naming",
+    "PAINTER_RUNS",
+    "PARTIAL",
+    "ProgressFn",
+    "RunDef",
+    "SCHEMES",
+    "SCIPY_CHUNK",
+    "ScipyChunk",
+    "SweepError",
+    "SweepOutcome",
+    "SweepProgress",
+    "SweepSpec",
+    "TaskResult",
+    "draw_values",
+    "flatten_metrics",
+    "float_text",
+    "kernel_metrics",
+    "make_spec",
+    "parse_draw",
+    "parse_grid",
+    "plan_tasks",
+    "points",
+    "progress_printer",
+    "read_partial",
+    "rk4_grid",
+    "run_sweep",
+    "run_task",
+    "step_grid",
+    "validate_runs",
+]

@@ -1,0 +1,126 @@
+"""Every run of a sweep put through the scenario loader before anything runs (see
+:mod:`eatrun.sweep.spec` for the pipeline).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from eatrun.errors import ScenarioError
+from eatrun.scenario.sections import LoadedScenario
+from eatrun.sweep.spec import DRAW_FILE, GRID_FILE, SweepSpec, float_text, points
+
+# --------------------------------------------------------------------------- validation
+
+
+@dataclass
+class RunDef:
+    """One validated run."""
+
+    index: int
+    method: str
+    params: dict[str, Any]
+    overrides: list[str]
+    """Every override of this run after the base scenario's own (``--set``): point, then method."""
+    scenario: Any
+    """The resolved :class:`eatrun.scenario.sections.Scenario`."""
+    loop_key: str | None = None
+    """The scenario's sections that the loop reads, as JSON, when validation already knows them
+    (see :func:`plan_tasks`)."""
+    y0: Any = None
+    """The initial state, when validation computed it for this run's loop (else None)."""
+
+
+def _option_of(key: str | None, spec: SweepSpec) -> str:
+    for a in spec.grid:
+        if key and (key == a.key or key.startswith(a.key + ".") or a.key.startswith(key + ".")):
+            return GRID_FILE
+    for d in spec.draws:
+        if key and (key == d.key or key.startswith(d.key + ".") or d.key.startswith(key + ".")):
+            return DRAW_FILE
+    if key == "tracking.method":
+        return "<--methods>"
+    return GRID_FILE if spec.grid else DRAW_FILE
+
+
+def validate_runs(loaded: LoadedScenario, spec: SweepSpec, skip: set[int] | None = None) -> list[RunDef]:
+    """Every run of the sweep, each validated by the scenario loader.
+
+    The base text is parsed once; the first point of each method goes through the loader's
+    own steps (:func:`eatrun.scenario.yamlio.apply_overrides`, :func:`eatrun.scenario.load.resolve`) with the
+    base ``--set`` overrides, the point's overrides and ``tracking.method``. Later points that
+    change numeric leaves only are validated from that run as a
+    :class:`eatrun.scenario.load.LeafTemplate` (the same models and checks, without re-merging the
+    defaults or re-building an unchanged loop: about 0.1 ms instead of 0.65 ms per run); any
+    other point, and any point the template cannot vouch for, is resolved in full, which gives
+    the error with its key.
+
+    Parameters
+    ----------
+    loaded
+        The base scenario (with its ``--set`` overrides).
+    spec
+        The sweep.
+    skip
+        Run indices to leave out (already done, ``--resume``); they are still validated.
+
+    Raises
+    ------
+    ScenarioError
+        The first invalid run: ``file`` is ``<--grid>`` or ``<--draw>`` (whichever swept the
+        key at fault), ``key`` the dotted key, and the message names the run's values.
+    """
+    from eatrun.scenario.load import LOOP_FREE_SECTIONS, LeafTemplate, loop_key, resolve
+    from eatrun.scenario.yamlio import apply_overrides, load_yaml_text, parse_override
+
+    data, locs = load_yaml_text(loaded.text, loaded.source)
+    if not isinstance(data, dict):
+        data = {}
+    base = [parse_override(o) for o in loaded.overrides]
+    cache: dict[str, Any] = {}
+
+    def override(key: str, value: Any, text: str | None) -> Any:
+        if text is None:  # a drawn float: YAML reads its repr back as the same float
+            item = f"{key}={float_text(value)}"
+            return (tuple(key.split(".")), float(value), item)
+        item = f"{key}={text}"
+        if item not in cache:
+            cache[item] = parse_override(item)
+        return cache[item]
+
+    methods = [parse_override(f"tracking.method={m}") for m in spec.methods]
+    runs: list[RunDef] = []
+    templates: list[tuple[LeafTemplate, str] | None] = [None] * len(spec.methods)
+    n_m = len(spec.methods)
+    for p, point in enumerate(points(spec)):
+        pov = [override(k, v, t) for k, v, t in point]
+        params = {k: v for k, v, _ in point}
+        changes = [(o[0], o[1]) for o in pov]
+        loop_free = all(o[0][0] in LOOP_FREE_SECTIONS for o in pov)
+        for mi, method in enumerate(spec.methods):
+            index = p * n_m + mi
+            tpl = templates[mi]
+            s = tpl[0].variant(changes) if tpl is not None else None
+            fast = s is not None
+            if not fast:
+                try:
+                    s = resolve(apply_overrides(data, locs, [*base, *pov, methods[mi]]), locs)
+                except ScenarioError as exc:
+                    option = _option_of(exc.key, spec)
+                    where = ", ".join(f"{k}={_show(v)}" for k, v in params.items())
+                    msg = exc.message.replace("(from --set ", f"(from {option.strip('<>')} ")
+                    raise ScenarioError(f"{msg} (run {index}: {where}, method {method})", file=option,
+                                        key=exc.key, allowed=exc.allowed) from None
+                if tpl is None:
+                    tpl = templates[mi] = (LeafTemplate(s), loop_key(s))
+            if skip is not None and index in skip:
+                continue
+            known = fast and loop_free  # the template's loop, and the initial state variant computed
+            runs.append(RunDef(index, method, params, [o[2] for o in pov] + [methods[mi][2]], s,
+                               tpl[1] if known else None, tpl[0].initial_state if known else None))
+    return runs
+
+
+def _show(v: Any) -> str:
+    return float_text(v) if isinstance(v, float) else str(v)
