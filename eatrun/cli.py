@@ -226,8 +226,8 @@ def sweep(
     from eatrun.commands.compare import parse_methods
     from eatrun.io.output import utc_stamp
     from eatrun.report.sweep import Painter
-    from eatrun.sweep.execute import progress_printer, run_sweep
-    from eatrun.sweep.spec import PAINTER_RUNS, make_spec
+    from eatrun.sweeps.execute import progress_printer, run_sweep
+    from eatrun.sweeps.spec import PAINTER_RUNS, make_spec
 
     target = out
     painter: Painter | bool = True

@@ -25,13 +25,18 @@ LAYERS = [
     ("eatrun.analysis",),
     ("eatrun.io",),
     ("eatrun.report",),
-    ("eatrun.sweep",),
+    ("eatrun.sweeps",),
     ("eatrun.commands",),
+    ("eatrun.api",),
     ("eatrun.cli",),
 ]
 """Bottom to top: a module may import its own layer and the layers below it only."""
 
 MAX_LINES = 600
+
+ALLOWED_UP = {("eatrun", "eatrun.api")}
+"""Imports up the layers that are allowed: the package root exposes the Python API by a
+lazy ``__getattr__`` (PEP 562), so ``eatrun.simulate`` works while ``import eatrun`` stays light."""
 
 
 def _modules() -> dict[str, Path]:
@@ -122,12 +127,16 @@ def test_every_module_is_in_a_layer() -> None:
 
 
 def test_no_import_cycle() -> None:
-    assert _cycle(import_graph()) is None
+    graph = import_graph()
+    for m, t in ALLOWED_UP:  # a lazy import on first attribute use, after the package is loaded
+        graph[m].discard(t)
+    assert _cycle(graph) is None
 
 
 def test_imports_go_down_the_layers() -> None:
     bad = [f"{m} (layer {_layer(m)}) imports {t} (layer {_layer(t)})"
-           for m, ts in import_graph().items() for t in sorted(ts) if _layer(t) > _layer(m)]
+           for m, ts in import_graph().items() for t in sorted(ts)
+           if _layer(t) > _layer(m) and (m, t) not in ALLOWED_UP]
     assert bad == []
 
 
@@ -145,7 +154,7 @@ def test_the_cycle_finder_finds_cycles(graph: dict[str, set[str]], cycle: list[s
 
 
 def test_a_function_level_import_and_its_packages_are_edges() -> None:
-    tree = ast.parse("def f():\n    from eatrun.sweep.spec import make_spec\n")
+    tree = ast.parse("def f():\n    from eatrun.sweeps.spec import make_spec\n")
     node = tree.body[0].body[0]
-    assert set(_targets("eatrun.report.sweep", node, "eatrun.report.sweep")) == {"eatrun.sweep",
-                                                                                 "eatrun.sweep.spec"}
+    assert set(_targets("eatrun.report.sweep", node, "eatrun.report.sweep")) == {"eatrun.sweeps",
+                                                                                 "eatrun.sweeps.spec"}

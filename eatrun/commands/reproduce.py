@@ -76,8 +76,8 @@ def c12_command(scenario: str, grid: str) -> str:
 
 def run_c12(out: Path, progress: bool = True) -> dict[str, Path]:
     """Run the C12 sweeps into ``out/runs/c12_<family>`` (each replaced when complete)."""
-    from eatrun.sweep.execute import run_sweep
-    from eatrun.sweep.spec import make_spec
+    from eatrun.sweeps.execute import run_sweep
+    from eatrun.sweeps.spec import make_spec
 
     folders = {}
     for fam, scen, grid in C12_FAMILIES:

@@ -1,6 +1,6 @@
 """The files of a finished sweep: ``sweep.parquet``, ``sweep.csv``, ``summary.md`` and ``figures/``.
 
-Pure functions of the rows (one dict per run, as :mod:`eatrun.sweep` saves them); nothing here
+Pure functions of the rows (one dict per run, as :mod:`eatrun.sweeps` saves them); nothing here
 simulates. "Success" is a run that completed and converged (its position error stays below
 ``metrics.tolerance`` until the end: ``convergence_time`` is not NaN).
 """
@@ -101,7 +101,7 @@ def write_results(out: Path, rows: Sequence[dict[str, Any]], spec: Any, info: di
     rows
         One dict per run.
     spec
-        The :class:`eatrun.sweep.spec.SweepSpec`.
+        The :class:`eatrun.sweeps.spec.SweepSpec`.
     info
         The manifest entries (engine, wall time, ...), quoted in the summary.
     formats
@@ -144,8 +144,8 @@ def _draw_rows(folder: Path, rows: Sequence[dict[str, Any]], spec: Any, formats:
 class Painter:
     """A spawned process that imports matplotlib and pandas as soon as it starts (about 1 s,
     while the sweep validates and integrates) and later draws the figures (:func:`write_figures`) while
-    this process writes the tables. Worth it for large sweeps only; :func:`eatrun.sweep.execute.run_sweep`
-    starts one from :data:`eatrun.sweep.spec.PAINTER_RUNS` runs."""
+    this process writes the tables. Worth it for large sweeps only; :func:`eatrun.sweeps.execute.run_sweep`
+    starts one from :data:`eatrun.sweeps.spec.PAINTER_RUNS` runs."""
 
     def __init__(self) -> None:
         import multiprocessing
@@ -159,7 +159,7 @@ class Painter:
         from types import SimpleNamespace as NS
 
         # what write_figures reads of the SweepSpec, and the column order, as plain objects:
-        # unpickling the spec itself (or calling columns() there) would import eatrun.sweep and
+        # unpickling the spec itself (or calling columns() there) would import eatrun.sweeps and
         # the scenario models there (0.3 s)
         light = NS(keys=tuple(spec.keys), monte_carlo=spec.monte_carlo, grid=[NS(key=a.key) for a in spec.grid],
                    draws=[NS(key=d.key, spec=d.spec) for d in spec.draws], cols=columns(rows, spec.keys))
@@ -333,7 +333,10 @@ def _numeric(values: list[Any]) -> bool:
 
 def write_figures(folder: Path, df: Any, spec: Any, formats: Sequence[str]) -> list[Path]:
     """Grids: per swept key, metrics against it per method (medians over the other keys).
-    Monte Carlo: empirical CDFs of the metrics per method. Returns the first file of each."""
+    Monte Carlo: empirical CDFs of the metrics per method. Returns the first file of each
+    (none without ``formats``: the Python API's sweeps draw no figures unless asked)."""
+    if not formats:
+        return []
     from matplotlib.figure import Figure
 
     from eatrun.report.plots import method_styles, save_figure

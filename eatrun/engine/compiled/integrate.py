@@ -526,7 +526,7 @@ def run_batch(Y0: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float, dt: float
               sample_every: int, tol: np.ndarray, M: np.ndarray, Yout: np.ndarray, scheme: int) -> None:
     """:func:`run_one` for every row of Y0 / F / tol, in parallel threads over runs.
 
-    Releases the GIL (``nogil``): :mod:`eatrun.sweep` calls it from a worker thread while its
+    Releases the GIL (``nogil``): :mod:`eatrun.sweeps` calls it from a worker thread while its
     main thread builds the next block and saves the rows of the last one. Call it from one
     thread at a time (numba's default threading layer is not re-entrant)."""
     for k in prange(Y0.shape[0]):

@@ -12,7 +12,7 @@ Covered: plants ``integrator`` (controller ``proportional``) and ``pvtol`` (``fl
 paths ``sine``, ``circle``, ``line``; methods ``tt``, ``ndeat``, ``sdeat`` in the Lyapunov form;
 perturbations ``delta`` and ``saturation`` (with anti-windup). :func:`kernel_spec` returns None
 for anything else, and callers fall back to the Python right-hand side (single runs) or to the
-scipy engine run by run (sweeps, :mod:`eatrun.sweep`).
+scipy engine run by run (sweeps, :mod:`eatrun.sweeps`).
 
 A loop is described by two arrays: ``I`` (int64 codes and counts) and ``F`` (float64
 parameters at the fixed offsets below), so one compiled function serves every scenario and

@@ -1,15 +1,15 @@
 """``eatrun sweep``: one scenario over a grid of parameters or Monte Carlo draws, at scale.
 
-The pipeline is described in :mod:`eatrun.sweep.spec`: options and points
-(:mod:`~eatrun.sweep.spec`), every run validated up front (:mod:`~eatrun.sweep.validate`),
-runs grouped into compiled blocks and scipy chunks (:mod:`~eatrun.sweep.tasks`), and the
-tasks run and their rows saved (:mod:`~eatrun.sweep.execute`). Tables and figures are in
+The pipeline is described in :mod:`eatrun.sweeps.spec`: options and points
+(:mod:`~eatrun.sweeps.spec`), every run validated up front (:mod:`~eatrun.sweeps.validate`),
+runs grouped into compiled blocks and scipy chunks (:mod:`~eatrun.sweeps.tasks`), and the
+tasks run and their rows saved (:mod:`~eatrun.sweeps.execute`). Tables and figures are in
 :mod:`eatrun.report.sweep`.
 """
 
 from __future__ import annotations
 
-from eatrun.sweep.execute import (
+from eatrun.sweeps.execute import (
     ProgressFn,
     SweepOutcome,
     SweepProgress,
@@ -17,7 +17,7 @@ from eatrun.sweep.execute import (
     read_partial,
     run_sweep,
 )
-from eatrun.sweep.spec import (
+from eatrun.sweeps.spec import (
     DEFAULT_BLOCK,
     DRAW_FILE,
     FIRST_BLOCK,
@@ -39,7 +39,7 @@ from eatrun.sweep.spec import (
     parse_grid,
     points,
 )
-from eatrun.sweep.tasks import (
+from eatrun.sweeps.tasks import (
     CompiledBlock,
     Naming,
     ScipyChunk,
@@ -51,7 +51,7 @@ from eatrun.sweep.tasks import (
     run_task,
     step_grid,
 )
-from eatrun.sweep.validate import (
+from eatrun.sweeps.validate import (
     RunDef,
     validate_runs,
 )

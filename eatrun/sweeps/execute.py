@@ -1,5 +1,5 @@
 """Running a sweep's tasks (threads, processes or Dask), saving rows as they finish, resume,
-progress, and the results files (see :mod:`eatrun.sweep.spec`).
+progress, and the results files (see :mod:`eatrun.sweeps.spec`).
 """
 
 from __future__ import annotations
@@ -20,9 +20,9 @@ from typing import Any, TextIO
 from eatrun import __version__
 from eatrun.errors import OutputError, ScenarioError
 from eatrun.scenario.sections import LoadedScenario
-from eatrun.sweep.spec import DEFAULT_BLOCK, MAX_RK4_DT, PAINTER_RUNS, PARTIAL, SCHEMES, SweepError, SweepSpec
-from eatrun.sweep.tasks import CompiledBlock, ScipyChunk, TaskResult, plan_tasks, run_task
-from eatrun.sweep.validate import validate_runs
+from eatrun.sweeps.spec import DEFAULT_BLOCK, MAX_RK4_DT, PAINTER_RUNS, PARTIAL, SCHEMES, SweepError, SweepSpec
+from eatrun.sweeps.tasks import CompiledBlock, ScipyChunk, TaskResult, plan_tasks, run_task
+from eatrun.sweeps.validate import validate_runs
 
 # --------------------------------------------------------------------------- execution
 

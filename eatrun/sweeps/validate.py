@@ -1,5 +1,5 @@
 """Every run of a sweep put through the scenario loader before anything runs (see
-:mod:`eatrun.sweep.spec` for the pipeline).
+:mod:`eatrun.sweeps.spec` for the pipeline).
 """
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ from typing import Any
 
 from eatrun.errors import ScenarioError
 from eatrun.scenario.sections import LoadedScenario
-from eatrun.sweep.spec import DRAW_FILE, GRID_FILE, SweepSpec, float_text, points
+from eatrun.sweeps.spec import DRAW_FILE, GRID_FILE, SweepSpec, float_text, points
 
 # --------------------------------------------------------------------------- validation
 

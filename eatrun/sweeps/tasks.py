@@ -1,5 +1,5 @@
 """A sweep's runs grouped into tasks: compiled blocks for the batch engine and scipy chunks,
-and the rows each finished task gives (see :mod:`eatrun.sweep.spec`).
+and the rows each finished task gives (see :mod:`eatrun.sweeps.spec`).
 """
 
 from __future__ import annotations
@@ -14,8 +14,8 @@ from typing import Any
 import numpy as np
 
 from eatrun.scenario.sections import LoadedScenario
-from eatrun.sweep.spec import DEFAULT_BLOCK, FIRST_BLOCK, MAX_RK4_DT, SCHEMES, SCIPY_CHUNK
-from eatrun.sweep.validate import RunDef
+from eatrun.sweeps.spec import DEFAULT_BLOCK, FIRST_BLOCK, MAX_RK4_DT, SCHEMES, SCIPY_CHUNK
+from eatrun.sweeps.validate import RunDef
 
 # --------------------------------------------------------------------------- tasks
 

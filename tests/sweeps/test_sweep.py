@@ -12,8 +12,8 @@ import pytest
 from helpers import INTEGRATOR, PVTOL, scenario
 from typer.testing import CliRunner
 
-from eatrun import sweep as S
-from eatrun.sweep import execute as S_execute
+from eatrun import sweeps as S
+from eatrun.sweeps import execute as S_execute
 from eatrun.analysis.metrics import compute_metrics
 from eatrun.cli import app
 from eatrun.engine import compiled as C
