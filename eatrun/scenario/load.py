@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import difflib
 import json
+import math
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, cast
@@ -207,6 +208,13 @@ def _numerically(locs: Locations, path: tuple[str, ...], compute: Callable[[], o
                    "values of a sensible magnitude") from None
 
 
+def _finite_path(path: Any, r0: float) -> None:
+    """Raise OverflowError unless the path's derivatives 0..4 at r0 are finite."""
+    X, Y = path.flat(float(r0), 4, None)
+    if not all(math.isfinite(v) for v in (*X, *Y)):
+        raise OverflowError("Numerical result out of range")
+
+
 def _check_buildable(s: Scenario, locs: Locations) -> None:
     """Build the scenario's path, closed loop and initial state once, so that a value that only
     fails in arithmetic (an overflowing path frequency, say) is an input error, not a crash.
@@ -220,7 +228,7 @@ def _check_buildable(s: Scenario, locs: Locations) -> None:
     """
     from eatrun.scenario.build import build_loop, initial_state
 
-    _numerically(locs, ("path",), lambda: PATHS.get(s.path.type)(s.path))
+    _numerically(locs, ("path",), lambda: _finite_path(PATHS.get(s.path.type)(s.path), s.initial.r0))
     loop = cast(Any, _numerically(locs, ("controller",), lambda: build_loop(s)))
     _numerically(locs, ("initial",), lambda: initial_state(s, loop))
 

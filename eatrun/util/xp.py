@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from types import SimpleNamespace
+from typing import Any
 
 import numpy as np
 
@@ -45,3 +46,63 @@ ARRAY = SimpleNamespace(
     maximum=np.maximum,
     is_array=True,
 )
+
+
+# --------------------------------------------------------------------------- polymorphic primitives
+#
+# The model's kernel functions (``*_flat``, ``*_rhs``, ``*_control``, ``*_sigma`` in the component
+# files) are written once against these functions instead of a namespace argument. Each works on
+# Python floats (the scipy engine's right-hand side: math, no numpy overhead) and on numpy arrays
+# (post-processing over samples); :mod:`eatrun.engine.compiled.primitives` registers numba
+# implementations of the same names, so the very same kernel functions compile for the batch
+# engine. Branches on state values are written with :func:`where` (both sides are evaluated);
+# branches on parameters (floats in every mode) may be plain ``if``.
+
+
+def sincos(x: Any) -> tuple[Any, Any]:
+    """(sin x, cos x)."""
+    if type(x) is float:
+        return math.sin(x), math.cos(x)
+    return np.sin(x), np.cos(x)
+
+
+def sqrt(x: Any) -> Any:
+    return math.sqrt(x) if type(x) is float else np.sqrt(x)
+
+
+def atan2(y: Any, x: Any) -> Any:
+    return math.atan2(y, x) if type(y) is float and type(x) is float else np.arctan2(y, x)
+
+
+def fabs(x: Any) -> Any:
+    return abs(x)
+
+
+def where(cond: Any, a: Any, b: Any) -> Any:
+    """``a`` where ``cond`` else ``b`` (both already evaluated)."""
+    if type(cond) is bool:
+        return a if cond else b
+    return np.where(cond, a, b)
+
+
+def clip(x: Any, lo: float, hi: float) -> Any:
+    """x limited to [lo, hi] (NaN stays NaN)."""
+    if type(x) is float:
+        return lo if x < lo else (hi if x > hi else x)
+    return np.minimum(np.maximum(x, lo), hi)
+
+
+def segment(p: Any, o: int, n: int, r: Any) -> Any:
+    """Index k in [0, n - 1] of the interval [p[o + k], p[o + k + 1]) holding r, for n + 1
+    increasing knots p[o], ..., p[o + n] (r before the first knot: 0; at or after the last: n - 1)."""
+    if type(r) is float:
+        lo, hi = 0, n - 1
+        while lo < hi:  # the last k with p[o + k] <= r
+            mid = (lo + hi + 1) // 2
+            if p[o + mid] <= r:
+                lo = mid
+            else:
+                hi = mid - 1
+        return lo
+    knots = np.asarray(p[o:o + n + 1], dtype=float)
+    return np.clip(np.searchsorted(knots, r, side="right") - 1, 0, n - 1)

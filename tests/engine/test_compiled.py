@@ -10,7 +10,7 @@ from helpers import INTEGRATOR, PVTOL, scenario, simulate
 
 from eatrun.analysis.metrics import compute_metrics
 from eatrun.engine import compiled as C
-from eatrun.engine.compiled.loop import _sincos
+from eatrun.engine.compiled.sincos import _sincos
 from eatrun.engine.simulate import SimulationResult
 from eatrun.scenario.build import build_loop, initial_state
 

@@ -76,8 +76,10 @@ from eatrun.engine.compiled.jit import (
     HAVE_NUMBA,
 )
 from eatrun.engine.compiled.loop import (
-    SINCOS_MAX_ARG,
     rhs,
+)
+from eatrun.engine.compiled.sincos import (
+    SINCOS_MAX_ARG,
 )
 from eatrun.engine.compiled.spec import (
     F_ATOL,

@@ -15,19 +15,29 @@ which its data define it (an arc's sweep, a polyline's or a waypoint mission's l
 Outside that interval each path documents its extension; :mod:`eatrun.scenario.feasibility` checks a
 path with a finite duration against the plant's input limits over that interval.
 
-Adding a path: write a class with a pydantic ``Config`` and ``flat``, and register it in
-:data:`PATHS` at the bottom of this file.
+Each path's equations are written once, as a *kernel function* ``<name>_flat(p, o, r)`` of its
+parameter vector (``p[o], p[o + 1], ...``, the class's ``params``) that returns the derivatives
+0..4 of (x_des, y_des) at r, against the polymorphic primitives of :mod:`eatrun.util.xp`: the
+same function serves the scipy engine (floats), post-processing (arrays) and, compiled, the batch
+engine (:mod:`eatrun.engine.compiled`). ``flat(r, order, xp)`` is the class's interface to it
+(orders above 4, used only by the smoothness tests, have their own formula).
+
+Adding a path: write a class with a pydantic ``Config``, ``params`` and a ``kernel`` function,
+and register it in :data:`eatrun.model.paths.PATHS`.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any, ClassVar, Literal
 
+import numpy as np
 from pydantic import Field, field_validator
 
 from eatrun.util.strict import Strict
+from eatrun.util.xp import sincos
 
 Flat = tuple[tuple[Any, ...], tuple[Any, ...]]
 Terms = tuple[tuple[float, bool], ...]
@@ -68,17 +78,96 @@ def _set(obj: Any, **values: Any) -> None:
         object.__setattr__(obj, k, v)
 
 
+KERNEL_ORDER = 4
+"""Every kernel function returns the derivatives 0..KERNEL_ORDER of x_des and y_des."""
+
+
+class KernelPath:
+    """``flat`` through the class's kernel function (``kernel(params, 0, r)``)."""
+
+    kernel: ClassVar[Any]
+    params: tuple[float, ...]
+
+    def flat(self, r: Any, order: int, xp: Any) -> Flat:
+        """Derivatives 0..order of (x_des, y_des) at r (m / unit-r^k).
+
+        Parameters
+        ----------
+        r
+            Path parameter (unit r): a float or a numpy array.
+        order
+            Highest derivative returned.
+        xp
+            Kept for the callers' interface (the kernel functions are polymorphic).
+        """
+        if order > KERNEL_ORDER:
+            return self.flat_high(r, order, xp)
+        X, Y = type(self).kernel(self.params if type(r) is float else self.params_array, 0, r)
+        return X[: order + 1], Y[: order + 1]
+
+    @functools.cached_property
+    def params_array(self) -> np.ndarray:
+        """``params`` as an array (index arrays over samples need one)."""
+        return np.asarray(self.params, dtype=float)
+
+    def flat_high(self, r: Any, order: int, xp: Any) -> Flat:
+        raise ValueError(f"path '{getattr(self, 'name', '?')}' has derivatives up to order {KERNEL_ORDER} only")
+
+
+def sine_flat(p: Any, o: int, r: Any) -> Flat:
+    """x_des = x0 + A sin(w r), y_des = y0 (axis x; swapped for axis y).
+    p[o:o + 5] = (A, w, x0, y0, axis: 0 for x, 1 for y)."""
+    A, w, x0, y0, axis = p[o], p[o + 1], p[o + 2], p[o + 3], p[o + 4]
+    s, c = sincos(w * r)
+    w2 = w * w
+    m1, m2, m3, m4 = A * w * c, -A * w2 * s, -A * w2 * w * c, A * w2 * w2 * s
+    if axis == 0.0:
+        return (x0 + A * s, m1, m2, m3, m4), (y0, 0.0, 0.0, 0.0, 0.0)
+    return (x0, 0.0, 0.0, 0.0, 0.0), (y0 + A * s, m1, m2, m3, m4)
+
+
+def circle_flat(p: Any, o: int, r: Any) -> Flat:
+    """(x, y) = center + R (cos phi, sin phi), phi = phi0 + w r (circle and arc).
+    p[o:o + 5] = (cx, cy, R, w, phi0)."""
+    cx, cy, R, w, phi0 = p[o], p[o + 1], p[o + 2], p[o + 3], p[o + 4]
+    s, c = sincos(phi0 + w * r)
+    a1, a2 = R * w, R * w * w
+    a3, a4 = a2 * w, a2 * w * w
+    return ((cx + R * c, -a1 * s, -a2 * c, a3 * s, a4 * c),
+            (cy + R * s, a1 * c, -a2 * s, -a3 * c, a4 * s))
+
+
+def line_flat(p: Any, o: int, r: Any) -> Flat:
+    """(x, y) = start + velocity r. p[o:o + 4] = (x0, y0, vx, vy)."""
+    x0, y0, vx, vy = p[o], p[o + 1], p[o + 2], p[o + 3]
+    return (x0 + vx * r, vx, 0.0, 0.0, 0.0), (y0 + vy * r, vy, 0.0, 0.0, 0.0)
+
+
+def lemniscate_flat(p: Any, o: int, r: Any) -> Flat:
+    """x = xc + a sin(phi), y = yc + (a / 2) sin(2 phi), phi = phase + w r.
+    p[o:o + 5] = (xc, yc, a, w, phase)."""
+    cx, cy, a, w, phase = p[o], p[o + 1], p[o + 2], p[o + 3], p[o + 4]
+    s, c = sincos(phase + w * r)
+    s2, c2 = 2.0 * s * c, c * c - s * s  # sin, cos of 2 phi
+    w2 = w * w
+    b, v = 0.5 * a, 2.0 * w
+    v2 = v * v
+    return ((cx + a * s, a * w * c, -a * w2 * s, -a * w2 * w * c, a * w2 * w2 * s),
+            (cy + b * s2, b * v * c2, -b * v2 * s2, -b * v2 * v * c2, b * v2 * v2 * s2))
+
+
 # ----------------------------------------------------------------------------------- sine, circle
 
 
 @dataclass(frozen=True)
-class SinePath:
+class SinePath(KernelPath):
     """x_des(r) = x0 + A sin(omega r), y_des(r) = y0 (the paper's Test 1 path, Figures 4-6).
 
     ``axis: y`` swaps the roles of x and y. Defined for every r (``duration`` None).
     """
 
     name: ClassVar[str] = "sine"
+    kernel: ClassVar[Any] = staticmethod(sine_flat)
 
     class Config(Strict):
         type: Literal["sine"] = "sine"
@@ -91,65 +180,34 @@ class SinePath:
 
     def __post_init__(self) -> None:
         c = self.config
-        A, w = c.amplitude, c.omega
-        x0, y0 = c.offset
-        moving0, still0 = (x0, y0) if c.axis == "x" else (y0, x0)
-        _set(self, _k=(A, A * w, -A * w * w, -A * w**3, A * w**4), _w=w, _base=moving0,
-             _still=_constant(still0, 4), _still0=still0, _is_x=c.axis == "x")
+        _set(self, params=(c.amplitude, c.omega, c.offset[0], c.offset[1], 0.0 if c.axis == "x" else 1.0))
 
     @property
     def duration(self) -> float | None:
         """None: the sine is defined for every r."""
         return None
 
-    def flat(self, r: Any, order: int, xp: Any) -> Flat:
-        """Derivatives 0..order of (x_des, y_des) at r (m / unit-r^k).
-
-        Parameters
-        ----------
-        r
-            Path parameter (unit r): a float (``xp.SCALAR``) or an array (``xp.ARRAY``).
-        order
-            Highest derivative returned.
-        xp
-            Array namespace (:mod:`eatrun.util.xp`).
-        """
-        th = self._w * r
-        s, c = xp.sin(th), xp.cos(th)
-        if order <= 4:
-            k0, k1, k2, k3, k4 = self._k
-            moving: tuple[Any, ...] = (self._base + k0 * s, k1 * c, k2 * s, k3 * c, k4 * s)
-            still: tuple[Any, ...] = self._still
-            if order < 4:
-                moving, still = moving[: order + 1], still[: order + 1]
-        else:
-            moving = _eval_terms(_trig_terms(self.config.amplitude, self._w, order, "sin"), s, c, self._base)
-            still = _constant(self._still0, order)
-        return (moving, still) if self._is_x else (still, moving)
+    def flat_high(self, r: Any, order: int, xp: Any) -> Flat:
+        c = self.config
+        x0, y0 = c.offset
+        moving0, still0 = (x0, y0) if c.axis == "x" else (y0, x0)
+        th = c.omega * r
+        moving = _eval_terms(_trig_terms(c.amplitude, c.omega, order, "sin"), xp.sin(th), xp.cos(th), moving0)
+        still = _constant(still0, order)
+        return (moving, still) if c.axis == "x" else (still, moving)
 
 
-def _circle_flat(path: Any, r: Any, order: int, xp: Any) -> Flat:
-    """(x, y) = center + R (cos phi, sin phi), phi = phi0 + w r, for CirclePath and ArcPath."""
-    phi = path._phi0 + path._w * r
+def _circle_high(path: Any, r: Any, order: int, xp: Any) -> Flat:
+    """Derivatives of every order of the circle (and arc) at r."""
+    cx, cy, R, w, phi0 = path.params
+    phi = phi0 + w * r
     s, c = xp.sin(phi), xp.cos(phi)
-    if order <= 4:
-        a0, a1, a2, a3, a4 = path._k
-        X: tuple[Any, ...] = (path._cx + a0 * c, -a1 * s, -a2 * c, a3 * s, a4 * c)
-        Y: tuple[Any, ...] = (path._cy + a0 * s, a1 * c, -a2 * s, -a3 * c, a4 * s)
-        if order < 4:
-            return X[: order + 1], Y[: order + 1]
-        return X, Y
-    R, w = path._k[0], path._w
-    return (_eval_terms(_trig_terms(R, w, order, "cos"), s, c, path._cx),
-            _eval_terms(_trig_terms(R, w, order, "sin"), s, c, path._cy))
-
-
-def _circle_setup(path: Any, center: tuple[float, float], radius: float, w: float, phi0: float) -> None:
-    _set(path, _k=tuple(radius * w**k for k in range(5)), _w=w, _phi0=phi0, _cx=center[0], _cy=center[1])
+    return (_eval_terms(_trig_terms(R, w, order, "cos"), s, c, cx),
+            _eval_terms(_trig_terms(R, w, order, "sin"), s, c, cy))
 
 
 @dataclass(frozen=True)
-class CirclePath:
+class CirclePath(KernelPath):
     """A circle at constant speed: (x, y) = center + radius (cos phi, sin phi), phi = phi0 + dir w r.
 
     w = speed / radius. The default is the paper's Test 2 path (Figure 8): the points
@@ -160,6 +218,7 @@ class CirclePath:
     """
 
     name: ClassVar[str] = "circle"
+    kernel: ClassVar[Any] = staticmethod(circle_flat)
 
     class Config(Strict):
         type: Literal["circle"] = "circle"
@@ -174,23 +233,23 @@ class CirclePath:
     def __post_init__(self) -> None:
         c = self.config
         w = (c.speed / c.radius) * (1.0 if c.direction == "ccw" else -1.0)
-        _circle_setup(self, c.center, c.radius, w, c.start_angle)
+        _set(self, params=(c.center[0], c.center[1], c.radius, w, c.start_angle))
 
     @property
     def duration(self) -> float | None:
         """None: the circle is defined for every r."""
         return None
 
-    def flat(self, r: Any, order: int, xp: Any) -> Flat:
-        """Derivatives 0..order of (x_des, y_des) at r; see :meth:`SinePath.flat`."""
-        return _circle_flat(self, r, order, xp)
+    def flat_high(self, r: Any, order: int, xp: Any) -> Flat:
+        return _circle_high(self, r, order, xp)
 
 
 @dataclass(frozen=True)
-class LinePath:
+class LinePath(KernelPath):
     """A straight line at constant velocity: (x, y) = start + velocity r (``duration`` None)."""
 
     name: ClassVar[str] = "line"
+    kernel: ClassVar[Any] = staticmethod(line_flat)
 
     class Config(Strict):
         type: Literal["line"] = "line"
@@ -201,27 +260,24 @@ class LinePath:
 
     def __post_init__(self) -> None:
         (x0, y0), (vx, vy) = self.config.start, self.config.velocity
-        _set(self, _x0=x0, _y0=y0, _vx=vx, _vy=vy)
+        _set(self, params=(x0, y0, vx, vy))
 
     @property
     def duration(self) -> float | None:
         """None: the line is defined for every r."""
         return None
 
-    def flat(self, r: Any, order: int, xp: Any) -> Flat:
-        """Derivatives 0..order of (x_des, y_des) at r; see :meth:`SinePath.flat`."""
-        vx, vy = self._vx, self._vy
-        if order == 4:
-            return (self._x0 + vx * r, vx, 0.0, 0.0, 0.0), (self._y0 + vy * r, vy, 0.0, 0.0, 0.0)
-        zeros = (0.0,) * max(order - 1, 0)
-        return (self._x0 + vx * r, vx, *zeros)[: order + 1], (self._y0 + vy * r, vy, *zeros)[: order + 1]
+    def flat_high(self, r: Any, order: int, xp: Any) -> Flat:
+        x0, y0, vx, vy = self.params
+        zeros = (0.0,) * (order - 1)
+        return (x0 + vx * r, vx, *zeros), (y0 + vy * r, vy, *zeros)
 
 
 # ----------------------------------------------------------------------------------- arc
 
 
 @dataclass(frozen=True)
-class ArcPath:
+class ArcPath(KernelPath):
     """A circular arc at constant speed: a ``sweep`` (rad, > 0 counter-clockwise) of a circle.
 
     (x, y) = center + radius (cos phi, sin phi), phi = start_angle + sign(sweep) (speed / radius) r.
@@ -231,6 +287,7 @@ class ArcPath:
     """
 
     name: ClassVar[str] = "arc"
+    kernel: ClassVar[Any] = staticmethod(circle_flat)
 
     class Config(Strict):
         type: Literal["arc"] = "arc"
@@ -253,7 +310,7 @@ class ArcPath:
     def __post_init__(self) -> None:
         c = self.config
         w = math.copysign(c.speed / c.radius, c.sweep)
-        _circle_setup(self, c.center, c.radius, w, c.start_angle)
+        _set(self, params=(c.center[0], c.center[1], c.radius, w, c.start_angle))
 
     @property
     def duration(self) -> float:
@@ -261,16 +318,15 @@ class ArcPath:
         c = self.config
         return abs(c.sweep) * c.radius / c.speed
 
-    def flat(self, r: Any, order: int, xp: Any) -> Flat:
-        """Derivatives 0..order of (x_des, y_des) at r; see :meth:`SinePath.flat`."""
-        return _circle_flat(self, r, order, xp)
+    def flat_high(self, r: Any, order: int, xp: Any) -> Flat:
+        return _circle_high(self, r, order, xp)
 
 
 # ----------------------------------------------------------------------------------- lemniscate
 
 
 @dataclass(frozen=True)
-class LemniscatePath:
+class LemniscatePath(KernelPath):
     """A figure eight, the lemniscate of Gerono, one loop per ``period``.
 
     x = x_c + a sin(phi), y = y_c + (a / 2) sin(2 phi), phi = phase + 2 pi r / period, with
@@ -280,6 +336,7 @@ class LemniscatePath:
     """
 
     name: ClassVar[str] = "lemniscate"
+    kernel: ClassVar[Any] = staticmethod(lemniscate_flat)
 
     class Config(Strict):
         type: Literal["lemniscate"] = "lemniscate"
@@ -292,28 +349,17 @@ class LemniscatePath:
 
     def __post_init__(self) -> None:
         c = self.config
-        a, w = c.size, 2.0 * math.pi / c.period
-        _set(self, _w=w, _phase=c.phase, _cx=c.center[0], _cy=c.center[1],
-             _kx=tuple(a * w**k for k in range(5)), _ky=tuple(0.5 * a * (2.0 * w) ** k for k in range(5)))
+        _set(self, params=(c.center[0], c.center[1], c.size, 2.0 * math.pi / c.period, c.phase))
 
     @property
     def duration(self) -> float | None:
         """None: the figure eight repeats for every r."""
         return None
 
-    def flat(self, r: Any, order: int, xp: Any) -> Flat:
-        """Derivatives 0..order of (x_des, y_des) at r; see :meth:`SinePath.flat`."""
-        phi = self._phase + self._w * r
+    def flat_high(self, r: Any, order: int, xp: Any) -> Flat:
+        cx, cy, a, w, phase = self.params
+        phi = phase + w * r
         s, c = xp.sin(phi), xp.cos(phi)
-        s2, c2 = 2.0 * s * c, c * c - s * s  # sin, cos of 2 phi
-        if order <= 4:
-            a0, a1, a2, a3, a4 = self._kx
-            b0, b1, b2, b3, b4 = self._ky
-            X: tuple[Any, ...] = (self._cx + a0 * s, a1 * c, -a2 * s, -a3 * c, a4 * s)
-            Y: tuple[Any, ...] = (self._cy + b0 * s2, b1 * c2, -b2 * s2, -b3 * c2, b4 * s2)
-            if order < 4:
-                return X[: order + 1], Y[: order + 1]
-            return X, Y
-        a = self.config.size
-        return (_eval_terms(_trig_terms(a, self._w, order, "sin"), s, c, self._cx),
-                _eval_terms(_trig_terms(0.5 * a, 2.0 * self._w, order, "sin"), s2, c2, self._cy))
+        s2, c2 = 2.0 * s * c, c * c - s * s
+        return (_eval_terms(_trig_terms(a, w, order, "sin"), s, c, cx),
+                _eval_terms(_trig_terms(0.5 * a, 2.0 * w, order, "sin"), s2, c2, cy))

@@ -16,8 +16,9 @@ import numpy as np
 from pydantic import Field, field_validator, model_validator
 
 from eatrun.errors import ScenarioError
-from eatrun.model.paths.analytic import Flat, _set
+from eatrun.model.paths.analytic import Flat, KernelPath, _set
 from eatrun.util.strict import Strict
+from eatrun.util.xp import segment, where
 
 # ----------------------------------------------------------------------------------- polylines
 
@@ -47,8 +48,20 @@ def _segment_times(pts: tuple[tuple[float, float], ...], speed: float) -> list[f
     return t
 
 
+def corner_flat(p: Any, o: int, r: Any) -> Flat:
+    """Straight segments: p[o] = n segments, p[o + 1 .. o + n + 1] = the corner times r_0..r_n,
+    then per segment (x_i, y_i, vx_i, vy_i). The segment holding r (the first before r_0, the
+    last after r_n; right-continuous at a corner) gives position and velocity."""
+    n = int(p[o])
+    i = segment(p, o + 1, n, r)
+    k = o + n + 2 + 4 * i
+    s = r - p[o + 1 + i]
+    vx, vy = p[k + 2], p[k + 3]
+    return (p[k] + vx * s, vx, 0.0, 0.0, 0.0), (p[k + 1] + vy * s, vy, 0.0, 0.0, 0.0)
+
+
 @dataclass(frozen=True)
-class CornerPath:
+class CornerPath(KernelPath):
     """Straight segments between corner points at a constant speed, with NO smoothing.
 
     Position is continuous, the velocity jumps at every interior corner and the higher
@@ -60,6 +73,7 @@ class CornerPath:
     """
 
     name: ClassVar[str] = "corner"
+    kernel: ClassVar[Any] = staticmethod(corner_flat)
 
     class Config(Strict):
         type: Literal["corner"] = "corner"
@@ -80,9 +94,10 @@ class CornerPath:
         t = _segment_times(pts, c.speed)
         vel = [((x1 - x0) / (t1 - t0), (y1 - y0) / (t1 - t0))
                for (x0, y0), (x1, y1), t0, t1 in zip(pts, pts[1:], t, t[1:])]
-        rows = tuple((t[i], pts[i][0], pts[i][1], vel[i][0], vel[i][1]) for i in range(len(vel)))
-        _set(self, _t=t, _inner=t[1:-1], _rows=rows,
-             _arr=np.array(rows, dtype=float).T.copy())
+        params = [float(len(vel)), *t]
+        for i, (vx, vy) in enumerate(vel):
+            params += [pts[i][0], pts[i][1], vx, vy]
+        _set(self, _t=t, params=tuple(params))
 
     @property
     def duration(self) -> float:
@@ -94,21 +109,10 @@ class CornerPath:
         """r at which the reference passes each point (unit r)."""
         return tuple(self._t)
 
-    def flat(self, r: Any, order: int, xp: Any) -> Flat:
-        """Derivatives 0..order of (x_des, y_des) at r; see :meth:`SinePath.flat`."""
-        if xp.is_array:
-            r = np.asarray(r, dtype=float)
-            t0, x0, y0, vx, vy = self._arr[:, np.searchsorted(self._inner, r, side="right")]
-        else:
-            t0, x0, y0, vx, vy = self._rows[bisect_right(self._inner, r)]
-        s = r - t0
-        if order == 4:
-            return (x0 + vx * s, vx, 0.0, 0.0, 0.0), (y0 + vy * s, vy, 0.0, 0.0, 0.0)
-        zeros = (0.0,) * max(order - 1, 0)
-        return (x0 + vx * s, vx, *zeros)[: order + 1], (y0 + vy * s, vy, *zeros)[: order + 1]
-
-
-# ----------------------------------------------------------------------------------- waypoints
+    def flat_high(self, r: Any, order: int, xp: Any) -> Flat:
+        X, Y = self.flat(r, 4, xp)
+        zeros = (0.0,) * (order - 4)
+        return (*X, *zeros), (*Y, *zeros)
 
 
 def read_waypoints_csv(file: str | os.PathLike[str]) -> tuple[tuple[float, float], ...]:
@@ -188,8 +192,46 @@ _DEG = 9
 _FACT = [math.factorial(k) for k in range(_DEG + 1)]
 
 
+_TAYLOR = tuple(tuple(float(math.factorial(j) // math.factorial(j - k)) for j in range(k, _DEG + 1))
+                for k in range(5))
+"""j! / (j - k)!: the factor of a_j s^(j - k) in the k-th derivative of sum_j a_j s^j."""
+
+
+def _taylor4(p: Any, c: Any, s: Any) -> tuple[Any, Any, Any, Any, Any]:
+    """Derivatives 0..4 at s of the degree-9 polynomial sum_j p[c + j] s^j (Horner)."""
+    out = []
+    for k in range(5):
+        f = _TAYLOR[k]
+        v = p[c + _DEG] * f[_DEG - k]
+        for j in range(_DEG - 1, k - 1, -1):
+            v = v * s + p[c + j] * f[j - k]
+        out.append(v)
+    return out[0], out[1], out[2], out[3], out[4]
+
+
+def waypoints_flat(p: Any, o: int, r: Any) -> Flat:
+    """The waypoint spline: p[o] = n legs, p[o + 1] = r_end, (x, y, vx, vy) at the start and at
+    the end (p[o + 2 .. o + 9]), the knots r_0..r_n, the leg midpoints, then per leg the 10 Taylor
+    coefficients of x and of y about its midpoint. Outside [0, r_end]: the straight lines."""
+    n, r_end = int(p[o]), p[o + 1]
+    x0, y0, vx0, vy0, x1, y1, vx1, vy1 = p[o + 2], p[o + 3], p[o + 4], p[o + 5], p[o + 6], p[o + 7], p[o + 8], p[o + 9]
+    knots = o + 10
+    i = segment(p, knots, n, r)
+    s = r - p[knots + n + 1 + i]
+    c = knots + 2 * n + 1 + 20 * i
+    X0, X1, X2, X3, X4 = _taylor4(p, c, s)
+    Y0, Y1, Y2, Y3, Y4 = _taylor4(p, c + 10, s)
+    before, after = r < 0.0, r > r_end
+    out = before | after
+    X = (where(before, x0 + vx0 * r, where(after, x1 + vx1 * (r - r_end), X0)),
+         where(before, vx0, where(after, vx1, X1)), where(out, 0.0, X2), where(out, 0.0, X3), where(out, 0.0, X4))
+    Y = (where(before, y0 + vy0 * r, where(after, y1 + vy1 * (r - r_end), Y0)),
+         where(before, vy0, where(after, vy1, Y1)), where(out, 0.0, Y2), where(out, 0.0, Y3), where(out, 0.0, Y4))
+    return X, Y
+
+
 @dataclass(frozen=True)
-class WaypointsPath:
+class WaypointsPath(KernelPath):
     """A smooth mission through waypoints at a cruise speed: an interpolating spline of degree 9.
 
     Time allocation: each leg lasts its chord length / speed, so ``speed`` is the mean speed
@@ -211,6 +253,7 @@ class WaypointsPath:
     """
 
     name: ClassVar[str] = "waypoints"
+    kernel: ClassVar[Any] = staticmethod(waypoints_flat)
 
     class Config(Strict):
         type: Literal["waypoints"] = "waypoints"
@@ -275,10 +318,11 @@ class WaypointsPath:
                 M[:, _DEG + 1 + k, p] = D[k + p, :, 1] / _FACT[p]
         p0, p1 = pts[0], pts[-1]
         v0, v1 = c.start_velocity, c.end_velocity
-        rows4 = [0, 1, 2, 3, 4, _DEG + 1, _DEG + 2, _DEG + 3, _DEG + 4, _DEG + 5]
+        params = [float(n_legs), t[-1], *p0, *v0, *p1, *v1, *t, *mids.tolist()]
+        for leg in range(n_legs):
+            params += (D[:, leg, 0] / np.asarray(_FACT)).tolist() + (D[:, leg, 1] / np.asarray(_FACT)).tolist()
         _set(self, _t=t, _inner=t[1:-1], _mids=mids.tolist(), _M=[np.ascontiguousarray(m) for m in M],
-             _M4=[np.ascontiguousarray(m[rows4]) for m in M],
-             _M_all=M, _mids_arr=mids, _r_end=t[-1], _p0=p0, _p1=p1, _v0=v0, _v1=v1)
+             _r_end=t[-1], params=tuple(params))
 
     @property
     def duration(self) -> float:
@@ -290,65 +334,22 @@ class WaypointsPath:
         """r at which the reference passes each waypoint (unit r)."""
         return tuple(self._t)
 
-    def _line(self, r: float, order: int, start: bool) -> Flat:
-        (x, y), (vx, vy), r_ref = (self._p0, self._v0, 0.0) if start else (self._p1, self._v1, self._r_end)
-        zeros = (0.0,) * max(order - 1, 0)
-        d = r - r_ref
-        return (x + vx * d, vx, *zeros)[: order + 1], (y + vy * d, vy, *zeros)[: order + 1]
-
-    def flat(self, r: Any, order: int, xp: Any) -> Flat:
-        """Derivatives 0..order of (x_des, y_des) at r; see :meth:`SinePath.flat`."""
-        if xp.is_array:
-            return self._flat_array(np.asarray(r, dtype=float), order)
-        if r < 0.0:
-            return self._line(r, order, True)
-        if r > self._r_end:
-            return self._line(r, order, False)
+    def flat_high(self, r: Any, order: int, xp: Any) -> Flat:
+        """Every derivative (the smoothness tests): the leg's full 10 x 10 coefficients."""
+        if np.ndim(r):
+            per = [self.flat_high(float(v), order, xp) for v in np.ravel(r)]
+            return tuple(tuple(np.reshape([f[c][k] for f in per], np.shape(r)) for k in range(order + 1))
+                         for c in range(2))  # type: ignore[return-value]
+        r = float(r)
+        if r < 0.0 or r > self._r_end:
+            X, Y = waypoints_flat(self.params, 0, r)
+            zeros = (0.0,) * (order - 4)
+            return (*X, *zeros), (*Y, *zeros)
         i = bisect_right(self._inner, r)
         s = r - self._mids[i]
-        s2 = s * s
-        s3 = s2 * s
-        s4 = s2 * s2
-        s5 = s4 * s
-        s6 = s3 * s3
-        s7 = s6 * s
-        s8 = s4 * s4
-        powers = (1.0, s, s2, s3, s4, s5, s6, s7, s8, s8 * s)
-        if order <= 4:
-            o = self._M4[i].dot(powers).tolist()
-            if order == 4:
-                return (o[0], o[1], o[2], o[3], o[4]), (o[5], o[6], o[7], o[8], o[9])
-            return tuple(o[: order + 1]), tuple(o[5: 6 + order])
-        o = self._M[i].dot(powers).tolist()
+        o = self._M[i].dot([s**j for j in range(_DEG + 1)]).tolist()
         n = _DEG + 1
         if order < n:
             return tuple(o[: order + 1]), tuple(o[n: n + order + 1])
         extra = (0.0,) * (order - _DEG)
         return (*o[:n], *extra), (*o[n:], *extra)
-
-    def _flat_array(self, r: np.ndarray, order: int) -> Flat:
-        i = np.searchsorted(self._inner, r, side="right")
-        s = r - self._mids_arr[i]
-        M = self._M_all
-        n = _DEG + 1
-        out: list[list[np.ndarray]] = [[], []]
-        before, after = r < 0.0, r > self._r_end
-        outside = before | after
-        for coord, (p0, v0, p1, v1) in enumerate(((self._p0[0], self._v0[0], self._p1[0], self._v1[0]),
-                                                   (self._p0[1], self._v0[1], self._p1[1], self._v1[1]))):
-            for k in range(order + 1):
-                if k > _DEG:
-                    out[coord].append(np.zeros_like(r))
-                    continue
-                row = M[:, coord * n + k, :]
-                v = row[i, _DEG - k]
-                for p in range(_DEG - k - 1, -1, -1):
-                    v = v * s + row[i, p]
-                if k == 0:
-                    v = np.where(before, p0 + v0 * r, np.where(after, p1 + v1 * (r - self._r_end), v))
-                elif k == 1:
-                    v = np.where(before, v0, np.where(after, v1, v))
-                else:
-                    v = np.where(outside, 0.0, v)
-                out[coord].append(v)
-        return tuple(out[0]), tuple(out[1])
