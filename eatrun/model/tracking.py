@@ -13,7 +13,9 @@ large transient (the reference walks back towards the robot): that is allowed.
 
 Units: k_sigma in 1/(unit of g * s) so that sigma is dimensionless; a_rt in units of V per
 (unit r)^2 (m^2/s^2 for the PVTOL, as printed). Adding a method: a class with ``sigma`` and a
-registry line at the bottom. A rate law that needs more than g (the PF projection) sets
+registry line at the bottom; its equation is a kernel function ``<name>_sigma(p, o, g, r, t, X, Y)``
+of its parameters (``params``), written once for every engine (convention:
+:mod:`eatrun.model.paths.analytic`). A rate law that needs more than g (the PF projection) sets
 ``uses_loop = True`` and provides ``sigma_loop(loop, q, r, t, ref, out, dq, xp)``.
 """
 
@@ -27,6 +29,24 @@ from eatrun.model.base import ControlOutput
 from eatrun.util.registry import Registry
 
 
+# ----------------------------------------------------------------------------------- kernel functions
+# sigma(p, o, g, r, t, X, Y), written once (convention: eatrun.model.paths.analytic).
+
+
+def tt_sigma(p: Any, o: int, g: Any, r: Any, t: Any, X: Any, Y: Any) -> Any:
+    return 1.0 + 0.0 * g
+
+
+def ndeat_sigma(p: Any, o: int, g: Any, r: Any, t: Any, X: Any, Y: Any) -> Any:
+    """sigma = 1 - k_sigma g; p[o] = k_sigma."""
+    return 1.0 - p[o] * g
+
+
+def sdeat_sigma(p: Any, o: int, g: Any, r: Any, t: Any, X: Any, Y: Any) -> Any:
+    """sigma = 1 - k_sigma (g + a_rt (r - t)); p[o:o + 2] = (k_sigma, a_rt)."""
+    return 1.0 - p[o] * (g + p[o + 1] * (r - t))
+
+
 @dataclass(frozen=True)
 class TT:
     """Trajectory tracking: r advances with time."""
@@ -34,9 +54,14 @@ class TT:
     name: ClassVar[str] = "tt"
     k_sigma: float = 0.0
     a_rt: float = 0.0
+    kernel: ClassVar[Any] = staticmethod(tt_sigma)
+
+    @property
+    def params(self) -> tuple[float, ...]:
+        return ()
 
     def sigma(self, out: ControlOutput, r: Any, t: Any, ref: Any, xp: Any) -> Any:
-        return 1.0 + 0.0 * out.g
+        return tt_sigma((), 0, out.g, r, t, ref[0], ref[1])
 
 
 @dataclass(frozen=True)
@@ -46,9 +71,14 @@ class NDEAT:
     name: ClassVar[str] = "ndeat"
     k_sigma: float = 1.0
     a_rt: float = 0.0
+    kernel: ClassVar[Any] = staticmethod(ndeat_sigma)
+
+    @property
+    def params(self) -> tuple[float, ...]:
+        return (self.k_sigma,)
 
     def sigma(self, out: ControlOutput, r: Any, t: Any, ref: Any, xp: Any) -> Any:
-        return 1.0 - self.k_sigma * out.g
+        return ndeat_sigma(self.params, 0, out.g, r, t, ref[0], ref[1])
 
 
 @dataclass(frozen=True)
@@ -58,9 +88,14 @@ class SDEAT:
     name: ClassVar[str] = "sdeat"
     k_sigma: float = 1.0
     a_rt: float = 1.0
+    kernel: ClassVar[Any] = staticmethod(sdeat_sigma)
+
+    @property
+    def params(self) -> tuple[float, ...]:
+        return (self.k_sigma, self.a_rt)
 
     def sigma(self, out: ControlOutput, r: Any, t: Any, ref: Any, xp: Any) -> Any:
-        return 1.0 - self.k_sigma * (out.g + self.a_rt * (r - t))
+        return sdeat_sigma(self.params, 0, out.g, r, t, ref[0], ref[1])
 
 
 METHODS: Registry[type] = Registry("tracking method")

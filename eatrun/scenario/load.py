@@ -21,6 +21,7 @@ from eatrun.model.tracking import METHODS
 from eatrun.scenario.sections import GENERIC_DEFAULTS, TOP_KEYS, LoadedScenario, Scenario, _copy, deep_merge
 from eatrun.scenario.yamlio import Locations, apply_overrides, load_yaml_text, parse_override, read_scenario_text
 from eatrun.util.registry import UnknownNameError
+from eatrun.util.xp import SCALAR
 
 
 def _err(locs: Locations, path: tuple[Any, ...], message: str, allowed: str | None = None) -> ScenarioError:
@@ -210,7 +211,7 @@ def _numerically(locs: Locations, path: tuple[str, ...], compute: Callable[[], o
 
 def _finite_path(path: Any, r0: float) -> None:
     """Raise OverflowError unless the path's derivatives 0..4 at r0 are finite."""
-    X, Y = path.flat(float(r0), 4, None)
+    X, Y = path.flat(float(r0), 4, SCALAR)
     if not all(math.isfinite(v) for v in (*X, *Y)):
         raise OverflowError("Numerical result out of range")
 

@@ -59,6 +59,17 @@ ARRAY = SimpleNamespace(
 # branches on parameters (floats in every mode) may be plain ``if``.
 
 
+KERNEL_HELPERS: list[Any] = []
+"""Plain functions that kernel functions call (see :func:`kernel_helper`)."""
+
+
+def kernel_helper(fn: Any) -> Any:
+    """Mark ``fn`` as called by kernel functions: it is then compiled with them (numba needs
+    to know every function a compiled function calls). Returns ``fn`` unchanged."""
+    KERNEL_HELPERS.append(fn)
+    return fn
+
+
 def sincos(x: Any) -> tuple[Any, Any]:
     """(sin x, cos x)."""
     if type(x) is float:

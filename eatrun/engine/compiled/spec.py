@@ -99,11 +99,8 @@ def kernel_spec(loop: Any, divergence_bound: float, rtol: float = 1e-8, atol: fl
     plant, ctrl, path, rate = loop.plant, loop.controller, loop.path, loop.rate
     if type(plant) is PVTOLPlant and type(ctrl) is FlatLinearController:
         I[I_PLANT] = PLANT_PVTOL
-        m, g, k_t, k_s, wn2, K, P, thrust_min = ctrl._constants
-        F[F_CTRL:F_CTRL + 9] = (m, g, k_t, k_s, wn2, *K)
-        F[F_CTRL + 9:F_CTRL + 25] = np.asarray(P, dtype=float).ravel()
-        F[F_CTRL + 25] = thrust_min
-        F[F_PLANT:F_PLANT + 5] = plant._constants
+        F[F_CTRL:F_CTRL + 26] = ctrl.params  # m, g, k_t, k_s, omega_n^2, K_o, P_o (row-major), thrust_min
+        F[F_PLANT:F_PLANT + 5] = plant.params  # m, g, omega_n^2, k_s, k_t
     elif type(plant) is IntegratorPlant and type(ctrl) is ProportionalController and ctrl.e_rt_gain is None:
         I[I_PLANT] = PLANT_INTEGRATOR
         F[F_CTRL] = ctrl.config.k_p

@@ -18,7 +18,7 @@ from pydantic import Field, field_validator, model_validator
 from eatrun.errors import ScenarioError
 from eatrun.model.paths.analytic import Flat, KernelPath, _set
 from eatrun.util.strict import Strict
-from eatrun.util.xp import segment, where
+from eatrun.util.xp import kernel_helper, segment, where
 
 # ----------------------------------------------------------------------------------- polylines
 
@@ -192,21 +192,26 @@ _DEG = 9
 _FACT = [math.factorial(k) for k in range(_DEG + 1)]
 
 
-_TAYLOR = tuple(tuple(float(math.factorial(j) // math.factorial(j - k)) for j in range(k, _DEG + 1))
-                for k in range(5))
-"""j! / (j - k)!: the factor of a_j s^(j - k) in the k-th derivative of sum_j a_j s^j."""
-
-
+@kernel_helper
 def _taylor4(p: Any, c: Any, s: Any) -> tuple[Any, Any, Any, Any, Any]:
-    """Derivatives 0..4 at s of the degree-9 polynomial sum_j p[c + j] s^j (Horner)."""
-    out = []
-    for k in range(5):
-        f = _TAYLOR[k]
-        v = p[c + _DEG] * f[_DEG - k]
-        for j in range(_DEG - 1, k - 1, -1):
-            v = v * s + p[c + j] * f[j - k]
-        out.append(v)
-    return out[0], out[1], out[2], out[3], out[4]
+    """Derivatives 0..4 at s of the degree-9 polynomial sum_j p[c + j] s^j (Horner; the k-th
+    derivative's coefficient of s^(j - k) is j!/(j - k)! p[c + j])."""
+    d0 = p[c + 9]
+    for j in range(8, -1, -1):
+        d0 = d0 * s + p[c + j]
+    d1 = 9.0 * p[c + 9]
+    for j in range(8, 0, -1):
+        d1 = d1 * s + j * p[c + j]
+    d2 = 72.0 * p[c + 9]
+    for j in range(8, 1, -1):
+        d2 = d2 * s + (j * (j - 1)) * p[c + j]
+    d3 = 504.0 * p[c + 9]
+    for j in range(8, 2, -1):
+        d3 = d3 * s + (j * (j - 1) * (j - 2)) * p[c + j]
+    d4 = 3024.0 * p[c + 9]
+    for j in range(8, 3, -1):
+        d4 = d4 * s + (j * (j - 1) * (j - 2) * (j - 3)) * p[c + j]
+    return d0, d1, d2, d3, d4
 
 
 def waypoints_flat(p: Any, o: int, r: Any) -> Flat:

@@ -23,6 +23,38 @@ from eatrun.model.base import ControlOutput
 from eatrun.util.strict import Strict
 
 
+# ----------------------------------------------------------------------------------- kernel functions
+# Written once (convention: eatrun.model.paths.analytic); X, Y are the path's derivatives at r.
+
+
+def integrator_actuators(q: Any, u: Any) -> tuple[Any]:
+    return (u[0],)
+
+
+def integrator_rhs(p: Any, o: int, q: Any, a: Any) -> tuple[Any]:
+    """x' = a_u (no parameters)."""
+    return (a[0],)
+
+
+def proportional_control(p: Any, o: int, q: Any, X: Any, Y: Any, r: Any, t: Any) -> tuple[Any, Any, Any, Any]:
+    """u = u_des(r) - K_p e, V = e^2 / 2, g = -e u_des; p[o:o + 2] = (K_p, A_rt of the Section 1
+    SDEAT error e_rt = e + A_rt (t - r), 0 otherwise)."""
+    e = q[0] - X[0] + p[o + 1] * (t - r)
+    return (X[1] - p[o] * e,), 0.5 * e * e, -e * X[1], False
+
+
+def section1_ndeat_sigma(p: Any, o: int, g: Any, r: Any, t: Any, X: Any, Y: Any) -> Any:
+    """sigma = 1 + K_r e / u_des = 1 - K_r g / u_des^2 (g = -e u_des); p[o] = K_r."""
+    u_des = X[1]
+    return 1.0 - p[o] * g / (u_des * u_des)
+
+
+def section1_sdeat_sigma(p: Any, o: int, g: Any, r: Any, t: Any, X: Any, Y: Any) -> Any:
+    """sigma = 1 + K_rt e_rt / (A_rt + u_des) with e_rt = -g / u_des; p[o:o + 2] = (K_rt, A_rt)."""
+    u_des = X[1]
+    return 1.0 + p[o] * (-g / u_des) / (p[o + 1] + u_des)
+
+
 class IntegratorConfig(Strict):
     type: Literal["integrator"] = "integrator"
 
@@ -44,16 +76,19 @@ class IntegratorPlant:
     actuator_names: tuple[str, ...] = ("u",)
     position_names: tuple[str, ...] = ("x",)
     path_order: int = 1
+    kernel: ClassVar[Any] = staticmethod(integrator_rhs)
+    actuator_kernel: ClassVar[Any] = staticmethod(integrator_actuators)
+    params: tuple[float, ...] = ()
 
     @property
     def windup(self) -> dict[str, str]:
         return {}
 
     def actuators(self, q: tuple[Any, ...], u: tuple[Any, ...]) -> tuple[Any, ...]:
-        return (u[0],)
+        return integrator_actuators(q, u)
 
     def rhs(self, q: tuple[Any, ...], a: tuple[Any, ...], xp: Any) -> tuple[Any, ...]:
-        return (a[0],)
+        return integrator_rhs(self.params, 0, q, a)
 
     def initial_state(self, ref: Any, error: dict[str, float], mode: str) -> tuple[float, ...]:
         """The robot at x_des(r0) + e_x (both modes coincide for a one-state plant)."""
@@ -70,14 +105,15 @@ class ProportionalController:
     plant: IntegratorConfig
     e_rt_gain: float | None = None
     """A_rt when the Section 1 SDEAT error e_rt = e + A_rt (t - r) is in use, else None."""
+    kernel: ClassVar[Any] = staticmethod(proportional_control)
+
+    @property
+    def params(self) -> tuple[float, ...]:
+        return (self.config.k_p, 0.0 if self.e_rt_gain is None else float(self.e_rt_gain))
 
     def evaluate(self, q: tuple[Any, ...], r: Any, t: Any, ref: Any, xp: Any) -> ControlOutput:
-        X = ref[0]
-        e = q[0] - X[0]
-        if self.e_rt_gain is not None:
-            e = e + self.e_rt_gain * (t - r)
-        u = X[1] - self.config.k_p * e
-        return ControlOutput(u=(u,), V=0.5 * e * e, g=-e * X[1], singular=False)
+        u, V, g, _ = proportional_control(self.params, 0, q, ref[0], ref[1], r, t)
+        return ControlOutput(u=u, V=V, g=g, singular=False)
 
     def singular_reason(self, q: tuple[float, ...], ref: Any = None) -> str | None:
         """The proportional law is defined everywhere."""
@@ -102,11 +138,14 @@ class Section1NDEAT:
     name: ClassVar[str] = "ndeat"
     k_sigma: float
     a_rt: float = 0.0
+    kernel: ClassVar[Any] = staticmethod(section1_ndeat_sigma)
+
+    @property
+    def params(self) -> tuple[float, ...]:
+        return (self.k_sigma,)
 
     def sigma(self, out: ControlOutput, r: Any, t: Any, ref: Any, xp: Any) -> Any:
-        u_des = ref[0][1]
-        # g = -e u_des for this controller, so e / u_des = -g / u_des^2.
-        return 1.0 - self.k_sigma * out.g / (u_des * u_des)
+        return section1_ndeat_sigma(self.params, 0, out.g, r, t, ref[0], ref[1])
 
 
 @dataclass(frozen=True)
@@ -119,11 +158,14 @@ class Section1SDEAT:
     name: ClassVar[str] = "sdeat"
     k_sigma: float
     a_rt: float
+    kernel: ClassVar[Any] = staticmethod(section1_sdeat_sigma)
+
+    @property
+    def params(self) -> tuple[float, ...]:
+        return (self.k_sigma, self.a_rt)
 
     def sigma(self, out: ControlOutput, r: Any, t: Any, ref: Any, xp: Any) -> Any:
-        u_des = ref[0][1]
-        e_rt = -out.g / u_des
-        return 1.0 + self.k_sigma * e_rt / (self.a_rt + u_des)
+        return section1_sdeat_sigma(self.params, 0, out.g, r, t, ref[0], ref[1])
 
 
 SECTION1_METHODS: dict[str, type] = {"ndeat": Section1NDEAT, "sdeat": Section1SDEAT}

@@ -30,7 +30,7 @@ from pydantic import Field, field_validator
 
 from eatrun.model.base import ControlOutput
 from eatrun.util.strict import Strict
-from eatrun.util.xp import SCALAR
+from eatrun.util.xp import SCALAR, fabs, sincos, where
 
 
 class PVTOLConfig(Strict):
@@ -151,6 +151,68 @@ def inputs_from_flat_input(q: tuple[Any, ...], vx: Any, vy: Any, p: PVTOLConfig,
     return u1, u2
 
 
+# ----------------------------------------------------------------------------------- kernel functions
+# The equations, written once (see eatrun.model.paths.analytic for the convention): p[o + k] are the
+# component's parameters (its ``params``), q the state, X and Y the path's derivatives 0..4 at r.
+
+
+def pvtol_actuators(q: Any, u: Any) -> tuple[Any, Any, Any]:
+    """The actuator signals (u1, T_d, u2): the thrust-command rate, the thrust command T_d (a
+    state) that reaches the motor, the stabilator."""
+    return (u[0], q[7], u[1])
+
+
+def pvtol_rhs(p: Any, o: int, q: Any, a: Any) -> tuple[Any, ...]:
+    """Eq. (3) with the applied signals a = (u1, T_d, u2); p[o:o + 5] = (m, g, omega_n^2, k_s, k_t)."""
+    m, grav, wn2, k_s, k_t = p[o], p[o + 1], p[o + 2], p[o + 3], p[o + 4]
+    s, c = sincos(q[4])
+    T = q[6]
+    return (q[1], -s * T / m, q[3], -grav + c * T / m, q[5], -wn2 * s + k_s * T * a[2], -k_t * (T - a[1]), a[0])
+
+
+def flat_linear_control(p: Any, o: int, q: Any, X: Any, Y: Any, r: Any, t: Any) -> tuple[Any, Any, Any, Any]:
+    """Eq. (4)-(6): ((u1, u2), V, g, singular). p[o:o + 26] = (m, g, k_t, k_s, omega_n^2) of the
+    controller's model, K_o (4), P_o (16, row-major), thrust_min.
+
+    One pass over the algebra of :func:`state_to_flat`, :func:`drift_and_decoupling` and
+    :func:`inputs_from_flat_input` (a test holds them together). Where |T| < thrust_min the map
+    is singular: u = 0 and ``singular`` is set (the engine ends the run there)."""
+    m, grav, k_t, k_s, wn2 = p[o], p[o + 1], p[o + 2], p[o + 3], p[o + 4]
+    K0, K1, K2, K3 = p[o + 5], p[o + 6], p[o + 7], p[o + 8]
+    thrust_min = p[o + 25]
+    x, xd, y, yd, th, w, T, T_d = q[0], q[1], q[2], q[3], q[4], q[5], q[6], q[7]
+    s, c = sincos(th)
+    Tdot = -k_t * (T - T_d)
+    sT, cT = s * T, c * T
+    ex0, ex1, ex2, ex3 = x - X[0], xd - X[1], -sT / m - X[2], -(cT * w + s * Tdot) / m - X[3]
+    ey0, ey1 = y - Y[0], yd - Y[1]
+    ey2, ey3 = -grav + cT / m - Y[2], (-sT * w + c * Tdot) / m - Y[3]
+    vx = X[4] + K0 * ex0 + K1 * ex1 + K2 * ex2 + K3 * ex3
+    vy = Y[4] + K0 * ey0 + K1 * ey1 + K2 * ey2 + K3 * ey3
+    w2 = w * w
+    wx = vx - (sT * w2 - 2.0 * c * w * Tdot + k_t * s * Tdot + wn2 * s * cT) / m
+    wy = vy - (-cT * w2 + wn2 * s * sT - 2.0 * s * w * Tdot - k_t * c * Tdot) / m
+    singular = fabs(T) < thrust_min
+    Ts = where(singular, 1.0, T)
+    u1 = where(singular, 0.0, m * (-s * wx + c * wy) / k_t)
+    u2 = where(singular, 0.0, -m * (c * wx + s * wy) / (k_s * Ts * Ts))
+    P = o + 9
+    p00, p01, p02, p03 = p[P], p[P + 1], p[P + 2], p[P + 3]
+    p11, p12, p13, p22, p23, p33 = p[P + 5], p[P + 6], p[P + 7], p[P + 10], p[P + 11], p[P + 15]
+    px0 = p00 * ex0 + p01 * ex1 + p02 * ex2 + p03 * ex3
+    px1 = p01 * ex0 + p11 * ex1 + p12 * ex2 + p13 * ex3
+    px2 = p02 * ex0 + p12 * ex1 + p22 * ex2 + p23 * ex3
+    px3 = p03 * ex0 + p13 * ex1 + p23 * ex2 + p33 * ex3
+    py0 = p00 * ey0 + p01 * ey1 + p02 * ey2 + p03 * ey3
+    py1 = p01 * ey0 + p11 * ey1 + p12 * ey2 + p13 * ey3
+    py2 = p02 * ey0 + p12 * ey1 + p22 * ey2 + p23 * ey3
+    py3 = p03 * ey0 + p13 * ey1 + p23 * ey2 + p33 * ey3
+    V = ex0 * px0 + ex1 * px1 + ex2 * px2 + ex3 * px3 + ey0 * py0 + ey1 * py1 + ey2 * py2 + ey3 * py3
+    g = -2.0 * (X[1] * px0 + X[2] * px1 + X[3] * px2 + X[4] * px3
+                + Y[1] * py0 + Y[2] * py1 + Y[3] * py2 + Y[4] * py3)
+    return (u1, u2), V, g, singular
+
+
 @dataclass(frozen=True)
 class PVTOLPlant:
     """Eq. (3) with applied actuator signals a = (u1, T_d, u2) (saturations are wrappers)."""
@@ -165,33 +227,24 @@ class PVTOLPlant:
     path_order: int = 4
     force_states: tuple[int, ...] = (1, 3)
     """States whose derivative an external force (F_x, F_y) / m enters (x_dot, y_dot): wind."""
-    _constants: tuple[float, ...] = field(init=False, repr=False, compare=False)
+    kernel: ClassVar[Any] = staticmethod(pvtol_rhs)
+    actuator_kernel: ClassVar[Any] = staticmethod(pvtol_actuators)
+    params: tuple[float, ...] = field(init=False, repr=False, compare=False)
+    """(m, g, omega_n^2, k_s, k_t) of the true plant (:func:`pvtol_rhs`)."""
 
     def __post_init__(self) -> None:
         p = self.config
-        object.__setattr__(self, "_constants", (p.m, p.g, p.omega_n * p.omega_n, p.k_s, p.k_t))
+        object.__setattr__(self, "params", (p.m, p.g, p.omega_n * p.omega_n, p.k_s, p.k_t))
 
     @property
     def windup(self) -> dict[str, str]:
         return {"T_d": "u1"}
 
     def actuators(self, q: tuple[Any, ...], u: tuple[Any, ...]) -> tuple[Any, ...]:
-        return (u[0], q[7], u[1])
+        return pvtol_actuators(q, u)
 
     def rhs(self, q: tuple[Any, ...], a: tuple[Any, ...], xp: Any) -> tuple[Any, ...]:
-        m, grav, wn2, k_s, k_t = self._constants
-        _, xd, _, yd, th, w, T, _ = q
-        s, c = xp.sin(th), xp.cos(th)
-        return (
-            xd,
-            -s * T / m,
-            yd,
-            -grav + c * T / m,
-            w,
-            -wn2 * s + k_s * T * a[2],
-            -k_t * (T - a[1]),
-            a[0],
-        )
+        return pvtol_rhs(self.params, 0, q, a)
 
     def initial_state(self, ref: Any, error: dict[str, float], mode: str) -> tuple[float, ...]:
         """Initial state (NOTES section 4).
@@ -223,57 +276,22 @@ class FlatLinearController:
     """The controller's model of the plant (nominal parameters)."""
     e_rt_gain: float | None = None
     P: tuple[tuple[float, ...], ...] = field(init=False)
-    _constants: tuple[Any, ...] = field(init=False, repr=False, compare=False)
+    kernel: ClassVar[Any] = staticmethod(flat_linear_control)
+    params: tuple[float, ...] = field(init=False, repr=False, compare=False)
+    """The parameters of :func:`flat_linear_control`."""
 
     def __post_init__(self) -> None:
         P = lyapunov_P(self.config.K_o, self.config.q_scale)
         P_t = tuple(tuple(float(v) for v in row) for row in P)
         object.__setattr__(self, "P", P_t)
         p = self.plant
-        object.__setattr__(self, "_constants", (
-            p.m, p.g, p.k_t, p.k_s, p.omega_n * p.omega_n, tuple(float(k) for k in self.config.K_o), P_t,
-            self.config.thrust_min))
+        object.__setattr__(self, "params", (
+            p.m, p.g, p.k_t, p.k_s, p.omega_n * p.omega_n, *(float(k) for k in self.config.K_o),
+            *(v for row in P_t for v in row), self.config.thrust_min))
 
     def evaluate(self, q: tuple[Any, ...], r: Any, t: Any, ref: Any, xp: Any) -> ControlOutput:
-        # One pass over eq. (4)-(6), fused for speed (the solver calls this ~1,500 times per
-        # run): the same algebra as state_to_flat, drift_and_decoupling and
-        # inputs_from_flat_input, which tests hold this against.
-        m, grav, k_t, k_s, wn2, K, P, thrust_min = self._constants
-        K0, K1, K2, K3 = K
-        x, xd, y, yd, th, w, T, T_d = q
-        X, Y = ref
-        s, c = xp.sin(th), xp.cos(th)
-        Tdot = -k_t * (T - T_d)
-        sT, cT = s * T, c * T
-        ex0, ex1 = x - X[0], xd - X[1]
-        ex2, ex3 = -sT / m - X[2], -(cT * w + s * Tdot) / m - X[3]
-        ey0, ey1 = y - Y[0], yd - Y[1]
-        ey2, ey3 = -grav + cT / m - Y[2], (-sT * w + c * Tdot) / m - Y[3]
-        vx = X[4] + K0 * ex0 + K1 * ex1 + K2 * ex2 + K3 * ex3
-        vy = Y[4] + K0 * ey0 + K1 * ey1 + K2 * ey2 + K3 * ey3
-        if xp.is_array or abs(T) >= thrust_min:
-            # u = M^-1 (v - b) with b as in drift_and_decoupling.
-            w2 = w * w
-            wx = vx - (sT * w2 - 2.0 * c * w * Tdot + k_t * s * Tdot + wn2 * s * cT) / m
-            wy = vy - (-cT * w2 + wn2 * s * sT - 2.0 * s * w * Tdot - k_t * c * Tdot) / m
-            u1 = m * (-s * wx + c * wy) / k_t
-            u2 = -m * (c * wx + s * wy) / (k_s * T * T)
-        else:
-            u1, u2 = 0.0, 0.0
-        (p00, p01, p02, p03), (_, p11, p12, p13), (_, _, p22, p23), (_, _, _, p33) = P
-        px0 = p00 * ex0 + p01 * ex1 + p02 * ex2 + p03 * ex3
-        px1 = p01 * ex0 + p11 * ex1 + p12 * ex2 + p13 * ex3
-        px2 = p02 * ex0 + p12 * ex1 + p22 * ex2 + p23 * ex3
-        px3 = p03 * ex0 + p13 * ex1 + p23 * ex2 + p33 * ex3
-        py0 = p00 * ey0 + p01 * ey1 + p02 * ey2 + p03 * ey3
-        py1 = p01 * ey0 + p11 * ey1 + p12 * ey2 + p13 * ey3
-        py2 = p02 * ey0 + p12 * ey1 + p22 * ey2 + p23 * ey3
-        py3 = p03 * ey0 + p13 * ey1 + p23 * ey2 + p33 * ey3
-        V = (ex0 * px0 + ex1 * px1 + ex2 * px2 + ex3 * px3
-             + ey0 * py0 + ey1 * py1 + ey2 * py2 + ey3 * py3)
-        g = -2.0 * (X[1] * px0 + X[2] * px1 + X[3] * px2 + X[4] * px3
-                    + Y[1] * py0 + Y[2] * py1 + Y[3] * py2 + Y[4] * py3)
-        return ControlOutput(u=(u1, u2), V=V, g=g, singular=xp.abs(T) < thrust_min)
+        u, V, g, singular = flat_linear_control(self.params, 0, q, ref[0], ref[1], r, t)
+        return ControlOutput(u=u, V=V, g=g, singular=singular)
 
     def singular_reason(self, q: tuple[float, ...], ref: Any = None) -> str | None:
         """Why the linearising map is singular at state q (det M = k_t k_s T^2 / m^2), or None."""

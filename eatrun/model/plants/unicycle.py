@@ -49,6 +49,7 @@ from pydantic import Field
 
 from eatrun.model.base import ControlOutput
 from eatrun.util.strict import Strict
+from eatrun.util.xp import fabs, sincos, sqrt, where
 
 
 class SingularControlError(ArithmeticError):
@@ -71,6 +72,51 @@ class MorinSamsonConfig(Strict):
         description="|cos(theta - theta_des)| below this: z3 = tan(theta - theta_des) is singular, run ends")
 
 
+# ----------------------------------------------------------------------------------- kernel functions
+# Written once (convention: eatrun.model.paths.analytic); X, Y are the path's derivatives at r.
+
+
+def unicycle_actuators(q: Any, u: Any) -> tuple[Any, Any]:
+    return (u[0], u[1])
+
+
+def unicycle_rhs(p: Any, o: int, q: Any, a: Any) -> tuple[Any, Any, Any]:
+    """(x', y', theta') for the applied (u1 m/s, u2 rad/s); no parameters."""
+    s, c = sincos(q[2])
+    return (a[0] * c, a[0] * s, a[1])
+
+
+def morin_samson_control(p: Any, o: int, q: Any, X: Any, Y: Any, r: Any, t: Any) -> tuple[Any, Any, Any, Any]:
+    """The module docstring's law: ((u1, u2), V, g, singular); p[o:o + 4] = (k1, k2, k3, cos_min).
+
+    ``singular`` where the reference stops (u1d = 0: theta_des undefined; the outputs are NaN)
+    or |cos(theta - theta_des)| < cos_min (z3 = tan(theta - theta_des) undefined)."""
+    k1, k2, k3, cos_min = p[o], p[o + 1], p[o + 2], p[o + 3]
+    xd1, yd1 = X[1], Y[1]
+    v2 = xd1 * xd1 + yd1 * yd1
+    stopped = v2 <= 0.0
+    v2 = where(stopped, math.nan, v2)
+    u1d = sqrt(v2)
+    u2d = (xd1 * Y[2] - yd1 * X[2]) / v2
+    c, s = xd1 / u1d, yd1 / u1d  # cos, sin of theta_des = atan2(y', x')
+    ex, ey = q[0] - X[0], q[1] - Y[0]
+    z1 = c * ex + s * ey
+    z2 = -s * ex + c * ey
+    st, ct = sincos(q[2])  # phi = theta - theta_des through its cosine and sine (no wrapping)
+    cp = ct * c + st * s
+    sp = st * c - ct * s
+    singular = (fabs(cp) < cos_min) | stopped
+    z3 = sp / cp
+    au1d = fabs(u1d)
+    w1 = -k1 * au1d * (z1 + z2 * z3)
+    w2 = -k2 * u1d * z2 - k3 * au1d * z3
+    u1 = (u1d + w1) / cp
+    u2 = u2d + w2 * cp * cp
+    V = 0.5 * (z1 * z1 + z2 * z2 + z3 * z3 / k2)
+    g = -z1 * u1d - z3 * u2d * (1.0 + z3 * z3) / k2
+    return (u1, u2), V, g, singular
+
+
 @dataclass(frozen=True)
 class UnicyclePlant:
     """x' = a1 cos(theta), y' = a1 sin(theta), theta' = a2; a = applied (u1 m/s, u2 rad/s)."""
@@ -83,6 +129,9 @@ class UnicyclePlant:
     actuator_names: tuple[str, ...] = ("u1", "u2")
     position_names: tuple[str, ...] = ("x", "y")
     path_order: int = 2
+    kernel: ClassVar[Any] = staticmethod(unicycle_rhs)
+    actuator_kernel: ClassVar[Any] = staticmethod(unicycle_actuators)
+    params: tuple[float, ...] = ()
 
     @property
     def windup(self) -> dict[str, str]:
@@ -91,12 +140,11 @@ class UnicyclePlant:
 
     def actuators(self, q: tuple[Any, ...], u: tuple[Any, ...]) -> tuple[Any, ...]:
         """The actuator signals are the demanded inputs (u1, u2)."""
-        return (u[0], u[1])
+        return unicycle_actuators(q, u)
 
     def rhs(self, q: tuple[Any, ...], a: tuple[Any, ...], xp: Any) -> tuple[Any, ...]:
         """(x', y', theta') in m/s, m/s, rad/s for the applied signals a = (u1, u2)."""
-        th = q[2]
-        return (a[0] * xp.cos(th), a[0] * xp.sin(th), a[1])
+        return unicycle_rhs(self.params, 0, q, a)
 
     def initial_state(self, ref: Any, error: dict[str, float], mode: str) -> tuple[float, ...]:
         """(x_des + e_x, y_des + e_y, theta_des + e_theta) at r0.
@@ -128,6 +176,12 @@ class MorinSamsonController:
     plant: UnicycleConfig
     e_rt_gain: float | None = None
     """Unused (the Section 1 SDEAT form exists only for the integrator)."""
+    kernel: ClassVar[Any] = staticmethod(morin_samson_control)
+
+    @property
+    def params(self) -> tuple[float, ...]:
+        c = self.config
+        return (c.k1, c.k2, c.k3, c.cos_min)
 
     def evaluate(self, q: tuple[Any, ...], r: Any, t: Any, ref: Any, xp: Any) -> ControlOutput:
         """u = (u1 m/s, u2 rad/s), V (m^2), g (m^2/s) and the singular flag at (q, r).
@@ -145,41 +199,15 @@ class MorinSamsonController:
         SingularControlError
             In scalar mode where |cos(theta - theta_des)| < ``cos_min`` or u1d = 0.
         """
-        cfg = self.config
-        k1, k2, k3 = cfg.k1, cfg.k2, cfg.k3
         X, Y = ref
-        xd1, yd1 = X[1], Y[1]
-        v2 = xd1 * xd1 + yd1 * yd1
-        if xp.is_array:
-            stopped = v2 <= 0.0  # the path stops: theta_des, u2d undefined (NaN, flagged singular)
-            v2 = xp.where(stopped, math.nan, v2)
-        elif v2 == 0.0:
-            raise SingularControlError(f"reference speed u1d = 0 at r = {r:.6g}: theta_des and u2d undefined "
-                                       "(the path must be regular)")
-        u1d = xp.sqrt(v2)
-        u2d = (xd1 * Y[2] - yd1 * X[2]) / v2
-        c, s = xd1 / u1d, yd1 / u1d  # cos, sin of theta_des = atan2(y', x')
-        ex, ey = q[0] - X[0], q[1] - Y[0]
-        z1 = c * ex + s * ey
-        z2 = -s * ex + c * ey
-        # phi = theta - theta_des through its cosine and sine (no angle wrapping needed).
-        ct, st = xp.cos(q[2]), xp.sin(q[2])
-        cp = ct * c + st * s
-        sp = st * c - ct * s
-        singular = xp.abs(cp) < cfg.cos_min
-        if xp.is_array:
-            singular = singular | stopped
-        elif singular:
-            raise SingularControlError(self._singular_message(q, xp.atan2(yd1, xd1), cp))
-        z3 = sp / cp
-        au1d = xp.abs(u1d)
-        w1 = -k1 * au1d * (z1 + z2 * z3)
-        w2 = -k2 * u1d * z2 - k3 * au1d * z3
-        u1 = (u1d + w1) / cp
-        u2 = u2d + w2 * cp * cp
-        V = 0.5 * (z1 * z1 + z2 * z2 + z3 * z3 / k2)
-        g = -z1 * u1d - z3 * u2d * (1.0 + z3 * z3) / k2
-        return ControlOutput(u=(u1, u2), V=V, g=g, singular=singular)
+        u, V, g, singular = morin_samson_control(self.params, 0, q, X, Y, r, t)
+        if not xp.is_array and singular:
+            if not X[1] * X[1] + Y[1] * Y[1] > 0.0:
+                raise SingularControlError(f"reference speed u1d = 0 at r = {r:.6g}: theta_des and u2d undefined "
+                                           "(the path must be regular)")
+            th_des = math.atan2(Y[1], X[1])
+            raise SingularControlError(self._singular_message(q, th_des, math.cos(q[2] - th_des)))
+        return ControlOutput(u=u, V=V, g=g, singular=singular)
 
     def _singular_message(self, q: tuple[Any, ...], th_des: float, cp: float) -> str:
         phi = math.atan2(math.sin(q[2] - th_des), math.cos(q[2] - th_des))
