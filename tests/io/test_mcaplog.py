@@ -152,8 +152,9 @@ def test_summary_statistics_and_indexes_agree_with_the_messages(logged: Logged) 
     for _, channel, _ in messages:
         counts[channel.id] = counts.get(channel.id, 0) + 1
     assert dict(st.channel_message_counts) == counts
-    assert st.channel_count == len(summary.channels) == 7
-    assert st.schema_count == len(summary.schemas) == 7
+    limits = logged.loaded.scenario.perturbations.saturation.enabled  # the integrator's is off
+    assert st.channel_count == len(summary.channels) == 7 + 3 + limits  # + /tf, /scene, /scene/path (, /limits)
+    assert st.schema_count == len(summary.schemas) == 7 + 2 + limits  # /scene and /scene/path share theirs
     assert st.attachment_count == 2 and st.metadata_count == 1
     n = len(logged.cols["t"])
     by_topic = {summary.channels[cid].topic: c for cid, c in counts.items()}
@@ -232,7 +233,7 @@ def test_inspect_mcap(pvtol: Logged) -> None:
     info = mcaplog.inspect_mcap(pvtol.path)
     n = len(pvtol.cols["t"])
     chans = {c["topic"]: c for c in info["channels"]}
-    assert list(chans) == [*mcaplog.SAMPLE_TOPICS, "/events", "/metrics"]
+    assert list(chans) == [*mcaplog.SAMPLE_TOPICS, "/events", "/metrics", "/tf", "/scene", "/scene/path", "/limits"]
     assert all(chans[tp]["message_count"] == n for tp in mcaplog.SAMPLE_TOPICS)
     assert chans["/state"]["schema"] == "eatrun.State"
     assert info["message_count"] == sum(c["message_count"] for c in info["channels"])

@@ -39,6 +39,7 @@ from mcap.records import (
 
 from eatrun import __version__
 from eatrun.analysis.metrics import clipped_mask
+from eatrun.io.mcap.foxglove import foxglove_channels, foxglove_messages
 from eatrun.io.mcap.schemas import (
     _EVENT_SCHEMA,
     _MAGIC,
@@ -140,9 +141,16 @@ class _Log:
     log_times: list[int] = field(default_factory=list)
     data: list[bytes] = field(default_factory=list)
 
-    def add_channel(self, topic: str, schema_name: str, schema: dict[str, Any]) -> int:
-        self.schemas.append((schema_name, json.dumps(schema, indent=None).encode()))
-        self.channels.append((topic, len(self.schemas)))
+    def add_channel(self, topic: str, schema_name: str, schema: dict[str, Any] | bytes) -> int:
+        """Register ``topic`` with its schema (a dict, or its JSON text); channels whose schema
+        has the same name and text share one schema record."""
+        data = schema if isinstance(schema, bytes) else json.dumps(schema, indent=None).encode()
+        if (schema_name, data) in self.schemas:
+            sid = self.schemas.index((schema_name, data)) + 1
+        else:
+            self.schemas.append((schema_name, data))
+            sid = len(self.schemas)
+        self.channels.append((topic, sid))
         return len(self.channels)
 
 
@@ -169,6 +177,7 @@ def _build_log(run: _Run) -> _Log:
     ids = [log.add_channel(tp.topic, tp.schema_name, _sample_schema(tp)) for tp in topics]
     ev_id = log.add_channel("/events", "eatrun.Event", _EVENT_SCHEMA)
     m_id = log.add_channel("/metrics", "eatrun.Metrics", _METRICS_SCHEMA)
+    fox_ids = {topic: log.add_channel(topic, name, data) for topic, name, data in foxglove_channels(run.scenario)}
     meta = dict(run.meta)
     meta["columns"] = json.dumps(list(cols))
     meta["column_topics"] = json.dumps({c: next(tp.topic for tp in topics if c in tp.fields) for c in cols})
@@ -187,24 +196,26 @@ def _build_log(run: _Run) -> _Log:
     chan = np.tile(np.asarray(ids, np.int64), n)
     stamps = np.repeat(lt, per)
     tl = t.tolist()
-    events = _events(t, run.clipped)
-    if events:  # each after the messages of its sample, in _events order
-        at = [(k + 1) * per for k, _, _ in events]
-        texts = []
-        for k, event, signal in events:
-            what = "starts being clipped" if event == "saturation_on" else "stops being clipped"
-            texts.append(_dumps({"t": tl[k], "event": event, "signal": signal, "status": None,
-                                 "message": f"{signal} {what}"}))
+    inserts: list[tuple[int, int, bytes]] = []  # (sample, channel id, JSON), after that sample's messages
+    for k, event, signal in _events(t, run.clipped):
+        what = "starts being clipped" if event == "saturation_on" else "stops being clipped"
+        inserts.append((k, ev_id, _dumps({"t": tl[k], "event": event, "signal": signal, "status": None,
+                                          "message": f"{signal} {what}"})))
+    inserts += [(k, fox_ids[topic], text) for k, topic, text in foxglove_messages(run.scenario, _plant(run.scenario),
+                                                                                  cols, lt)]
+    inserts.sort(key=lambda e: e[0])  # stable: a sample's events before its Foxglove messages
+    if inserts:
+        at = [(k + 1) * per for k, _, _ in inserts]
         merged: list[bytes] = []
         prev = 0
-        for pos, text in zip(at, texts):
+        for pos, (_, _, text) in zip(at, inserts):
             merged += msgs[prev:pos]
             merged.append(text)
             prev = pos
         merged += msgs[prev:]
         msgs = merged
-        chan = np.insert(chan, at, ev_id)
-        stamps = np.insert(stamps, at, lt[[k for k, _, _ in events]])
+        chan = np.insert(chan, at, [c for _, c, _ in inserts])
+        stamps = np.insert(stamps, at, lt[[k for k, _, _ in inserts]])
     log.data = msgs
     log.channel_ids = chan.tolist()
     log.log_times = stamps.tolist()
