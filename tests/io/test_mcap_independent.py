@@ -3,7 +3,10 @@
 ``tests/js/check_mcap.js`` reads eatrun's logs with ``McapIndexedReader`` (summary, chunk and
 message indexes, CRCs checked, chunks decompressed with ``fzstd``) and ``McapStreamReader``,
 parses every JSON message and prints what it found; this test compares that with the run
-folder's ``timeseries.csv``, ``metrics.json`` and ``scenario.resolved.yaml``.
+folder's ``timeseries.csv``, ``metrics.json`` and ``scenario.resolved.yaml``. The Foxglove
+channels (``/tf``, ``/scene``, ``/scene/path``) are checked by the script against the JSON
+Schemas Foxglove publishes in ``@foxglove/schemas`` (their names, that the log's schema is the
+published one, and every message's fields: all required ones there, none the schema lacks).
 
 The npm packages are installed once into a cache folder outside the repository
 (``$EATRUN_MCAP_CHECK_CACHE``, else ``$XDG_CACHE_HOME/eatrun-mcap-check`` or
@@ -25,17 +28,19 @@ from typing import Any
 
 import numpy as np
 import pytest
+import yaml
 from typer.testing import CliRunner
 
 from eatrun import __version__
 from eatrun.cli import app
+from eatrun.io.mcap import foxglove as fx
 from eatrun.io.mcap.reader import iter_mcap_json
 from eatrun.io.mcap.schemas import SAMPLE_TOPICS
 from eatrun.io.output import read_csv
 
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = Path(__file__).parents[1] / "js" / "check_mcap.js"
-PACKAGES = ("@mcap/core@2.2.2", "fzstd@0.1.1")
+PACKAGES = ("@mcap/core@2.2.2", "fzstd@0.1.1", "@foxglove/schemas@2.1.0")
 """Pinned, so a cached install is reused only for exactly these versions."""
 INSTALL_TIMEOUT_S = 300
 runner = CliRunner()
@@ -118,10 +123,22 @@ def _check_against_folder(got: dict[str, Any], folder: Path) -> None:
     n = len(csv["t"])
     assert got["profile"] == "" and got["library"] == f"eatrun {__version__}"
     ch = got["channels"]
-    assert set(ch) == {*SAMPLE_TOPICS, "/events", "/metrics"}
+    scenario = yaml.safe_load((folder / "scenario.resolved.yaml").read_text())
+    limits = bool(scenario["perturbations"]["saturation"]["enabled"])
+    assert set(ch) == {*SAMPLE_TOPICS, "/events", "/metrics", "/tf", "/scene", "/scene/path"} | (
+        {"/limits"} if limits else set())
     assert all(c["messageEncoding"] == "json" and c["schemaEncoding"] == "jsonschema" for c in ch.values())
     assert {c["schema"] for c in ch.values()} == {"eatrun.State", "eatrun.Reference", "eatrun.Input", "eatrun.Error",
-                                                  "eatrun.Tracking", "eatrun.Event", "eatrun.Metrics"}
+                                                  "eatrun.Tracking", "eatrun.Event", "eatrun.Metrics",
+                                                  "foxglove.FrameTransforms", "foxglove.SceneUpdate"} | (
+        {"eatrun.Limits"} if limits else set())
+    # Foxglove's channels, checked by the script against the schemas @foxglove/schemas publishes
+    scenes = len(fx.scene_samples(n, scenario["simulation"]["output_dt"]))
+    want = {"/tf": ("foxglove.FrameTransforms", scenes), "/scene": ("foxglove.SceneUpdate", scenes),
+            "/scene/path": ("foxglove.SceneUpdate", 1)}
+    assert {tp: (f["schema"], f["messages"]) for tp, f in got["foxglove"].items()} == want
+    assert all(f["publishedSchema"] and f["errors"] == [] for f in got["foxglove"].values()), got["foxglove"]
+    assert {tp: ch[tp]["count"] for tp in want} == {tp: c for tp, (_, c) in want.items()}
     assert all(ch[tp]["count"] == n for tp in SAMPLE_TOPICS)
     assert ch["/metrics"]["count"] == 1
     ours = [d for _, _, d in iter_mcap_json(folder / "log.mcap", ["/events"])]  # the Python reader
@@ -130,7 +147,7 @@ def _check_against_folder(got: dict[str, Any], folder: Path) -> None:
     total = sum(c["count"] for c in ch.values())
     assert st["messageCount"] == got["streamedMessages"] == total
     assert st["chunkCount"] == got["chunkCount"] >= 1
-    assert (st["channelCount"], st["schemaCount"], st["metadataCount"]) == (7, 7, 1)
+    assert (st["channelCount"], st["schemaCount"], st["metadataCount"]) == (10 + limits, 9 + limits, 1)
     assert st["messageStartTime"] == "0"
     # every CSV column, from its channel, equal to the CSV bit for bit
     meta = got["metadata"]["eatrun"]
@@ -181,3 +198,39 @@ def test_the_typescript_reader_rejects_a_truncated_log(node_reader: tuple[str, d
     proc = subprocess.run([node, str(SCRIPT), str(cut)], check=False, capture_output=True, text=True, env=env,
                           timeout=120)
     assert proc.returncode == 1 and proc.stderr.strip()
+
+
+def test_the_typescript_check_finds_a_message_that_is_not_foxglove_s(node_reader: tuple[str, dict[str, str]],
+                                                                     tmp_path: Path) -> None:
+    """The Foxglove check can fail: a missing required field, an invented field, a wrong type and
+    a schema that is not the published one are each reported (so a pass means something)."""
+    from mcap.writer import Writer
+
+    good = {"timestamp": {"sec": 1, "nsec": 0}, "parent_frame_id": "world", "child_frame_id": "vehicle",
+            "translation": {"x": 0.0, "y": 0.0, "z": 0.0}, "rotation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}}
+    no_rotation = {k: v for k, v in good.items() if k != "rotation"}
+    invented = dict(good, scale=2.0)
+    wrong_type = dict(good, timestamp={"sec": 1.5, "nsec": 0})
+    path = tmp_path / "bad.mcap"
+    with open(path, "wb") as f:
+        w = Writer(f)
+        w.start()
+        sid = w.register_schema(fx.FRAME_TRANSFORMS, "jsonschema", fx.foxglove_schema_text(fx.FRAME_TRANSFORMS))
+        cid = w.register_channel("/tf", "json", sid)
+        edited = fx.foxglove_schema(fx.SCENE_UPDATE)
+        edited["properties"]["entities"]["items"]["properties"]["colour"] = {"type": "string"}
+        sid2 = w.register_schema(fx.SCENE_UPDATE, "jsonschema", json.dumps(edited).encode())
+        w.register_channel("/scene", "json", sid2)
+        for i, msg in enumerate((good, no_rotation, invented, wrong_type)):
+            msg = {"transforms": [msg]}
+            w.add_message(cid, log_time=i, publish_time=i, data=json.dumps(msg).encode())
+        w.finish()
+    (got,) = _read_with_node(node_reader, path)
+    tf = got["foxglove"]["/tf"]
+    assert tf["schema"] == "foxglove.FrameTransforms" and tf["publishedSchema"] is True and tf["messages"] == 4
+    assert [e["logTime"] for e in tf["errors"]] == ["1", "2", "3"]
+    why = [e["errors"] for e in tf["errors"]]
+    assert why[0] == ["/tf.transforms[0]: required field rotation missing"]
+    assert why[1] == ["/tf.transforms[0]: field scale is not in foxglove.FrameTransform"]
+    assert why[2] == ["/tf.transforms[0].timestamp.sec: number where the schema has integer"]
+    assert got["foxglove"]["/scene"]["publishedSchema"] is False
