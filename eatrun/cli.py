@@ -163,6 +163,29 @@ def schema(
     typer.echo(f"{out} written")
 
 
+@app.command("foxglove-layout")
+def foxglove_layout(
+    run: Annotated[Optional[Path], typer.Argument(help="A run folder or log.mcap (its plant and saturated signals); default: a layout for --plant.")] = None,  # noqa: UP045
+    plant: Annotated[str, typer.Option("--plant", help="Without RUN: the plant type (with its default saturation limits).")] = "pvtol",
+    out: Annotated[Optional[Path], typer.Option("--out", help="Write the layout to FILE (atomically) instead of printing it.")] = None,  # noqa: UP045
+) -> None:
+    """Print a Foxglove layout (3D flight view, plots of the errors, sigma, r - t and the inputs with their limits)."""
+    from eatrun.io.output import write_text
+    from eatrun.report.foxglove import layout_text
+
+    try:
+        text = layout_text(run, plant)
+        if out is not None:
+            write_text(out, text)
+    except EatrunError as exc:
+        _fail(exc)
+        return
+    if out is None:
+        typer.echo(text, nl=False)
+    else:
+        typer.echo(f"{out} written: in Foxglove, Layouts > Import from file")
+
+
 @app.command("list")
 def list_() -> None:
     """Plants, controllers, paths, tracking methods, perturbations and solvers."""
