@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import json
 import warnings
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -47,41 +47,6 @@ def load_columns(run_dir: Path) -> dict[str, np.ndarray]:
 
         return read_mcap_columns(run_dir / "log.mcap")
     raise OutputError(f"{run_dir}: neither timeseries.csv nor log.mcap")
-
-
-def path_positions(path: Any, r: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-    """The reference position (x_des(r), y_des(r)) of a run's path at the path parameters ``r``, m.
-
-    Parameters
-    ----------
-    path
-        The run's ``path`` section: the validated pydantic config of a path type (a loaded
-        scenario's ``scenario.path``) or the mapping of a ``scenario.resolved.yaml``.
-    r
-        Path parameters (s of reference time).
-
-    Returns
-    -------
-    tuple of two arrays or None
-        Both arrays have the shape of ``r``; None when the path cannot be rebuilt here (an
-        unknown type, invalid data, or a waypoint file that is not found from this folder).
-    """
-    from eatrun.errors import EatrunError
-    from eatrun.model.paths import PATHS
-    from eatrun.util.xp import ARRAY
-
-    r = np.asarray(r, dtype=float)
-    ptype = getattr(path, "type", None) if not isinstance(path, Mapping) else path.get("type")
-    if not isinstance(ptype, str) or ptype not in PATHS:
-        return None
-    cls = PATHS.get(ptype)
-    try:
-        cfg = path if not isinstance(path, Mapping) else cls.Config.model_validate(dict(path))
-        x, y = cls(cfg).flat(r, 0, ARRAY)
-    except (ValueError, OSError, EatrunError):
-        return None
-    return (np.array(np.broadcast_to(np.asarray(x[0], float), r.shape)),
-            np.array(np.broadcast_to(np.asarray(y[0], float), r.shape)))
 
 
 def read_mapping(path: Path) -> dict[str, Any]:

@@ -16,7 +16,7 @@ jsonschema = pytest.importorskip("jsonschema")
 from eatrun.analysis.metrics import compute_metrics
 from eatrun.io import mcap as mcaplog
 from eatrun.io.mcap import foxglove as fx
-from eatrun.io.rundata import path_positions
+from eatrun.model.paths import path_positions
 from eatrun.io.timeseries import columns
 from eatrun.scenario.build import run
 from eatrun.scenario.load import load_scenario_text

@@ -70,7 +70,7 @@ import numpy as np
 
 from eatrun.io.mcap.schemas import _JSON_SCHEMA, _PLANT_UNITS
 from eatrun.io.output import float_texts
-from eatrun.io.rundata import path_positions
+from eatrun.model.paths import path_positions
 
 SCHEMA_DIR = Path(__file__).with_name("foxglove_schemas")
 SCHEMA_SOURCE = "@foxglove/schemas 2.1.0 (npm, MIT), @foxglove/schemas/jsonschema"

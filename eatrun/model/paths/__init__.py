@@ -11,6 +11,12 @@ Adding a path: write a class with a pydantic ``Config`` and ``flat`` in one of t
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from eatrun.errors import EatrunError
 from eatrun.model.paths.analytic import ArcPath, CirclePath, Flat, LemniscatePath, LinePath, SinePath
 from eatrun.model.paths.piecewise import CornerPath, WaypointsPath, read_waypoints_csv
 from eatrun.util.registry import Registry
@@ -25,5 +31,38 @@ PATHS.register("corner", CornerPath, "straight segments between corner points, u
 PATHS.register("waypoints", WaypointsPath, "smooth C4 mission through waypoints (inline or CSV) at a cruise speed")
 
 
-__all__ = ["PATHS", "ArcPath", "CirclePath", "CornerPath", "Flat", "LemniscatePath", "LinePath", "SinePath",
+def path_positions(path: Any, r: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """The reference position (x_des(r), y_des(r)) of a path at the path parameters ``r``, m.
+
+    Parameters
+    ----------
+    path
+        A path section: the validated config of a registered path type (a loaded scenario's
+        ``scenario.path``) or the mapping of a ``scenario.resolved.yaml``.
+    r
+        Path parameters (s of reference time).
+
+    Returns
+    -------
+    tuple of two arrays or None
+        Both arrays have the shape of ``r``; None when the path cannot be rebuilt (an unknown
+        type, invalid data, or a waypoint file that is not found from here).
+    """
+    from eatrun.util.xp import ARRAY
+
+    r = np.asarray(r, dtype=float)
+    ptype = path.get("type") if isinstance(path, Mapping) else getattr(path, "type", None)
+    if not isinstance(ptype, str) or ptype not in PATHS:
+        return None
+    cls = PATHS.get(ptype)
+    try:
+        cfg = cls.Config.model_validate(dict(path)) if isinstance(path, Mapping) else path
+        x, y = cls(cfg).flat(r, 0, ARRAY)
+    except (ValueError, OSError, EatrunError):
+        return None
+    return (np.array(np.broadcast_to(np.asarray(x[0], float), r.shape)),
+            np.array(np.broadcast_to(np.asarray(y[0], float), r.shape)))
+
+
+__all__ = ["PATHS", "path_positions", "ArcPath", "CirclePath", "CornerPath", "Flat", "LemniscatePath", "LinePath", "SinePath",
            "WaypointsPath", "read_waypoints_csv"]
