@@ -5,7 +5,8 @@
 
 The scenario is simulated once; each writer then runs ``--repeat`` times into a temporary
 folder and the median wall time is printed (with min and max: a loaded machine shows as a
-wide spread). A breakdown of the MCAP writer (JSON text, container) follows, then the sum of
+wide spread). A breakdown of the MCAP writer (JSON text, of which the Foxglove channels, and the
+container) follows, then the sum of
 the two medians against the 0.5 s budget.
 """
 
@@ -23,9 +24,12 @@ from typing import Any, Callable
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+import numpy as np
+
 from eatrun.analysis.metrics import compute_metrics
 from eatrun.io import mcap as mcaplog
 from eatrun.io.mcap import writer as mcap_writer
+from eatrun.io.mcap.foxglove import foxglove_messages
 from eatrun.io.output import write_csv
 from eatrun.io.timeseries import columns
 from eatrun.scenario.build import run
@@ -84,6 +88,9 @@ def main() -> None:
     run_ = mcap_writer._run_from_result(loaded, res, cols, metrics)
     show("  JSON text + message list", timed(lambda: mcap_writer._build_log(run_), args.repeat))
     log = mcap_writer._build_log(run_)
+    lt = np.rint(cols["t"] * 1e9).astype(np.int64)
+    show("    of which the Foxglove channels",
+         timed(lambda: foxglove_messages(loaded.scenario, res.loop.plant, cols, lt), args.repeat))
     show("  MCAP container (to memory)", timed(lambda: mcap_writer._write_container(io.BytesIO(), log), args.repeat))
     total = statistics.median(csv_times) + statistics.median(mcap_times)
     print(f"ratio write_mcap / write_csv: {statistics.median(mcap_times) / statistics.median(csv_times):.2f}")
