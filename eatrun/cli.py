@@ -186,6 +186,26 @@ def foxglove_layout(
         typer.echo(f"{out} written: in Foxglove, Layouts > Import from file")
 
 
+@app.command()
+def animate(
+    folder: Annotated[Path, typer.Argument(help="A run folder, or a compare folder (one panel per method).")],
+    out: Annotated[Path, typer.Option("--out", help="The animation: FILE.gif, or FILE.mp4 (needs ffmpeg on PATH).")],
+    fps: Annotated[int, typer.Option("--fps", help="Frames per second of simulated time (played at 1x).")] = 25,
+    width: Annotated[int, typer.Option("--width", help="Width in pixels (the height follows the panels).")] = 960,
+    force: Annotated[bool, typer.Option("--force", help="Replace FILE if it exists.")] = False,
+) -> None:
+    """Animate a flight: vehicle with its attitude, p_des(r) and TT's p_des(t), the path, a time stamp."""
+    from eatrun.report.animate import animate as write_animation
+
+    try:
+        info = write_animation(folder, out, fps=fps, width=width, force=force)
+    except EatrunError as exc:
+        _fail(exc)
+        return
+    typer.echo(f"{info.path} written: {info.frames} frames at {info.fps} fps, {info.width}x{info.height} px, "
+               f"in {info.render_s:.1f} s")
+
+
 @app.command("list")
 def list_() -> None:
     """Plants, controllers, paths, tracking methods, perturbations and solvers."""
