@@ -20,6 +20,7 @@ from eatrun.commands.compare import compare
 from eatrun.errors import OutputError, ScenarioError
 from eatrun.io.output import copy_file, write_json, write_text
 from eatrun.io.rundata import load_run_data
+from eatrun.report.animate import animate
 from eatrun.report.tables import find_runs, modelling_choices
 from eatrun.scenario.load import load_scenario
 
@@ -58,6 +59,11 @@ def experiments() -> list[Experiment]:
            for c in UNICYCLE_CASES]
     return ex
 
+
+FLIGHT_EXPERIMENT = "table1_delayed_reference"
+"""The experiment whose flight the report shows as a GIF (the delayed case, Figure 4)."""
+FLIGHT_FPS, FLIGHT_WIDTH = 10, 720
+"""Frame rate and width of that GIF (about 125 KB)."""
 
 GROUPS = ("fig3", "delta", "table1", "test2", "unicycle", "c12")
 
@@ -196,6 +202,13 @@ def write_paper_report(out: Path, folders: dict[str, Path], verdicts: list[claim
                 copy_file(png, dest)
                 lines.append(f"![{e.name} {png.stem}](figures/{dest.name})")
             lines.append("")
+        if e.name == FLIGHT_EXPERIMENT:
+            gif = figdir / f"{e.name}_flight.gif"
+            info = animate(f, gif, fps=FLIGHT_FPS, width=FLIGHT_WIDTH, force=True)
+            lines += [f"![{e.name} flight](figures/{gif.name})", "",
+                      f"The flight ({info.frames} frames at {FLIGHT_FPS} per simulated second, `eatrun animate "
+                      f"{e.name} --out flight.gif --fps {FLIGHT_FPS} --width {FLIGHT_WIDTH}`): the vehicle with its "
+                      "roll, its trail, p_des(r) that it tracks (dot) and TT's p_des(t) (circle).", ""]
     for fam, scen, grid in C12_FAMILIES:
         f = folders.get(f"c12_{fam}")
         if f is None:
