@@ -207,7 +207,7 @@ def write_paper_report(out: Path, folders: dict[str, Path], verdicts: list[claim
             info = animate(f, gif, fps=FLIGHT_FPS, width=FLIGHT_WIDTH, force=True)
             lines += [f"![{e.name} flight](figures/{gif.name})", "",
                       f"The flight ({info.frames} frames at {FLIGHT_FPS} per simulated second, `eatrun animate "
-                      f"{e.name} --out flight.gif --fps {FLIGHT_FPS} --width {FLIGHT_WIDTH}`): the vehicle with its "
+                      f"{f} --out flight.gif --fps {FLIGHT_FPS} --width {FLIGHT_WIDTH}`): the vehicle with its "
                       "roll, its trail, p_des(r) that it tracks (dot) and TT's p_des(t) (circle).", ""]
     for fam, scen, grid in C12_FAMILIES:
         f = folders.get(f"c12_{fam}")
