@@ -60,12 +60,18 @@ def test_inspect_prints_channels_counts_time_range_and_metadata(base: Path) -> N
     assert res.exit_code == 0, res.output
     out = res.stdout
     rows = {line.split()[0]: line.split() for line in out.splitlines() if line.startswith("  /")}
-    assert set(rows) == {"/state", "/reference", "/input", "/error", "/tracking", "/events", "/metrics"}
+    assert set(rows) == {"/state", "/reference", "/input", "/error", "/tracking", "/events", "/metrics", "/tf",
+                         "/scene", "/scene/path", "/limits"}
     for topic in ("/state", "/reference", "/input", "/error", "/tracking"):
         assert rows[topic][2:] == ["json", "1001"], rows[topic]
     assert rows["/state"][1] == "eatrun.State" and rows["/metrics"][1:] == ["eatrun.Metrics", "json", "1"]
+    # Foxglove's channels: /tf and /scene at 50 Hz (samples 0, 20, ..., 1000), the path once, the limits twice
+    assert rows["/tf"][1:] == ["foxglove.FrameTransforms", "json", "51"]
+    assert rows["/scene"][1:] == ["foxglove.SceneUpdate", "json", "51"]
+    assert rows["/scene/path"][1:] == ["foxglove.SceneUpdate", "json", "1"]
+    assert rows["/limits"][1:] == ["eatrun.Limits", "json", "2"]
     n_events = int(rows["/events"][3])
-    assert f"messages: {5 * 1001 + n_events + 1} in 1 chunks" in out
+    assert f"messages: {5 * 1001 + n_events + 1 + 51 + 51 + 1 + 2} in 2 chunks" in out  # just over 1 MiB
     assert "time range: 0 s .. 1 s (0 .. 1000000000 ns, log time)" in out
     assert "scenario.resolved.yaml  application/yaml" in out
     assert "  eatrun:" in out and "    method          ndeat" in out and "    origin          simulate" in out
