@@ -163,6 +163,49 @@ def schema(
     typer.echo(f"{out} written")
 
 
+@app.command("foxglove-layout")
+def foxglove_layout(
+    run: Annotated[Optional[Path], typer.Argument(help="A run folder or log.mcap (its plant and saturated signals); default: a layout for --plant.")] = None,  # noqa: UP045
+    plant: Annotated[str, typer.Option("--plant", help="Without RUN: the plant type (with its default saturation limits).")] = "pvtol",
+    out: Annotated[Optional[Path], typer.Option("--out", help="Write the layout to FILE (atomically) instead of printing it.")] = None,  # noqa: UP045
+) -> None:
+    """Print a Foxglove layout (3D flight view, plots of the errors, sigma, r - t and the inputs with their limits)."""
+    from eatrun.io.output import write_text
+    from eatrun.report.foxglove import layout_text
+
+    try:
+        text = layout_text(run, plant)
+        if out is not None:
+            write_text(out, text)
+    except EatrunError as exc:
+        _fail(exc)
+        return
+    if out is None:
+        typer.echo(text, nl=False)
+    else:
+        typer.echo(f"{out} written: in Foxglove, Layouts > Import from file")
+
+
+@app.command()
+def animate(
+    folder: Annotated[Path, typer.Argument(help="A run folder, or a compare folder (one panel per method).")],
+    out: Annotated[Path, typer.Option("--out", help="The animation: FILE.gif, or FILE.mp4 (needs ffmpeg on PATH).")],
+    fps: Annotated[int, typer.Option("--fps", help="Frames per second of simulated time (played at 1x).")] = 25,
+    width: Annotated[int, typer.Option("--width", help="Width in pixels (the height follows the panels).")] = 960,
+    force: Annotated[bool, typer.Option("--force", help="Replace FILE if it exists.")] = False,
+) -> None:
+    """Animate a flight: vehicle with its attitude, p_des(r) and TT's p_des(t), the path, a time stamp."""
+    from eatrun.report.animate import animate as write_animation
+
+    try:
+        info = write_animation(folder, out, fps=fps, width=width, force=force)
+    except EatrunError as exc:
+        _fail(exc)
+        return
+    typer.echo(f"{info.path} written: {info.frames} frames at {info.fps} fps, {info.width}x{info.height} px, "
+               f"in {info.render_s:.1f} s")
+
+
 @app.command("list")
 def list_() -> None:
     """Plants, controllers, paths, tracking methods, perturbations and solvers."""
