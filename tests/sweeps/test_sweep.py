@@ -13,13 +13,13 @@ from helpers import INTEGRATOR, PVTOL, scenario
 from typer.testing import CliRunner
 
 from eatrun import sweeps as S
-from eatrun.sweeps import execute as S_execute
 from eatrun.analysis.metrics import compute_metrics
 from eatrun.cli import app
 from eatrun.engine import compiled as C
 from eatrun.errors import ScenarioError
 from eatrun.scenario.build import build_loop, initial_state, run
 from eatrun.scenario.load import with_overrides
+from eatrun.sweeps import execute as S_execute
 
 runner = CliRunner()
 needs_numba = pytest.mark.skipif(not C.HAVE_NUMBA, reason="numba not installed")
