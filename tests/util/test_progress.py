@@ -1,0 +1,71 @@
+"""Progress lines: plain and throttled off a terminal, a rich bar on one."""
+
+from __future__ import annotations
+
+import io
+
+import pytest
+
+from eatrun.util import progress as P
+
+
+class _Clock:
+    def __init__(self) -> None:
+        self.t = 100.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+class _Tty(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def test_plain_lines_are_throttled_and_the_last_is_always_written(monkeypatch: pytest.MonkeyPatch) -> None:
+    clock = _Clock()
+    monkeypatch.setattr(P.time, "monotonic", clock)
+    out = io.StringIO()
+    p = P.Progress("compare", 4, "runs", stream=out, every_s=5.0)
+    clock.t += 2.0
+    p.advance(note="tt: completed")  # first line: 1 run in 2 s
+    clock.t += 1.0
+    p.advance()  # 1 s later: throttled
+    clock.t += 5.0
+    p.advance()  # 5 s after the first line
+    clock.t += 0.5
+    p.advance(note="sdeat: completed")  # the last step: always
+    assert out.getvalue().splitlines() == [
+        "compare: 1/4 runs (25 %), 0.5 runs/s, ETA 6 s; tt: completed",
+        "compare: 3/4 runs (75 %), 0.375 runs/s, ETA 3 s",
+        "compare: 4/4 runs (100 %), 0.471 runs/s, ETA 0 s; sdeat: completed",
+    ]
+
+
+def test_eta_before_the_first_step_and_in_minutes(monkeypatch: pytest.MonkeyPatch) -> None:
+    clock = _Clock()
+    monkeypatch.setattr(P.time, "monotonic", clock)
+    p = P.Progress("sweep", 1000, "runs", stream=io.StringIO())
+    assert p.eta_s == float("inf") and "ETA -" in p.line()
+    clock.t += 10.0
+    p.done = 100
+    assert p.rate == 10.0 and p.line() == "sweep: 100/1000 runs (10 %), 10 runs/s, ETA 1 min 30 s"
+
+
+def test_disabled_writes_nothing_and_done_never_passes_total() -> None:
+    out = io.StringIO()
+    p = P.Progress("animate", 2, "frames", stream=out, enabled=False)
+    for _ in range(5):
+        p.advance()
+    assert out.getvalue() == "" and p.done == 2
+
+
+def test_a_terminal_gets_the_rich_bar() -> None:
+    out = _Tty()
+    with P.Progress("reproduce", 3, "experiments", stream=out) as p:
+        assert p.tty and p._bar is not None
+        for _ in range(3):
+            p.advance(note="fig3")
+    text = out.getvalue()
+    assert "reproduce" in text and "3/3" in text and "experiments/s" in text
+    assert p._bar is None  # stopped on exit
