@@ -6,10 +6,11 @@ Errors are caught here and nowhere else.
 from __future__ import annotations
 
 import sys
+import time
 from collections.abc import Callable
 from enum import Enum
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated, Any, Optional
 
 import typer
 
@@ -27,6 +28,26 @@ SetOpt = Annotated[Optional[list[str]], typer.Option("--set", help="Override KEY
 def _fail(exc: Exception) -> None:
     typer.echo(f"error: {exc}", err=True)
     raise typer.Exit(EXIT_INVALID)
+
+
+class _Bar:
+    """A :class:`eatrun.util.progress.Progress` on stderr, made at the first report of a total."""
+
+    def __init__(self, label: str, unit: str) -> None:
+        self.label, self.unit = label, unit
+        self.progress: Any = None
+        self.started = time.monotonic()
+
+    def update(self, done: int, total: int, note: str = "") -> None:
+        if self.progress is None:
+            from eatrun.util.progress import Progress
+
+            self.progress = Progress(self.label, total, self.unit, started=self.started)
+        self.progress.advance(done - self.progress.done, note)
+
+    def close(self) -> None:
+        if self.progress is not None:
+            self.progress.close()
 
 
 def _report_writer(formats: tuple[str, ...] | None) -> Callable[[Path], None] | None:
@@ -197,11 +218,14 @@ def animate(
     """Animate a flight: vehicle with its attitude, p_des(r) and TT's p_des(t), the path, a time stamp."""
     from eatrun.report.animate import animate as write_animation
 
+    bar = _Bar("animate", "frames")
     try:
-        info = write_animation(folder, out, fps=fps, width=width, force=force)
+        info = write_animation(folder, out, fps=fps, width=width, force=force, progress=bar.update)
     except EatrunError as exc:
         _fail(exc)
         return
+    finally:
+        bar.close()
     typer.echo(f"{info.path} written: {info.frames} frames at {info.fps} fps, {info.width}x{info.height} px, "
                f"in {info.render_s:.1f} s")
 

@@ -33,7 +33,7 @@ import shutil
 import subprocess
 import tempfile
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -357,20 +357,22 @@ def _title(runs: Mapping[str, RunData]) -> str:
     return f"{first.name} ({first.plant_type})" + (f": {errs}" if errs else "")
 
 
-def _write_gif(frames: _Frames, n: int, fps: int, f: Any) -> None:
+def _write_gif(frames: _Frames, n: int, fps: int, f: Any, tick: Callable[[int], None]) -> None:
     from PIL import Image
 
     first = Image.fromarray(frames.rgb(0))
+    tick(1)
     palette = first.quantize(colors=GIF_COLORS, method=Image.Quantize.MAXCOVERAGE, dither=Image.Dither.NONE)
     images = [first.quantize(palette=palette, dither=Image.Dither.NONE)]
     for k in range(1, n):
         images.append(Image.fromarray(frames.rgb(k)).quantize(palette=palette, dither=Image.Dither.NONE))
+        tick(k + 1)
     # optimize: pixels unchanged since the previous frame are written transparent (much smaller files)
     images[0].save(f, format="GIF", save_all=True, append_images=images[1:], duration=round(1000 / fps), loop=0,
                    optimize=True)
 
 
-def _write_mp4(frames: _Frames, n: int, fps: int, out: Path) -> None:
+def _write_mp4(frames: _Frames, n: int, fps: int, out: Path, tick: Callable[[int], None]) -> None:
     fd, tmp_name = tempfile.mkstemp(prefix=f".{out.stem}.", suffix=".mp4", dir=out.parent)
     os.close(fd)
     tmp = Path(tmp_name)
@@ -384,6 +386,7 @@ def _write_mp4(frames: _Frames, n: int, fps: int, out: Path) -> None:
             try:
                 for k in range(n):
                     proc.stdin.write(frames.rgb(k).tobytes())
+                    tick(k + 1)
             except BrokenPipeError:
                 pass
             finally:
@@ -410,7 +413,7 @@ def _frames_of(runs: Mapping[str, RunData], fps: int, width: int) -> _Frames:
 
 
 def animate(folder: Path, out: Path, fps: int = DEFAULT_FPS, width: int = DEFAULT_WIDTH,
-            force: bool = False) -> AnimationInfo:
+            force: bool = False, progress: Callable[[int, int], None] | None = None) -> AnimationInfo:
     """Write an animation of the run or compare folder ``folder`` to ``out`` (.gif or .mp4).
 
     Parameters
@@ -425,6 +428,8 @@ def animate(folder: Path, out: Path, fps: int = DEFAULT_FPS, width: int = DEFAUL
         Width of the animation, pixels (the height follows the panels' aspect).
     force
         Replace ``out`` if it exists.
+    progress
+        Called as ``progress(frames_done, frames_total)`` after every frame (the CLI's bar).
 
     Raises
     ------
@@ -443,9 +448,14 @@ def animate(folder: Path, out: Path, fps: int = DEFAULT_FPS, width: int = DEFAUL
     start = time.perf_counter()
     frames = _frames_of(runs, fps, width)
     times = frames.times
+
+    def tick(done: int) -> None:
+        if progress is not None:
+            progress(done, len(times))
+
     if suffix == ".gif":
-        atomic_write(out, lambda f: _write_gif(frames, len(times), fps, f), mode="wb")
+        atomic_write(out, lambda f: _write_gif(frames, len(times), fps, f, tick), mode="wb")
     else:
-        _write_mp4(frames, len(times), fps, out)
+        _write_mp4(frames, len(times), fps, out, tick)
     return AnimationInfo(path=out, frames=len(times), width=frames.width, height=frames.height, fps=fps,
                          render_s=time.perf_counter() - start)

@@ -42,17 +42,19 @@ class Progress:
         Off a terminal: the least time between two lines, s.
     enabled
         False: write nothing.
+    started
+        ``time.monotonic()`` when the work started (default: now), for the rate.
     """
 
     def __init__(self, label: str, total: int, unit: str = "steps", stream: TextIO | None = None,
-                 every_s: float = 5.0, enabled: bool = True) -> None:
+                 every_s: float = 5.0, enabled: bool = True, started: float | None = None) -> None:
         self.label, self.total, self.unit = label, max(int(total), 0), unit
         self.stream = stream if stream is not None else sys.stderr
         self.every_s = every_s
         self.enabled = enabled
         self.done = 0
-        self.t0 = time.monotonic()
-        self._last = -math.inf
+        self.t0 = time.monotonic() if started is None else started
+        self._last = self.t0  # the first plain line comes every_s after the start (or at the end)
         self._bar: Any = None
         self._task: Any = None
         self.tty = enabled and bool(getattr(self.stream, "isatty", lambda: False)())

@@ -26,20 +26,27 @@ def test_plain_lines_are_throttled_and_the_last_is_always_written(monkeypatch: p
     clock = _Clock()
     monkeypatch.setattr(P.time, "monotonic", clock)
     out = io.StringIO()
-    p = P.Progress("compare", 4, "runs", stream=out, every_s=5.0)
+    p = P.Progress("compare", 4, "runs", stream=out, every_s=5.0, started=clock.t - 4.0)
     clock.t += 2.0
-    p.advance(note="tt: completed")  # first line: 1 run in 2 s
+    p.advance(note="tt: completed")  # 6 s after the start: a line (1 run in 6 s)
     clock.t += 1.0
     p.advance()  # 1 s later: throttled
     clock.t += 5.0
-    p.advance()  # 5 s after the first line
+    p.advance()  # 5 s after the last line
     clock.t += 0.5
     p.advance(note="sdeat: completed")  # the last step: always
     assert out.getvalue().splitlines() == [
-        "compare: 1/4 runs (25 %), 0.5 runs/s, ETA 6 s; tt: completed",
-        "compare: 3/4 runs (75 %), 0.375 runs/s, ETA 3 s",
-        "compare: 4/4 runs (100 %), 0.471 runs/s, ETA 0 s; sdeat: completed",
+        "compare: 1/4 runs (25 %), 0.167 runs/s, ETA 18 s; tt: completed",
+        "compare: 3/4 runs (75 %), 0.25 runs/s, ETA 4 s",
+        "compare: 4/4 runs (100 %), 0.32 runs/s, ETA 0 s; sdeat: completed",
     ]
+    short = io.StringIO()
+    q = P.Progress("animate", 3, "frames", stream=short)
+    q.advance()
+    q.advance()
+    assert short.getvalue() == ""  # a short job writes only its last line
+    q.advance()
+    assert short.getvalue().startswith("animate: 3/3 frames (100 %)")
 
 
 def test_eta_before_the_first_step_and_in_minutes(monkeypatch: pytest.MonkeyPatch) -> None:
