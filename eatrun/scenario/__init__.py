@@ -39,6 +39,7 @@ from eatrun.scenario.sections import (
     WindConfig,
     deep_merge,
     dump_scenario,
+    scenario_model,
 )
 
 __all__ = [
@@ -67,5 +68,6 @@ __all__ = [
     "load_scenario_text",
     "loop_key",
     "resolve",
+    "scenario_model",
     "with_overrides",
 ]

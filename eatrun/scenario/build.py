@@ -42,6 +42,9 @@ def build_loop(s: Scenario) -> ClosedLoop:
     controller_cls = spec.controllers[s.controller.type]
     controller = controller_cls(s.controller, s.plant, e_rt_gain=e_rt_gain)
     path = PATHS.get(s.path.type)(s.path)
+    bind = getattr(controller, "bind", None)
+    if bind is not None:  # a plugin controller whose g is derived from V along the path
+        controller = bind(path, plant.path_order, len(plant.state_names), s.initial.r0)
     sat = s.perturbations.saturation
     pre, clip = build_wrappers(plant, s.perturbations.delta, dict(sat.limits), sat.enabled, sat.anti_windup)
     return ClosedLoop(plant, controller, path, rate, tuple(pre), tuple(clip), **build_dynamic(s, plant))

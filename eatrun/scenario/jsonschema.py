@@ -63,9 +63,9 @@ def scenario_json_schema() -> dict[str, Any]:
     from eatrun.engine.simulate import SOLVERS
     from eatrun.model.paths import PATHS
     from eatrun.model.tracking import METHODS
-    from eatrun.scenario.sections import Scenario
+    from eatrun.scenario.sections import scenario_model
 
-    schema = _rename_defs(copy.deepcopy(Scenario.model_json_schema()))
+    schema = _rename_defs(copy.deepcopy(scenario_model().model_json_schema()))
     defs = schema["$defs"]
     for section in _UNIONS:
         prop = schema["properties"][section]

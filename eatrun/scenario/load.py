@@ -16,9 +16,18 @@ from pydantic import ValidationError
 from eatrun.engine.simulate import SOLVERS
 from eatrun.errors import ScenarioError
 from eatrun.model.paths import PATHS
+from eatrun.model.plugins import PLUGIN_HINT
 from eatrun.model.plants import PLANTS
 from eatrun.model.tracking import METHODS
-from eatrun.scenario.sections import GENERIC_DEFAULTS, TOP_KEYS, LoadedScenario, Scenario, _copy, deep_merge
+from eatrun.scenario.sections import (
+    GENERIC_DEFAULTS,
+    TOP_KEYS,
+    LoadedScenario,
+    Scenario,
+    _copy,
+    deep_merge,
+    scenario_model,
+)
 from eatrun.scenario.yamlio import Locations, apply_overrides, load_yaml_text, parse_override, read_scenario_text
 from eatrun.util.registry import UnknownNameError
 from eatrun.util.xp import SCALAR
@@ -33,10 +42,13 @@ def _section_type(data: dict[str, Any], section: str) -> Any:
     return sec.get("type") if isinstance(sec, dict) else None
 
 
-def _check_name(locs: Locations, path: tuple[str, ...], name: Any, allowed: list[str], kind: str) -> None:
+def _check_name(locs: Locations, path: tuple[str, ...], name: Any, allowed: list[str], kind: str,
+                plugin_hint: bool = True) -> None:
+    """An unknown registry name is an error listing the registered ones; for the component types
+    a plugin may register (``plugin_hint``), with how to load a plugin."""
     if name not in allowed:
         exc = UnknownNameError(kind, name, allowed)
-        raise _err(locs, path, exc.message, exc.allowed_text)
+        raise _err(locs, path, exc.message, exc.allowed_text + (f" ({PLUGIN_HINT})" if plugin_hint else ""))
 
 
 def resolve(data: Any, locs: Locations) -> Scenario:
@@ -77,11 +89,11 @@ def resolve(data: Any, locs: Locations) -> Scenario:
     method = merged["tracking"].get("method")
     _check_name(locs, ("tracking", "method"), method, METHODS.names(), "tracking method")
     solver = merged["simulation"].get("solver", "LSODA")
-    _check_name(locs, ("simulation", "solver"), solver, list(SOLVERS), "solver")
+    _check_name(locs, ("simulation", "solver"), solver, list(SOLVERS), "solver", plugin_hint=False)
     try:
         # strict, in JSON mode: a YAML number, string, boolean, list or mapping is taken only where
         # the schema has that JSON type (no '1.5' -> 1.5, yes -> true, true -> 1), and lists fill tuples
-        scenario = Scenario.model_validate_json(json.dumps(merged, allow_nan=True), strict=True)
+        scenario = scenario_model().model_validate_json(json.dumps(merged, allow_nan=True), strict=True)
     except ValidationError as exc:
         raise _pydantic_error(exc, merged, locs) from None
     _cross_checks(scenario, locs)
@@ -313,13 +325,13 @@ _UNION_MEMBERS = {"float", "int", "str", "bool", "none"}
 
 def _pydantic_error(exc: ValidationError, data: dict[str, Any], locs: Locations) -> ScenarioError:
     err = _first_error(exc)
-    path, _ = _walk_model(Scenario, data, tuple(err["loc"]))
+    path, _ = _walk_model(scenario_model(), data, tuple(err["loc"]))
     ctx = err.get("ctx") or {}
     kind = err["type"]
     allowed = None
     message = err["msg"]
     if kind == "extra_forbidden":
-        _, owner = _walk_model(Scenario, data, tuple(err["loc"])[:-1])
+        _, owner = _walk_model(scenario_model(), data, tuple(err["loc"])[:-1])
         keys = [k for k in (owner.model_fields if owner is not None else {})]
         close = difflib.get_close_matches(str(path[-1]), keys, n=1)
         message = "unknown key" + (f" (did you mean '{close[0]}'?)" if close else "")

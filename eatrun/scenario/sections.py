@@ -14,10 +14,10 @@ of the type the user names, so changing ``path.type`` never drags in the old typ
 from __future__ import annotations
 
 import copy
-from typing import Annotated, Any, Literal, Union
+from typing import Annotated, Any, Literal, Union, cast
 
 import yaml
-from pydantic import Field, field_validator, model_validator
+from pydantic import Field, create_model, field_validator, model_validator
 
 from eatrun.engine.simulate import SOLVERS
 from eatrun.model.paths import PATHS
@@ -31,9 +31,16 @@ def _union(classes: list[type]) -> Any:
     return Annotated[Union[tuple(classes)], Field(discriminator="type")]  # noqa: UP007
 
 
-PLANT_CONFIGS = [PLANTS.get(n).plant.Config for n in PLANTS]
-CONTROLLER_CONFIGS = [c.Config for n in PLANTS for c in PLANTS.get(n).controllers.values()]
-PATH_CONFIGS = [PATHS.get(n).Config for n in PATHS]
+def registered_configs() -> tuple[tuple[type, ...], tuple[type, ...], tuple[type, ...]]:
+    """The pydantic ``Config`` classes of every registered plant, controller and path (plugins
+    included), in registry order."""
+    return (tuple(PLANTS.get(n).plant.Config for n in PLANTS),
+            tuple(c.Config for n in PLANTS for c in PLANTS.get(n).controllers.values()),
+            tuple(PATHS.get(n).Config for n in PATHS))
+
+
+PLANT_CONFIGS, CONTROLLER_CONFIGS, PATH_CONFIGS = (list(c) for c in registered_configs())
+"""The built-in components' configs (what :class:`Scenario` itself validates)."""
 
 
 class TrackingConfig(Strict):
@@ -220,6 +227,26 @@ GENERIC_DEFAULTS: dict[str, Any] = {
     "outputs": {},
 }
 TOP_KEYS = list(Scenario.model_fields)
+
+_MODELS: dict[tuple[tuple[type, ...], ...], type[Scenario]] = {registered_configs(): Scenario}
+
+
+def scenario_model() -> type[Scenario]:
+    """The scenario model of the components registered now: :class:`Scenario` itself, or, once a
+    plugin has registered a plant, controller or path, a subclass whose ``plant``,
+    ``controller`` and ``path`` unions include it (built once per set of registered components).
+    Validation, error mapping and the JSON schema use this model; its instances are
+    :class:`Scenario` instances."""
+    key = registered_configs()
+    model = _MODELS.get(key)
+    if model is None:
+        plants, controllers, paths = key
+        model = cast(type[Scenario], create_model(
+            "Scenario", __base__=Scenario, __doc__=Scenario.__doc__,
+            plant=(_union(list(plants)), ...), controller=(_union(list(controllers)), ...),
+            path=(_union(list(paths)), ...)))
+        _MODELS[key] = model
+    return model
 
 
 _ATOMS = (str, int, float, bool, type(None))
