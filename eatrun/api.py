@@ -39,6 +39,7 @@ from eatrun.io.output import RunFolder, utc_now
 from eatrun.io.rundata import load_columns, read_mapping
 from eatrun.io.runs import write_run
 from eatrun.io.timeseries import columns
+from eatrun.model.plugins import load_plugins
 from eatrun.report.tables import table_rows
 from eatrun.scenario.build import run as run_scenario
 from eatrun.scenario.load import load_scenario as _load_file
@@ -54,6 +55,9 @@ __all__ = ["load_scenario", "simulate", "compare", "sweep", "read_run", "Run", "
 Overrides = Mapping[str, Any] | Sequence[str] | None
 """``{"tracking.k_sigma": 1e-3}`` (values as Python objects) or ``["tracking.k_sigma=1e-3"]``
 (the CLI's ``--set`` texts)."""
+
+Plugins = Sequence[str | Path] | None
+"""Plugin ``.py`` files or module names (see :mod:`eatrun.model.plugins`)."""
 
 
 def _override_texts(overrides: Overrides) -> list[str]:
@@ -73,7 +77,7 @@ def _override_texts(overrides: Overrides) -> list[str]:
 
 
 def load_scenario(source: str | Path | LoadedScenario, overrides: Overrides = None, *,
-                  text: str | None = None) -> LoadedScenario:
+                  text: str | None = None, plugins: Plugins = None) -> LoadedScenario:
     """A validated scenario from a YAML file (or ``text=``), with overrides applied.
 
     Parameters
@@ -86,6 +90,9 @@ def load_scenario(source: str | Path | LoadedScenario, overrides: Overrides = No
         ``--set`` is (the values must be valid for their keys).
     text
         The scenario's YAML text, instead of reading ``source``.
+    plugins
+        Plugins to load first (``.py`` files or module names, as ``eatrun --plugin``); installed
+        plugins (entry points ``eatrun.plugins``) load by themselves. Loaded plugins stay loaded.
 
     Raises
     ------
@@ -93,6 +100,7 @@ def load_scenario(source: str | Path | LoadedScenario, overrides: Overrides = No
         Invalid YAML, unknown key, wrong type or value, infeasible path: with the file, line,
         column and key.
     """
+    load_plugins(plugins)
     sets = _override_texts(overrides)
     if isinstance(source, LoadedScenario):
         return with_overrides(source, sets) if sets else source
@@ -166,11 +174,12 @@ class Run:
         return self.folder
 
 
-def _as_loaded(scenario: str | Path | LoadedScenario, overrides: Overrides) -> LoadedScenario:
-    return load_scenario(scenario, overrides)
+def _as_loaded(scenario: str | Path | LoadedScenario, overrides: Overrides, plugins: Plugins = None) -> LoadedScenario:
+    return load_scenario(scenario, overrides, plugins=plugins)
 
 
-def simulate(scenario: str | Path | LoadedScenario, overrides: Overrides = None) -> Run:
+def simulate(scenario: str | Path | LoadedScenario, overrides: Overrides = None, *,
+             plugins: Plugins = None) -> Run:
     """Simulate one scenario; no file is written (see :meth:`Run.save`).
 
     Parameters
@@ -179,21 +188,23 @@ def simulate(scenario: str | Path | LoadedScenario, overrides: Overrides = None)
         A :class:`LoadedScenario` (:func:`load_scenario`) or a scenario file.
     overrides
         Laid over the scenario first, as :func:`load_scenario` does.
+    plugins
+        Plugins to load first, as :func:`load_scenario`.
     """
-    loaded = _as_loaded(scenario, overrides)
+    loaded = _as_loaded(scenario, overrides, plugins)
     res = run_scenario(loaded.scenario)
     metrics = compute_metrics(res, loaded.scenario.metrics.tolerance)
     return Run(metrics=metrics, columns=columns(res), loaded=loaded, result=res)
 
 
 def compare(scenario: str | Path | LoadedScenario, methods: Sequence[str] = ("tt", "ndeat", "sdeat"),
-            overrides: Overrides = None) -> pd.DataFrame:
+            overrides: Overrides = None, *, plugins: Plugins = None) -> pd.DataFrame:
     """Run the scenario under each method; a DataFrame with one row per method, in the order
     given, with the columns of ``comparison.csv``. ``table.attrs["runs"]`` holds each
-    method's :class:`Run`."""
+    method's :class:`Run`. ``plugins``: as :func:`load_scenario`."""
     import pandas as pd
 
-    loaded = _as_loaded(scenario, overrides)
+    loaded = _as_loaded(scenario, overrides, plugins)
     names = parse_methods(",".join(methods))
     variants = {m: with_overrides(loaded, [f"tracking.method={m}"]) for m in names}  # all valid first
     runs = {m: simulate(v) for m, v in variants.items()}
@@ -214,7 +225,7 @@ def _grid_text(key: str, values: Any) -> str:
 def sweep(scenario: str | Path | LoadedScenario, grid: Mapping[str, Any] | None = None, *,
           draws: Mapping[str, str] | None = None, monte_carlo: int | None = None, seed: int | None = None,
           methods: Sequence[str] | None = None, overrides: Overrides = None, out: str | Path | None = None,
-          force: bool = False, scheme: str = "dp5", figures: bool = False) -> pd.DataFrame:
+          force: bool = False, scheme: str = "dp5", figures: bool = False, plugins: Plugins = None) -> pd.DataFrame:
     """Run a sweep (as ``eatrun sweep``) and return its rows, one per run.
 
     Parameters
@@ -233,13 +244,15 @@ def sweep(scenario: str | Path | LoadedScenario, grid: Mapping[str, Any] | None 
         removed afterwards.
     scheme
         ``dp5`` or ``rk4`` (see the README's sweeps section).
+    plugins
+        Plugins to load first, as :func:`load_scenario`; the sweep's worker processes load them too.
     """
     import pandas as pd
 
     from eatrun.sweeps.execute import run_sweep
     from eatrun.sweeps.spec import make_spec
 
-    loaded = _as_loaded(scenario, overrides)
+    loaded = _as_loaded(scenario, overrides, plugins)
     names = parse_methods(",".join(methods)) if methods else [loaded.scenario.tracking.method]
     spec = make_spec(names, [_grid_text(k, v) for k, v in (grid or {}).items()],
                      [f"{k}={v}" for k, v in (draws or {}).items()], monte_carlo, seed)
@@ -252,7 +265,7 @@ def sweep(scenario: str | Path | LoadedScenario, grid: Mapping[str, Any] | None 
         return pd.read_parquet(Path(outcome.folder) / "sweep.parquet")
 
 
-def read_run(path: str | Path) -> Run:
+def read_run(path: str | Path, *, plugins: Plugins = None) -> Run:
     """A run back from its folder (``timeseries.csv``, else ``log.mcap``) or from a
     ``log.mcap`` alone (its metrics and resolved scenario are in the log).
 
@@ -260,7 +273,10 @@ def read_run(path: str | Path) -> Run:
     ------
     OutputError
         Not a run folder or a readable log.
+
+    ``plugins``: those the run's scenario needs, as :func:`load_scenario`.
     """
+    load_plugins(plugins)
     from eatrun.io.mcap.reader import is_mcap_file, iter_mcap_json, mcap_scenario_text, read_mcap_columns
 
     path = Path(path)

@@ -50,6 +50,29 @@ class _Bar:
             self.progress.close()
 
 
+_NO_SCENARIO_COMMANDS = frozenset({"export", "inspect"})
+"""Commands that read no scenario: they load no plugin (and so stay light) unless ``--plugin`` is given."""
+
+
+@app.callback()
+def _main(
+    ctx: typer.Context,
+    plugin: Annotated[Optional[list[str]], typer.Option(  # noqa: UP045
+        "--plugin", help="Load a plugin (a .py file or a module name) that registers plants, controllers, paths "
+                         "or tracking methods; repeatable. Installed plugins (entry points 'eatrun.plugins') "
+                         "load by themselves.")] = None,
+) -> None:
+    """eatrun: tracking-rate regulation experiments (TT, NDEAT, SDEAT)."""
+    if not plugin and ctx.invoked_subcommand in _NO_SCENARIO_COMMANDS:
+        return
+    from eatrun.model.plugins import load_plugins
+
+    try:
+        load_plugins(plugin or [])
+    except EatrunError as exc:
+        _fail(exc)
+
+
 def _report_writer(formats: tuple[str, ...] | None) -> Callable[[Path], None] | None:
     """What ``simulate --plot`` writes into the run folder before it is put in place: the run's
     figures and report (``figures/``, ``report.md``, ``comparison.*``), as ``eatrun report``."""

@@ -17,6 +17,7 @@ from typing import Any
 
 from eatrun.errors import ScenarioError
 from eatrun.io.output import RunFolder, command_line, utc_stamp
+from eatrun.model.plugins import load_plugins, loaded_plugins
 from eatrun.model.tracking import METHODS
 from eatrun.scenario.load import with_overrides
 from eatrun.scenario.sections import LoadedScenario
@@ -77,7 +78,9 @@ def compare(loaded: LoadedScenario, methods: list[str], out: Path | None = None,
                 _progress(progress, i, len(tasks), Path(f).name, m, dt)
                 metrics[Path(f).name] = m
         else:
-            with ProcessPoolExecutor(max_workers=n_jobs) as pool:
+            # the workers load this process's plugins (a spawned or forkserver worker has none)
+            with ProcessPoolExecutor(max_workers=n_jobs, initializer=load_plugins,
+                                     initargs=(loaded_plugins(),)) as pool:
                 futures = [pool.submit(_run_one, *t) for t in tasks]
                 if figures:
                     pass

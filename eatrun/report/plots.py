@@ -288,8 +288,13 @@ _INPUT_UNITS = {"pvtol": {"u1": "N/s", "u2": "-"}, "integrator": {"u": "m/s"},
 
 
 def _input_names(runs: Mapping[str, RunData]) -> list[str]:
-    """Demanded-input columns: ``u``, ``u1``, ``u2``, ... (not the ``*_applied`` ones), in any run."""
+    """Demanded-input columns: ``u``, ``u1``, ``u2``, ... (not the ``*_applied`` ones), in any run;
+    for a plant without such names (a plugin's: ``ax``, ``ay``), every column ``n`` logged with
+    its ``n_applied``, in column order."""
     names = {n for run in runs.values() for n in run.columns if n == "u" or (n[:1] == "u" and n[1:].isdigit())}
+    if not names:
+        return list(dict.fromkeys(n for run in runs.values() for n in run.columns
+                                  if not n.endswith("_applied") and f"{n}_applied" in run.columns))
     return sorted(names, key=lambda n: (len(n), n))
 
 
@@ -461,8 +466,9 @@ FIGURES: dict[str, Callable[[Mapping[str, RunData]], Figure]] = {
 
 def figure_names(runs: Mapping[str, RunData]) -> list[str]:
     """The figure set for the runs' plant: pvtol -> pvtol_comparison, inputs (and xy_sigma on a
-    circle path); integrator -> integrator_comparison; unicycle -> unicycle_comparison, inputs.
-    Mixed or unknown plants are an error."""
+    circle path); integrator -> integrator_comparison; unicycle -> unicycle_comparison, inputs;
+    another plant (a plugin's) with x and y columns -> xy_sigma, inputs. Mixed plants, or an
+    unknown one without x and y, are an error."""
     _check(runs)
     plants = {run.plant_type for run in runs.values()}
     if len(plants) != 1:
@@ -477,6 +483,8 @@ def figure_names(runs: Mapping[str, RunData]) -> list[str]:
         return ["integrator_comparison"]
     if plant == "unicycle":
         return ["unicycle_comparison", "inputs"]
+    if all(run.has("x") and run.has("y") for run in runs.values()):  # a plugin's planar plant
+        return ["xy_sigma", "inputs"]
     raise ValueError(f"no figures defined for plant type {plant!r}")
 
 

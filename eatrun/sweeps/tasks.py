@@ -7,12 +7,13 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from eatrun.model.plugins import load_plugins, loaded_plugins
 from eatrun.scenario.sections import LoadedScenario
 from eatrun.sweeps.spec import DEFAULT_BLOCK, FIRST_BLOCK, MAX_RK4_DT, SCHEMES, SCIPY_CHUNK
 from eatrun.sweeps.validate import RunDef
@@ -68,6 +69,9 @@ class ScipyChunk:
     """(run index, scenario text, source name, overrides) per run."""
     folders: list[str | None]
     """Run folder per run (``--keep-logs``), or None."""
+    plugins: list[str] = field(default_factory=list)
+    """Plugins to load before the runs (those of the process that planned the task), so a
+    spawned process-pool worker or a Dask worker knows their components."""
 
 
 @dataclass
@@ -114,6 +118,7 @@ def run_task(task: CompiledBlock | ScipyChunk) -> TaskResult:
         return TaskResult(task.indices.tolist(), rows, "compiled", time.perf_counter() - t0)
     from eatrun.scenario.load import load_scenario_text
 
+    load_plugins(task.plugins)
     rows = []
     for (index, text, source, overrides), folder in zip(task.runs, task.folders):
         loaded = load_scenario_text(text, source, overrides)
@@ -247,7 +252,7 @@ def plan_tasks(runs: Sequence[RunDef], loaded: LoadedScenario, block: int = DEFA
     def scipy_chunk(rs: list[RunDef]) -> ScipyChunk:
         return ScipyChunk([(r.index, loaded.text, loaded.source, [*loaded.overrides, *r.overrides]) for r in rs],
                           [str(keep_logs / f"{r.index:06d}-{r.method}") if keep_logs is not None else None
-                           for r in rs])
+                           for r in rs], loaded_plugins())
 
     from eatrun.scenario.load import loop_key
 
