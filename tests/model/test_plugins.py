@@ -231,8 +231,16 @@ def test_plugins_reach_spawned_workers(registries):
 
 
 def test_entry_point_loading(registries, monkeypatch):
+    """The entry point that examples/plugins/pyproject.toml declares, as an installed
+    distribution would expose it (importlib.metadata monkeypatched: nothing is installed)."""
+    import tomllib
+
+    project = tomllib.loads((PLUGIN_DIR / "pyproject.toml").read_text())["project"]
+    declared = project["entry-points"][P.ENTRY_POINT_GROUP]
+    assert declared == {"double_integrator": "eatrun_double_integrator:register"}
+    assert project["name"] and "eatrun" in project["dependencies"]
     monkeypatch.syspath_prepend(str(PLUGIN_DIR))
-    ep = importlib.metadata.EntryPoint(name="double_integrator", value="eatrun_double_integrator:register",
+    ep = importlib.metadata.EntryPoint(name="double_integrator", value=declared["double_integrator"],
                                        group=P.ENTRY_POINT_GROUP)
     calls = []
 
