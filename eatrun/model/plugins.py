@@ -189,7 +189,7 @@ class LyapunovController:
     def derived_g(self, q: Any, r: Any) -> Any:
         """g = dV/dr at fixed q, by ``g_derivation`` (complex step or sixth-order central)."""
         if self.path is None:
-            raise RuntimeError(f"controller '{self.name}' derives g from the path: build it with bind(path, order)")
+            raise RuntimeError(f"controller '{self.name}' derives g from the path: bind(path, path_order, n_states) it first")
         if self.derivation == "complex_step":
             g = self._complex_step(q, r)
         else:
