@@ -274,3 +274,19 @@ def test_module_name_plugin_and_schema(registries, monkeypatch):
     assert {"lqr", "lqr_auto", "flat_linear"} <= ctrl
     q = schema["$defs"]["LQRConfig"]["properties"]["q_position"]
     assert q["exclusiveMinimum"] == 0 and "1/m^2" in q["description"]
+
+
+@pytest.mark.parametrize("override,key,message,allowed", [
+    ("controller.q_position=-1", "controller.q_position", "-1 is out of range", "a number > 0"),
+    ("controller.q_pos=1", "controller.q_pos", "unknown key (did you mean 'q_position'?)",
+     "keys here: type, q_position, q_velocity, r_input"),
+    ("perturbations.saturation.limits={T_d: [0, 1]}", "perturbations.saturation.limits.T_d",
+     "unknown actuator signal 'T_d' for plant 'double_integrator'", "one of: ax, ay"),
+])
+def test_plugin_sections_map_errors_like_built_ins(registries, override, key, message, allowed):
+    P.load_plugin(PLUGIN)
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(YAML, [override])
+    e = info.value
+    assert (e.file, e.key, e.allowed) == ("<--set>", key, allowed)
+    assert e.message == f"{message} (from --set '{override}')"
