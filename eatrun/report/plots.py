@@ -287,6 +287,17 @@ _INPUT_UNITS = {"pvtol": {"u1": "N/s", "u2": "-"}, "integrator": {"u": "m/s"},
                 "unicycle": {"u1": "m/s", "u2": "rad/s"}}
 
 
+def _input_units(plant_type: str | None) -> dict[str, str]:
+    """Input name -> unit: the built-in plants', or a registered (plugin) plant's ``input_units``."""
+    if plant_type in _INPUT_UNITS:
+        return _INPUT_UNITS[plant_type]
+    from eatrun.model.plants import PLANTS
+
+    if plant_type is None or plant_type not in PLANTS:
+        return {}
+    return dict(getattr(PLANTS.get(plant_type).plant, "input_units", {}))
+
+
 def _input_names(runs: Mapping[str, RunData]) -> list[str]:
     """Demanded-input columns: ``u``, ``u1``, ``u2``, ... (not the ``*_applied`` ones), in any run;
     for a plant without such names (a plugin's: ``ax``, ``ay``), every column ``n`` logged with
@@ -355,7 +366,7 @@ def fig_inputs(runs: Mapping[str, RunData], clip_start: float | None = None) -> 
     clip = clip if clip is not None and clip > t0 else None
     fig, ax = _new_figure(runs, "demanded inputs", len(names), 1, (10.0, 3.2 * len(names) + 1.0),
                           caption_room=clip is not None)
-    units = _INPUT_UNITS.get(next(iter(runs.values())).plant_type or "", {})
+    units = _input_units(next(iter(runs.values())).plant_type)
 
     def window(name: str) -> Callable[[RunData], tuple[np.ndarray, np.ndarray] | None]:
         def xy(run: RunData) -> tuple[np.ndarray, np.ndarray] | None:
@@ -382,8 +393,10 @@ def fig_inputs(runs: Mapping[str, RunData], clip_start: float | None = None) -> 
 
 
 def fig_xy_sigma(runs: Mapping[str, RunData]) -> Figure:
-    """Figure 8 layout: desired and real XY trajectories (equal aspect), sigma vs t."""
-    fig, ax = _new_figure(runs, "PVTOL", 1, 2, (13.0, 5.6))
+    """Figure 8 layout: desired and real XY trajectories (equal aspect), sigma vs t (also the
+    figure of a plugin's planar plant, titled with its plant type)."""
+    plant = next(iter(runs.values())).plant_type
+    fig, ax = _new_figure(runs, "PVTOL" if plant in ("pvtol", None) else str(plant), 1, 2, (13.0, 5.6))
     _draw_desired_path(ax[0], runs)
     _plot_methods(ax[0], runs, lambda r: (r.col("x"), r.col("y")))
     _mark_start(ax[0], runs, "x", "y")

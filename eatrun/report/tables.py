@@ -147,7 +147,11 @@ def write_report(folder: Path, formats: tuple[str, ...] = ("png", "svg"), figure
         if jobs > 1 and len(names) > 1:
             from concurrent.futures import ProcessPoolExecutor
 
-            with ProcessPoolExecutor(max_workers=min(jobs, len(names))) as pool:
+            from eatrun.model.plugins import load_plugins, loaded_plugins
+
+            # a plugin path is redrawn in the workers too: they load this process's plugins
+            with ProcessPoolExecutor(max_workers=min(jobs, len(names)), initializer=load_plugins,
+                                     initargs=(loaded_plugins(),)) as pool:
                 for files in pool.map(_render_figure, names, [str(folder)] * len(names),
                                       [formats] * len(names)):
                     fig_files += files

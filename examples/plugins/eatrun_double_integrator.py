@@ -95,6 +95,8 @@ class DoubleIntegratorPlant:
     actuator_names: tuple[str, ...] = ("ax", "ay")
     position_names: tuple[str, ...] = ("x", "y")
     path_order: int = 2
+    input_units: ClassVar[dict[str, str]] = {"ax": "m/s^2", "ay": "m/s^2"}
+    """Units of the inputs, for the figures' axes."""
     kernel: ClassVar[Any] = staticmethod(double_integrator_rhs)
     actuator_kernel: ClassVar[Any] = staticmethod(double_integrator_actuators)
     params: tuple[float, ...] = ()

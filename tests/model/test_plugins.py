@@ -290,3 +290,20 @@ def test_plugin_sections_map_errors_like_built_ins(registries, override, key, me
     e = info.value
     assert (e.file, e.key, e.allowed) == ("<--set>", key, allowed)
     assert e.message == f"{message} (from --set '{override}')"
+
+
+def test_figures_of_a_plugin_plant(registries, tmp_path):
+    """A planar plugin plant gets xy_sigma (titled with its type) and inputs (found by the
+    ``*_applied`` columns: ax, ay)."""
+    from eatrun.io.rundata import load_run_data
+    from eatrun.report.plots import _input_names, figure_names, figures_for
+
+    P.load_plugin(PLUGIN)
+    for m in ("tt", "ndeat"):
+        eatrun.simulate(YAML, {"tracking.method": m}).save(tmp_path / m, mcap=False)
+    runs = {m: load_run_data(tmp_path / m) for m in ("tt", "ndeat")}
+    assert figure_names(runs) == ["xy_sigma", "inputs"]
+    assert _input_names(runs) == ["ax", "ay"]
+    figs = figures_for(runs)
+    assert figs["xy_sigma"]._suptitle.get_text().startswith("double_integrator: ")
+    assert [a.get_ylabel() for a in figs["inputs"].axes] == ["ax [m/s^2]", "ay [m/s^2]"]
