@@ -5,9 +5,12 @@ Layout (profile "", library ``eatrun <version>``, message encoding ``json``, sch
 
 - per sample, in this order: ``/state`` (the plant state), ``/reference`` (r, the reference
   position at r and its first r-derivative ``x_des_dot``, ...), ``/input`` (demanded inputs
-  and ``*_applied``), ``/error`` (position error ``e_x``, ...; PVTOL: the whole flat-output
-  error e_z = z - z_des, ``e_x``, ``e_x_dot``, ``e_x_ddot``, ``e_x_dddot``, same for y),
-  ``/tracking`` (r, sigma, V, r_minus_t); every message carries its sample's ``t``;
+  and ``*_applied``), ``/error`` (position error ``e_x``, ...; the path error ``e_path`` and the
+  schedule error ``e_sched_x``, ...; PVTOL: the whole flat-output error e_z = z - z_des,
+  ``e_x``, ``e_x_dot``, ``e_x_ddot``, ``e_x_dddot``, same for y), ``/tracking`` (r, sigma, V,
+  r_path, r_minus_t), and, only while a dynamic perturbation is active, ``/perturbation``
+  (``F_wind_x``, ``F_wind_y``, ``<signal>_lag``, ``<signal>_delayed``, ``<state>_measured``: the
+  perturbation columns of ``timeseries.csv``); every message carries its sample's ``t``;
 - ``/events``: saturation on/off per clipped signal (at the sample where it starts / stops),
   divergence (status not ``completed``, at ``t_event``), end of run;
 - ``/metrics``: one message at the end, the metrics dict of ``metrics.json``.
@@ -81,6 +84,9 @@ RESOLVED_ATTACHMENT = "scenario.resolved.yaml"
 SOURCE_ATTACHMENT = "scenario.source.yaml"
 YAML_MEDIA_TYPE = "application/yaml"
 SAMPLE_TOPICS = ("/state", "/reference", "/input", "/error", "/tracking")
+PERTURBATION_TOPIC = "/perturbation"
+"""Per-sample channel of the active dynamic perturbations (wind force, lag states, delayed
+signals, measured state), after the others; present only when a perturbation is active."""
 CHUNK_SIZE = 1024 * 1024
 """mcap.writer.Writer's default chunk size (uncompressed bytes)."""
 FORMAT_VERSION = "1"
@@ -165,6 +171,13 @@ def _plant(s: Any) -> Any:
     return PLANTS.get(s.plant.type).plant(s.plant)
 
 
+_PATH_COLUMNS = {
+    "e_path": "path error: distance to the path as a curve (closest point near r), signed: + left of the "
+              "direction of travel (one-coordinate plant: x - x_des(r_path)), m",
+    "r_path": "path parameter of the closest point of the path, s",
+}
+
+
 def _describe(name: str, plant_type: str, plant: Any) -> str:
     units = _PLANT_UNITS.get(plant_type, {})
     if name in _GENERIC:
@@ -172,6 +185,19 @@ def _describe(name: str, plant_type: str, plant: Any) -> str:
     if name in units:
         what, unit = units[name]
         return f"{what}, {unit}"
+    if name in _PATH_COLUMNS:
+        return _PATH_COLUMNS[name]
+    if name.startswith("e_sched_"):
+        return f"schedule error: {name[8:]} - {name[8:]}_des(r(0) + t), the reference where trajectory tracking has it, m"
+    if name.startswith("F_wind_"):
+        return f"wind force along {name[7:]}, N"
+    for suffix, what in (("_lag", "actuator lag state: the lagged signal {}, before saturation"),
+                         ("_delayed", "the delayed signal {} (the chain's value tau ago), before lag and saturation"),
+                         ("_measured", "measured {} the controller and the rate law see (with sensor noise)")):
+        base = name[: -len(suffix)]
+        if name.endswith(suffix) and (base in plant.actuator_names or base in plant.state_names):
+            unit = units.get(base, ("", "units of the signal"))[1]
+            return what.format(base) + f", {unit}"
     if name.endswith("_applied"):
         base = name[: -len("_applied")]
         unit = units.get(base, ("", "units of the signal"))[1]
@@ -228,9 +254,13 @@ def _topics(run: _Run) -> list[_Topic]:
          ["r", *[f"{p}_des" for p in pos]]),
         ("/input", "eatrun.Input", "demanded inputs u (before perturbations) and applied actuator signals",
          [*plant.input_names, *[c for c in cols if c.endswith("_applied")]]),
-        ("/error", "eatrun.Error", "position error p - p_des(r) and, for the PVTOL, the flat-output error "
-                                   "e_z = z - z_des(r) the controller acts on", [f"e_{p}" for p in pos]),
-        ("/tracking", "eatrun.Tracking", "tracking-rate regulation signals", ["r", "sigma", "V"]),
+        ("/error", "eatrun.Error", "position error p - p_des(r), path error and schedule error and, for the "
+                                   "PVTOL, the flat-output error e_z = z - z_des(r) the controller acts on",
+         [*[f"e_{p}" for p in pos], "e_path", *[f"e_sched_{p}" for p in pos]]),
+        ("/tracking", "eatrun.Tracking", "tracking-rate regulation signals", ["r", "sigma", "V", "r_path"]),
+        (PERTURBATION_TOPIC, "eatrun.Perturbation", "the active dynamic perturbations: wind force, actuator lag "
+                                                    "states, delayed signals, measured (noisy) state",
+         [c for c in cols if c.startswith("F_wind_") or c.endswith(("_lag", "_delayed", "_measured"))]),
     ]
     extra = {k: dict(v) for k, v in run.extra.items()}
     extra.setdefault("/tracking", {})["r_minus_t"] = cols["r"] - cols["t"]
@@ -244,6 +274,8 @@ def _topics(run: _Run) -> list[_Topic]:
                 used.add(name)
         for name, values in extra.get(topic, {}).items():
             tp.fields[name] = (values, _describe(name, s.plant.type, plant))
+        if topic == PERTURBATION_TOPIC and len(tp.fields) <= 1:
+            continue  # no perturbation active
         topics.append(tp)
     rest = [c for c in cols if c not in used]
     if rest:  # a column added to timeseries.csv later than this module: keep it
@@ -280,8 +312,21 @@ _METRICS_FIELDS: dict[str, tuple[Any, str]] = {
     "time_to_1pct_V": (_NUM, "first time V < 0.01 V(0), s"),
     "final_r": (_NUM, "r at the last sample, s"),
     "final_r_minus_t": (_NUM, "r - t at the last sample, s"),
+    "settled": ("boolean", "completed, with the error below metrics.tolerance over at least the last "
+                           "metrics.hold_time s"),
     "sigma_min": (_NUM, "smallest sigma, dimensionless"),
     "sigma_max": (_NUM, "largest sigma, dimensionless"),
+    "path_iae": (_NUM, "integral of the path error (distance to the path as a curve), m s"),
+    "path_rms": (_NUM, "root mean square of the path error, m"),
+    "path_max_error": (_NUM, "largest path error, m"),
+    "path_final_error": (_NUM, "last path error, m"),
+    "schedule_iae": (_NUM, "integral of the schedule error ||p - p_des(r(0) + t)||, m s"),
+    "schedule_rms": (_NUM, "root mean square of the schedule error, m"),
+    "schedule_max_error": (_NUM, "largest schedule error, m"),
+    "schedule_final_error": (_NUM, "last schedule error, m"),
+    "max_abs_r_minus_t": (_NUM, "largest |r - t|, s"),
+    "time_to_complete": (_NUM, "first time r reached the path's end with the position within metrics.tolerance "
+                               "of its end point, s (null: never, or the path has no end)"),
     "saturation_time": ("number", "time during which any saturated signal is clipped, s"),
     "saturation_time_by_signal": ("object", "clipped time per saturated actuator signal, s"),
     "peak_inputs": ("object", "max |u| of each demanded input, in the input's units"),
@@ -1028,4 +1073,4 @@ def iter_mcap_json(path: Path, topics: Iterable[str] | None = None) -> Iterable[
 
 __all__ = ["McapLogError", "write_mcap", "write_mcap_from_folder", "read_mcap_columns", "inspect_mcap",
            "mcap_scenario_text", "mcap_attachment", "mcap_eatrun_metadata", "iter_mcap_json", "is_mcap_file",
-           "export_run", "EXPORT_FORMATS", "format_inspection", "SAMPLE_TOPICS"]
+           "export_run", "EXPORT_FORMATS", "format_inspection", "SAMPLE_TOPICS", "PERTURBATION_TOPIC"]

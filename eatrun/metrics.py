@@ -1,16 +1,41 @@
 """Summary metrics of a run, computed once here from a :class:`SimulationResult`.
 
 Every table, CSV, MCAP ``/metrics`` message and report uses :func:`compute_metrics`.
-Definitions (units in brackets; "error" is the position-error norm ||p - p_des(r)||, m):
+Three views of the position error (m), each over the output samples:
 
-- ``iae`` [m s]: integral of the error over the run (trapezoid rule on the samples).
-- ``ise`` [m^2 s]: integral of the squared error.
+- the **error** ||p - p_des(r)||, against the reference at the method's own path parameter r
+  (the keys without a prefix, which the claims use);
+- the **path error**, the distance from p to the path as a geometric curve: the closest point
+  p_des(r_path) with r_path searched in a window [r - w, r + w] along the path around the
+  method's r (:func:`closest_point`; w is ``metrics.path_search``, by default the whole curve,
+  :func:`default_path_search`). On the paper's sine path, a segment flown back and forth, it is
+  the distance to that segment;
+- the **schedule error** ||p - p_des(r_sched)||, r_sched = r(0) + (t - t_start): where the
+  reference is at time t, the error trajectory tracking (TT) is judged by (for TT it equals the
+  error).
+
+Definitions (units in brackets):
+
+- ``iae`` [m s], ``ise`` [m^2 s]: integral of the error and of its square (trapezoid rule).
 - ``max_error``, ``final_error`` [m]: largest and last error.
 - ``convergence_time`` [s]: first time after which the error stays below ``metrics.tolerance``
   until the end; null if the last sample is not below it or the run did not complete.
+- ``settled`` [bool]: the run completed and the error stayed below the tolerance over at least
+  its last ``metrics.hold_time`` seconds (t_end - convergence_time >= hold_time).
 - ``V_initial``, ``V_final`` [V's units]: the controller's Lyapunov function at the first and last
   samples; ``time_to_1pct_V`` [s]: first time V < 0.01 V(0) (null if never or V(0) = 0).
 - ``final_r`` [s of reference], ``final_r_minus_t`` [s], ``sigma_min``, ``sigma_max`` [-].
+- ``path_iae`` [m s], ``path_rms``, ``path_max_error``, ``path_final_error`` [m]: the path error's
+  integral, root mean square (sqrt of its squared integral over t_end - t_start), largest and
+  last value; ``schedule_iae``, ``schedule_rms``, ``schedule_max_error``, ``schedule_final_error``
+  likewise for the schedule error; ``max_abs_r_minus_t`` [s]: max |r - t|.
+- ``time_to_complete`` [s]: for a path with an end (``duration``: waypoints, arc, corner, a line
+  with ``length``), the first time r >= duration with the position within ``metrics.tolerance``
+  of the end point p_des(duration); null if that never happens or the path has no end.
+- with ``metrics.window: [t0, t1]``: ``window_rms``, ``window_max_error`` of the error,
+  ``path_window_rms``, ``path_window_max_error``, ``schedule_window_rms``,
+  ``schedule_window_max_error`` over the samples with t0 <= t <= t1 (rms: trapezoid rule over
+  those samples; null when the window holds no sample).
 - ``saturation_time`` [s]: time during which any saturated signal is being clipped (samples
   clipped x output_dt); ``saturation_time_by_signal`` per signal.
 - ``peak_inputs``: max |u| of each demanded input, before any perturbation.
@@ -20,11 +45,26 @@ Definitions (units in brackets; "error" is the position-error norm ||p - p_des(r
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from .simulate import SimulationResult
+from .xp import ARRAY
+
+DEFAULT_HOLD_TIME = 0.5
+"""s: ``metrics.hold_time`` when not given."""
+
+COARSE_STEP = 0.1
+"""Spacing (units of r) of the coarse grid of :func:`closest_point`, within its point limits."""
+COARSE_POINTS = (101, 513)
+"""Fewest and most points of that grid over the search window."""
+REFINED = 3
+"""The lowest coarse local minima refined (so a near-tie between two parts of the path is
+decided on the refined distances, not on the grid's)."""
+_CHUNK = 1 << 18
+"""Grid points evaluated per batch (bounds the memory of long runs)."""
 
 
 def _f(x: Any) -> float | None:
@@ -59,10 +99,290 @@ def clipped_mask(res: SimulationResult) -> dict[str, np.ndarray]:
     return out
 
 
-def compute_metrics(res: SimulationResult, tolerance: float) -> dict[str, Any]:
+# --------------------------------------------------------------------------- the path as a curve
+
+
+def default_path_search(path: Any) -> float:
+    """Half-width (units of r) of the closest-point search when ``metrics.path_search`` is null:
+    the whole curve.
+
+    Half a period for a periodic path (sine: pi / omega, so the window [r - w, r + w] holds a
+    whole period, i.e. the whole segment flown back and forth; circle and arc: half a lap;
+    lemniscate: period / 2), the whole mission (its ``duration``) for a path with an end, and
+    infinity for a line (the exact projection onto the whole line). Other paths: 5 s.
+    """
+    from .paths import ArcPath, CirclePath, LemniscatePath, LinePath, SinePath
+
+    if isinstance(path, SinePath):
+        return math.pi / path.config.omega
+    if isinstance(path, (CirclePath, ArcPath)):
+        return math.pi / abs(path._w)
+    if isinstance(path, LemniscatePath):
+        return 0.5 * path.config.period
+    if isinstance(path, LinePath):
+        return math.inf
+    duration = getattr(path, "duration", None)
+    return float(duration) if duration is not None and duration > 0 else 5.0
+
+
+def _positions(path: Any, s: np.ndarray, dims: int, order: int = 0) -> list[tuple[np.ndarray, ...]]:
+    """[(p_k(s), p_k'(s), ...) for each of the first ``dims`` coordinates], as arrays of s's shape."""
+    flat = path.flat(s, order, ARRAY)
+    return [tuple(np.broadcast_to(np.asarray(v, dtype=float), s.shape) for v in flat[k]) for k in range(dims)]
+
+
+def _sq_dist(path: Any, s: np.ndarray, pos: list[np.ndarray]) -> np.ndarray:
+    """|p - p_des(s)|^2 over the coordinates in ``pos`` (each broadcast against s)."""
+    P = _positions(path, s, len(pos))
+    return sum((P[k][0] - pos[k]) ** 2 for k in range(len(pos)))
+
+
+def _line_closest(path: Any, pos: list[np.ndarray], r: np.ndarray, w: float) -> np.ndarray:
+    """The exact closest parameter on a line, clamped to [r - w, r + w]."""
+    v = (path._vx, path._vy)[: len(pos)]
+    p0 = (path._x0, path._y0)[: len(pos)]
+    v2 = sum(c * c for c in v)
+    if v2 == 0.0:
+        return r.copy()
+    s = sum((pos[k] - p0[k]) * v[k] for k in range(len(pos))) / v2
+    return np.clip(s, r - w, r + w) if math.isfinite(w) else s
+
+
+def closest_point(path: Any, pos: tuple[np.ndarray, ...] | list[np.ndarray], r: np.ndarray,
+                  half_width: float) -> tuple[np.ndarray, np.ndarray]:
+    """Distance from positions to the path, and the parameter of the closest point.
+
+    The closest point is searched over s in [r - half_width, r + half_width] (one window per
+    sample). A line is projected exactly. Any other path: a coarse grid over the window (nodes
+    of one uniform grid over the whole run, spacing :data:`COARSE_STEP` within
+    :data:`COARSE_POINTS` points per window, the path evaluated once per node; the window's
+    two ends added), then each of the :data:`REFINED` lowest local minima of the grid is
+    refined between its grid neighbours by safeguarded Newton steps on dD/ds = 0 (bisection
+    where a step would leave the bracket or D'' <= 0, as at a polyline's corner); the lowest
+    refined one (or bracket end) wins.
+
+    Parameters
+    ----------
+    path
+        A path object (:mod:`eatrun.paths`).
+    pos
+        The position coordinates (m), one array of shape (n,) per coordinate (x, then y for a
+        planar plant; x only for the one-state system, which sees the path's x only).
+    r
+        (n,) the method's path parameter at each sample (units of r).
+    half_width
+        w, units of r; infinite only for a line.
+
+    Returns
+    -------
+    distance, r_path
+        (n,) distance to the path (m) and the parameter of its closest point.
+    """
+    from .paths import LinePath
+
+    r = np.asarray(r, dtype=float)
+    pos = [np.asarray(p, dtype=float) for p in pos]
+    n, dims = r.shape[0], len(pos)
+    if isinstance(path, LinePath):
+        s = _line_closest(path, pos, r, half_width)
+        return np.sqrt(_sq_dist(path, s, pos)), s
+    if not math.isfinite(half_width):
+        raise ValueError(f"the closest-point search on a {type(path).__name__} needs a finite window")
+    if n == 0:
+        return np.zeros(0), np.zeros(0)
+    w = float(half_width)
+    k = int(min(max(math.ceil(2.0 * w / COARSE_STEP) + 1, COARSE_POINTS[0]), COARSE_POINTS[1]))
+    h = 2.0 * w / (k - 1)
+    base = float(np.min(r)) - w - h
+    n_nodes = int(math.ceil((float(np.max(r)) - float(np.min(r)) + 2.0 * w) / h)) + 4
+    nodes = base + h * np.arange(n_nodes)
+    table = [c[0] for c in _positions(path, nodes, dims)]
+    m = min(REFINED, k)
+    per = max(1, _CHUNK // k)
+    arange = np.arange(k)
+    lo, hi, centre, real = (np.empty((n, m)) for _ in range(4))
+    for a in range(0, n, per):  # the coarse grid, a chunk of samples at a time
+        b = min(a + per, n)
+        rc = r[a:b]
+        lo_w, hi_w = rc - w, rc + w
+        pc = [p[a:b] for p in pos]
+        j0 = np.ceil((lo_w - base) / h - 1e-12).astype(np.int64)
+        idx = np.minimum(j0[:, None] + arange[None, :], n_nodes - 1)
+        S = np.concatenate([lo_w[:, None], nodes[idx], hi_w[:, None]], axis=1)
+        D = np.empty(S.shape)
+        D[:, 1:-1] = sum((table[c][idx] - pc[c][:, None]) ** 2 for c in range(dims))
+        D_ends = _sq_dist(path, np.concatenate([lo_w, hi_w]), [np.concatenate([p, p]) for p in pc]).reshape(2, -1)
+        D[:, 0], D[:, -1] = D_ends[0], D_ends[1]
+        D[:, 1:-1] = np.where(S[:, 1:-1] > hi_w[:, None], np.inf, D[:, 1:-1])
+        inf = np.full((b - a, 1), np.inf)
+        left = np.concatenate([inf, D[:, :-1]], axis=1)
+        right = np.concatenate([D[:, 1:], inf], axis=1)
+        local = np.where((D <= left) & (D <= right), D, np.inf)
+        cand = np.argpartition(local, m - 1, axis=1)[:, :m]
+        jl = np.maximum(cand - 1, 0)
+        jr = np.minimum(cand + 1, S.shape[1] - 1)
+        lo[a:b] = np.maximum(np.take_along_axis(S, jl, axis=1), lo_w[:, None])
+        hi[a:b] = np.minimum(np.take_along_axis(S, jr, axis=1), hi_w[:, None])
+        centre[a:b] = np.clip(np.take_along_axis(S, cand, axis=1), lo[a:b], hi[a:b])
+        real[a:b] = np.isfinite(np.take_along_axis(local, cand, axis=1))
+    lo, hi, centre = lo.ravel(), hi.ravel(), centre.ravel()
+    pm = [np.repeat(p, m) for p in pos]
+    s_ref = _newton(path, pm, lo.copy(), hi.copy(), centre.copy(), real.ravel() > 0)
+    pts = np.stack([s_ref, lo, hi, centre], axis=1)  # (n * m, 4)
+    vals = _sq_dist(path, pts, [p[:, None] for p in pm])
+    pts, vals = pts.reshape(n, 4 * m), vals.reshape(n, 4 * m)
+    j = np.argmin(vals, axis=1)
+    r_path = np.take_along_axis(pts, j[:, None], axis=1)[:, 0]
+    dist = np.sqrt(np.take_along_axis(vals, j[:, None], axis=1)[:, 0])
+    return dist, r_path
+
+
+NEWTON_STEPS = 60
+"""Most refinement steps (each sample stops once its step or its bracket is below 1e-14 s)."""
+
+
+def _newton(path: Any, pos: list[np.ndarray], lo: np.ndarray, hi: np.ndarray, s: np.ndarray,
+            todo: np.ndarray) -> np.ndarray:
+    """Safeguarded Newton on f'(s) = (p_des(s) - p) . p_des'(s) = 0 in [lo, hi], for the
+    elements where ``todo`` is set (the others keep s).
+
+    The bracket keeps the side where f' changes sign (f' < 0: the minimum is to the right);
+    a Newton step that leaves it, or a non-positive f'', is replaced by bisection."""
+    active = np.flatnonzero(todo)
+    for _ in range(NEWTON_STEPS):
+        if not active.size:
+            break
+        sa = s[active]
+        P = _positions(path, sa, len(pos), order=2)
+        e = [P[c][0] - pos[c][active] for c in range(len(pos))]
+        g = sum(e[c] * P[c][1] for c in range(len(pos)))
+        H = sum(P[c][1] * P[c][1] + e[c] * P[c][2] for c in range(len(pos)))
+        la = np.where(g < 0.0, sa, lo[active])
+        ha = np.where(g > 0.0, sa, hi[active])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            step = sa - g / H
+        ok = (H > 0.0) & (step > la) & (step < ha)
+        sn = np.where(g == 0.0, sa, np.where(ok, step, 0.5 * (la + ha)))
+        lo[active], hi[active], s[active] = la, ha, sn
+        tiny = 1e-14 * np.maximum(1.0, np.abs(sa))
+        done = (g == 0.0) | (np.abs(sn - sa) <= tiny) | (ha - la <= tiny)
+        active = active[~done]
+    return s
+
+
+def signed_cross_track(path: Any, pos: list[np.ndarray], r_path: np.ndarray, dist: np.ndarray) -> np.ndarray:
+    """The path error with a sign: for a planar path, + where the position is left of the
+    direction of travel (increasing r) at the closest point, the sign of t x (p - p_des(r_path))
+    with t the tangent dp_des/dr (or, where it vanishes, as at the sine's turning points, the
+    second derivative: the direction the reference leaves in); for a one-coordinate plant,
+    x - x_des(r_path)."""
+    P = _positions(path, r_path, len(pos), order=2)
+    if len(pos) == 1:
+        return pos[0] - P[0][0]
+    ex, ey = pos[0] - P[0][0], pos[1] - P[1][0]
+    tx, ty = P[0][1], P[1][1]
+    small = tx * tx + ty * ty <= 1e-24
+    tx, ty = np.where(small, P[0][2], tx), np.where(small, P[1][2], ty)
+    cross = tx * ey - ty * ex
+    return np.where(cross < 0.0, -dist, dist)
+
+
+@dataclass(frozen=True)
+class ErrorSeries:
+    """The three error views over the samples (see the module docstring)."""
+
+    e: np.ndarray
+    """||p - p_des(r)||, m."""
+    e_path: np.ndarray
+    """Signed distance to the path (left of travel +; one coordinate: x - x_des(r_path)), m."""
+    r_path: np.ndarray
+    """Parameter of the closest point, units of r."""
+    e_sched: dict[str, np.ndarray]
+    """``e_sched_x``, ``e_sched_y``: position minus p_des(r_sched), m."""
+    r_sched: np.ndarray
+    """r(0) + (t - t_start), units of r."""
+    path_search: float
+    """Half-width of the closest-point search used, units of r."""
+
+    @property
+    def path(self) -> np.ndarray:
+        """|e_path|, m."""
+        return np.abs(self.e_path)
+
+    @property
+    def schedule(self) -> np.ndarray:
+        """||e_sched||, m."""
+        return np.sqrt(sum(v * v for v in self.e_sched.values()))
+
+
+def error_series(res: SimulationResult, path_search: float | None = None) -> ErrorSeries:
+    """The error, path error and schedule error of a run over its samples.
+
+    Parameters
+    ----------
+    res
+        The run.
+    path_search
+        Half-width of the closest-point search (units of r); None: :func:`default_path_search`.
+    """
+    loop = res.loop
+    plant = loop.plant
     t = res.t
     errs = position_error(res)
     e = np.sqrt(sum(v * v for v in errs.values()))
+    pos = [np.array(np.broadcast_to(np.asarray(res.y[plant.state_names.index(n)], float), t.shape))
+           for n in plant.position_names]
+    r = np.asarray(res.y[-1], dtype=float)
+    w = default_path_search(loop.path) if path_search is None else float(path_search)
+    if len(t):
+        dist, r_path = closest_point(loop.path, pos, r, w)
+        e_path = signed_cross_track(loop.path, pos, r_path, dist)
+        r_sched = r[0] + (t - t[0])
+        P = _positions(loop.path, r_sched, len(pos))
+        e_sched = {f"e_sched_{n}": pos[k] - P[k][0] for k, n in enumerate(plant.position_names)}
+    else:
+        e_path = r_path = r_sched = np.zeros(0)
+        e_sched = {f"e_sched_{n}": np.zeros(0) for n in plant.position_names}
+    return ErrorSeries(e=e, e_path=e_path, r_path=r_path, e_sched=e_sched, r_sched=r_sched, path_search=w)
+
+
+def _integrals(v: np.ndarray, t: np.ndarray) -> tuple[float | None, float | None]:
+    """(integral of v, rms = sqrt(integral of v^2 / span)) by the trapezoid rule; one sample:
+    (0, |v|); none: (None, None)."""
+    if len(t) == 0:
+        return None, None
+    if len(t) == 1:
+        return 0.0, _f(abs(v[0]))
+    span = float(t[-1] - t[0])
+    return _f(np.trapezoid(v, t)), _f(math.sqrt(float(np.trapezoid(v * v, t)) / span)) if span > 0 else None
+
+
+def _option(options: Any, name: str, default: Any) -> Any:
+    return getattr(options, name, default) if options is not None else default
+
+
+def compute_metrics(res: SimulationResult, tolerance: Any, series: ErrorSeries | None = None) -> dict[str, Any]:
+    """Every metric of a run (see the module docstring).
+
+    Parameters
+    ----------
+    res
+        The run.
+    tolerance
+        The scenario's ``metrics`` section (tolerance in m, hold_time in s, window [t0, t1] s,
+        path_search in units of r), or just the tolerance (m; the other options at their
+        defaults).
+    series
+        The run's :func:`error_series`, if already computed (with the same path_search).
+    """
+    options = None if isinstance(tolerance, (int, float)) else tolerance
+    tol = float(tolerance) if options is None else float(options.tolerance)
+    hold = float(_option(options, "hold_time", DEFAULT_HOLD_TIME))
+    window = _option(options, "window", None)
+    if series is None:
+        series = error_series(res, _option(options, "path_search", None))
+    t = res.t
+    e = series.e
     V = np.broadcast_to(np.asarray(res.signals.V, float), t.shape)
     sigma = np.broadcast_to(np.asarray(res.signals.sigma, float), t.shape)
     r = res.y[-1]
@@ -77,12 +397,13 @@ def compute_metrics(res: SimulationResult, tolerance: float) -> dict[str, Any]:
         "max_error": _f(np.max(e)),
         "final_error": _f(e[-1]),
     }
-    above = np.nonzero(~(e < tolerance))[0]
+    above = np.nonzero(~(e < tol))[0]
     if res.status != "completed" or (len(above) and above[-1] == len(t) - 1):
         conv = None
     else:
         conv = float(t[above[-1] + 1]) if len(above) else float(t[0])
     m["convergence_time"] = conv
+    m["settled"] = conv is not None and float(t[-1]) - conv >= hold - 1e-9 * max(1.0, abs(float(t[-1])))
     m["V_initial"] = _f(V[0])
     m["V_final"] = _f(V[-1])
     below = np.nonzero(V < 0.01 * V[0])[0] if V[0] > 0 else np.array([], int)
@@ -91,6 +412,23 @@ def compute_metrics(res: SimulationResult, tolerance: float) -> dict[str, Any]:
     m["final_r_minus_t"] = _f(r[-1] - t[-1])
     m["sigma_min"] = _f(np.min(sigma))
     m["sigma_max"] = _f(np.max(sigma))
+    for prefix, v in (("path", series.path), ("schedule", series.schedule)):
+        iae, rms = _integrals(v, t)
+        m[f"{prefix}_iae"] = iae
+        m[f"{prefix}_rms"] = rms
+        m[f"{prefix}_max_error"] = _f(np.max(v))
+        m[f"{prefix}_final_error"] = _f(v[-1])
+    m["max_abs_r_minus_t"] = _f(np.max(np.abs(r - t)))
+    m["time_to_complete"] = time_to_complete(res, tol)
+    if window is not None:
+        t0, t1 = float(window[0]), float(window[1])
+        eps = 1e-9 * max(1.0, abs(t1))
+        inside = (t >= t0 - eps) & (t <= t1 + eps)
+        tw = t[inside]
+        for prefix, v in (("", e), ("path_", series.path), ("schedule_", series.schedule)):
+            vw = v[inside]
+            m[f"{prefix}window_rms"] = _integrals(vw, tw)[1]
+            m[f"{prefix}window_max_error"] = _f(np.max(vw)) if len(vw) else None
     clipped = clipped_mask(res)
     any_clip = np.zeros(t.shape, bool)
     for v in clipped.values():
@@ -108,3 +446,27 @@ def compute_metrics(res: SimulationResult, tolerance: float) -> dict[str, Any]:
     m["nfev"] = res.nfev
     m["n_steps"] = res.n_steps
     return m
+
+
+def path_end(path: Any, dims: int) -> tuple[float, tuple[float, ...]] | None:
+    """(duration, end point) of a path with an end, or None."""
+    duration = getattr(path, "duration", None)
+    if duration is None:
+        return None
+    P = _positions(path, np.array([float(duration)]), dims)
+    return float(duration), tuple(float(P[k][0][0]) for k in range(dims))
+
+
+def time_to_complete(res: SimulationResult, tolerance: float) -> float | None:
+    """First sample time with r >= the path's duration (to 1e-9 relative) and the position
+    within ``tolerance`` (m) of the end point; None if never or the path has no end."""
+    plant = res.loop.plant
+    end = path_end(res.loop.path, len(plant.position_names))
+    if end is None or not len(res.t):
+        return None
+    duration, point = end
+    d2 = sum((np.asarray(res.y[plant.state_names.index(n)], float) - point[k]) ** 2
+             for k, n in enumerate(plant.position_names))
+    done = (res.y[-1] >= duration - 1e-9 * max(1.0, abs(duration))) & (d2 <= tolerance * tolerance)
+    hit = np.flatnonzero(done)
+    return float(res.t[hit[0]]) if len(hit) else None

@@ -195,7 +195,12 @@ class CirclePath:
 
 @dataclass(frozen=True)
 class LinePath:
-    """A straight line at constant velocity: (x, y) = start + velocity r (``duration`` None)."""
+    """A straight line at constant velocity: (x, y) = start + velocity r.
+
+    With ``length`` (m) the line is a mission with an end: ``duration`` = length / |velocity|
+    (the end point is start + velocity duration, used by ``time_to_complete``); the reference
+    goes on straight beyond it, so the dynamics do not change. Without it ``duration`` is None.
+    """
 
     name: ClassVar[str] = "line"
 
@@ -203,6 +208,14 @@ class LinePath:
         type: Literal["line"] = "line"
         start: tuple[float, float] = Field((0.0, 0.0), description="m")
         velocity: tuple[float, float] = Field((1.0, 0.0), description="m per unit r")
+        length: float | None = Field(None, gt=0, description="m: the line's end (a mission end for "
+                                     "time_to_complete) at length / |velocity| s; the reference goes on beyond it")
+
+        @model_validator(mode="after")
+        def _moving(self) -> LinePath.Config:
+            if self.length is not None and self.velocity == (0.0, 0.0):
+                raise ValueError("a line with a length needs a non-zero velocity (it never reaches its end)")
+            return self
 
     config: Config
 
@@ -212,8 +225,9 @@ class LinePath:
 
     @property
     def duration(self) -> float | None:
-        """None: the line is defined for every r."""
-        return None
+        """length / |velocity| (unit r) with a ``length``; else None (defined for every r)."""
+        c = self.config
+        return None if c.length is None else c.length / math.hypot(*c.velocity)
 
     def flat(self, r: Any, order: int, xp: Any) -> Flat:
         """Derivatives 0..order of (x_des, y_des) at r; see :meth:`SinePath.flat`."""

@@ -207,14 +207,21 @@ class Wind:
     period: float
     random: Profile | None
 
-    def add(self, dq: tuple[Any, ...], t: Any, xp: Any) -> tuple[Any, ...]:
-        out = list(dq)
+    def force(self, t: Any, xp: Any) -> tuple[Any, ...]:
+        """F(t), N: one component per entry of ``force_index``."""
         s = xp.sin(2.0 * math.pi * t / self.period) if any(self.amplitude) else 0.0
         rnd = self.random(t, xp) if self.random is not None else None
-        for j, i in enumerate(self.force_index):
+        out = []
+        for j in range(len(self.force_index)):
             F = self.constant[j] + self.amplitude[j] * s
             if rnd is not None:
                 F = F + rnd[j]
+            out.append(F)
+        return tuple(out)
+
+    def add(self, dq: tuple[Any, ...], t: Any, xp: Any) -> tuple[Any, ...]:
+        out = list(dq)
+        for i, F in zip(self.force_index, self.force(t, xp)):
             out[i] = out[i] + F / self.mass
         return tuple(out)
 

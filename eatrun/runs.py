@@ -11,7 +11,7 @@ from typing import Any
 
 from .build import run
 from .errors import OutputError, ScenarioError
-from .metrics import compute_metrics
+from .metrics import ErrorSeries, compute_metrics, error_series
 from .output import RunFolder, command_line, manifest, utc_now, utc_stamp, write_csv, write_json, write_text
 from .scenario import LoadedScenario, load_scenario, load_scenario_text
 from .simulate import SimulationResult
@@ -34,7 +34,7 @@ class RunOutcome:
 
 def write_run(folder: RunFolder, loaded: LoadedScenario, res: SimulationResult, metrics: dict[str, Any],
               started: str, wall0: float, command: list[str] | None, mcap: bool | None = None,
-              provenance: dict[str, Any] | None = None) -> None:
+              provenance: dict[str, Any] | None = None, series: ErrorSeries | None = None) -> None:
     """Write every file of a run folder into ``folder`` (not yet committed).
 
     Parameters
@@ -56,9 +56,11 @@ def write_run(folder: RunFolder, loaded: LoadedScenario, res: SimulationResult, 
     provenance
         More entries for ``manifest.json`` (and, JSON-encoded, the log's metadata), such as
         ``{"rerun_of": {...}}`` for ``eatrun simulate --rerun``.
+    series
+        The run's :func:`eatrun.metrics.error_series` (computed here if not given).
     """
     s = loaded.scenario
-    cols = columns(res)
+    cols = columns(res, series, s.metrics.path_search)
     if s.outputs.csv:
         write_csv(folder.path("timeseries.csv"), cols)
     write_json(folder.path("metrics.json"), metrics)
@@ -107,8 +109,9 @@ def simulate_to_folder(loaded: LoadedScenario, out: Path | None = None, force: b
     target = Path(out) if out is not None else default_run_dir(loaded)
     with RunFolder(target, force=force) as folder:
         res = run(loaded.scenario)
-        metrics = compute_metrics(res, loaded.scenario.metrics.tolerance)
-        write_run(folder, loaded, res, metrics, started, wall0, command, mcap, provenance)
+        series = error_series(res, loaded.scenario.metrics.path_search)
+        metrics = compute_metrics(res, loaded.scenario.metrics, series)
+        write_run(folder, loaded, res, metrics, started, wall0, command, mcap, provenance, series)
         if plot_formats:
             from .report import write_report
 

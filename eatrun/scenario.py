@@ -193,7 +193,24 @@ class SimulationConfig(Strict):
 
 
 class MetricsConfig(Strict):
-    tolerance: float = Field(0.05, gt=0, description="position-error norm for convergence, m")
+    tolerance: float = Field(0.05, gt=0, description="position-error norm for convergence (and for the end "
+                                                      "point of time_to_complete), m")
+    hold_time: float = Field(0.5, ge=0, description="settled: the error stays below the tolerance over at "
+                                                    "least the last hold_time s of a completed run, s")
+    window: tuple[float, float] | None = Field(
+        None, description="[t0, t1], s: adds window_rms and window_max_error of the error, the path error and "
+                          "the schedule error over t0 <= t <= t1")
+    path_search: float | None = Field(
+        None, gt=0, description="half-width of the closest-point search along the path around r, units of r "
+                                "(s of reference); null: the whole curve (half a period of a periodic path, the "
+                                "whole mission of a path with an end, the whole line)")
+
+    @field_validator("window")
+    @classmethod
+    def _window(cls, v: tuple[float, float] | None) -> tuple[float, float] | None:
+        if v is not None and not 0.0 <= v[0] < v[1]:
+            raise ValueError(f"window [{v[0]:g}, {v[1]:g}] must satisfy 0 <= t0 < t1 (s)")
+        return v
 
 
 class OutputsConfig(Strict):
@@ -494,6 +511,9 @@ def _cross_checks(s: Scenario, locs: Locations, plant: Any = None) -> None:
                 exc = UnknownNameError("actuator signal", name, list(plant.actuator_names))
                 raise _err(locs, ("perturbations", "delta", name), f"{exc.message} for plant '{s.plant.type}'",
                            exc.allowed_text)
+    if s.metrics.window is not None and s.metrics.window[0] > s.simulation.duration:
+        raise _err(locs, ("metrics", "window"), f"the window starts at {s.metrics.window[0]:g} s, after the end of "
+                   f"the run ({s.simulation.duration:g} s)", f"[t0, t1] with t0 <= simulation.duration")
     for key, value in s.initial.error.model_dump().items():
         if value != 0.0 and key not in spec.initial_error_keys:
             if key in ("x", "y"):

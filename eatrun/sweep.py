@@ -641,7 +641,7 @@ def run_task(task: CompiledBlock | ScipyChunk) -> TaskResult:
             from .build import run
             from .metrics import compute_metrics
 
-            m = compute_metrics(run(loaded.scenario), loaded.scenario.metrics.tolerance)
+            m = compute_metrics(run(loaded.scenario), loaded.scenario.metrics)
         rows.append(flatten_metrics(m))
     return TaskResult([r[0] for r in task.runs], rows, "scipy", time.perf_counter() - t0)
 

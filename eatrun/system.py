@@ -37,6 +37,13 @@ class LoopSignals:
     """Applied actuator signals."""
     singular: Any
     dy: tuple[Any, ...]
+    q_measured: tuple[Any, ...] | None = None
+    """The state the controller and the rate law see (sensor noise), or None without noise."""
+    a_delayed: tuple[Any, ...] | None = None
+    """The actuator signals after the transport delays (the delayed ones replaced by the chain's
+    value tau ago, before any lag and saturation), or None without a delay."""
+    wind_force: tuple[Any, ...] | None = None
+    """The wind force (N) along each position coordinate, or None without wind."""
 
 
 class StateHistory:
@@ -147,6 +154,7 @@ class ClosedLoop:
                     if ti == tau:
                         a[i] = ad[i]
             a = tuple(a)
+        a_delayed = a
         dw: tuple[Any, ...] = ()
         if self.lag is not None:
             a, dw = self.lag.apply(a, w)
@@ -160,11 +168,14 @@ class ClosedLoop:
             sigma = self.rate.sigma_loop(self, qm, r, t, ref, out, dq, xp)
         else:
             sigma = self.rate.sigma(out, r, t, ref, xp)
-        return q, r, ref, out, sigma, a_pre, a, dq, dw
+        return q, r, ref, out, sigma, a_pre, a, dq, dw, qm, a_delayed
 
     def evaluate(self, t: Any, y: Any, xp: Any) -> LoopSignals:
-        q, r, ref, out, sigma, a_pre, a, dq, dw = self._core(t, y, xp)
-        return LoopSignals(q, r, ref, sigma, out.V, out.g, out.u, a_pre, a, out.singular, (*dq, *dw, sigma))
+        q, r, ref, out, sigma, a_pre, a, dq, dw, qm, a_delayed = self._core(t, y, xp)
+        return LoopSignals(q, r, ref, sigma, out.V, out.g, out.u, a_pre, a, out.singular, (*dq, *dw, sigma),
+                           q_measured=tuple(qm) if self.noise is not None else None,
+                           a_delayed=tuple(a_delayed) if self.delay is not None else None,
+                           wind_force=self.wind.force(t, xp) if self.wind is not None else None)
 
     def rhs(self, t: float, y: np.ndarray) -> list[float]:
         """dy/dt for scalar solvers (y a 1-D array)."""
