@@ -148,6 +148,27 @@ def _line_closest(path: Any, pos: list[np.ndarray], r: np.ndarray, w: float) -> 
     return np.clip(s, r - w, r + w) if math.isfinite(w) else s
 
 
+def _polyline_closest(path: Any, pos: list[np.ndarray], r: np.ndarray, w: float) -> np.ndarray:
+    """The exact closest parameter on a corner path (straight pieces, the first and the last
+    extended as lines), within [r - w, r + w]: the best clamped projection over the pieces."""
+    t = path._t
+    n_seg = len(path._rows)
+    best_d = np.full(r.shape, np.inf)
+    best_s = r.copy()
+    for i, (t0, x0, y0, vx, vy) in enumerate(path._rows):
+        lo = np.maximum(-np.inf if i == 0 else t[i], r - w)
+        hi = np.minimum(np.inf if i == n_seg - 1 else t[i + 1], r + w)
+        p0, v = (x0, y0)[: len(pos)], (vx, vy)[: len(pos)]
+        v2 = sum(c * c for c in v)
+        s = t0 + (sum((pos[k] - p0[k]) * v[k] for k in range(len(pos))) / v2 if v2 > 0 else 0.0)
+        s = np.minimum(np.maximum(s, lo), hi)
+        d = sum((p0[k] + v[k] * (s - t0) - pos[k]) ** 2 for k in range(len(pos)))
+        better = (lo <= hi) & (d < best_d)
+        best_d = np.where(better, d, best_d)
+        best_s = np.where(better, s, best_s)
+    return best_s
+
+
 def closest_point(path: Any, pos: tuple[np.ndarray, ...] | list[np.ndarray], r: np.ndarray,
                   half_width: float) -> tuple[np.ndarray, np.ndarray]:
     """Distance from positions to the path, and the parameter of the closest point.
@@ -178,13 +199,13 @@ def closest_point(path: Any, pos: tuple[np.ndarray, ...] | list[np.ndarray], r: 
     distance, r_path
         (n,) distance to the path (m) and the parameter of its closest point.
     """
-    from .paths import LinePath
+    from .paths import CornerPath, LinePath
 
     r = np.asarray(r, dtype=float)
     pos = [np.asarray(p, dtype=float) for p in pos]
     n, dims = r.shape[0], len(pos)
-    if isinstance(path, LinePath):
-        s = _line_closest(path, pos, r, half_width)
+    if isinstance(path, (LinePath, CornerPath)):
+        s = (_line_closest if isinstance(path, LinePath) else _polyline_closest)(path, pos, r, half_width)
         return np.sqrt(_sq_dist(path, s, pos)), s
     if not math.isfinite(half_width):
         raise ValueError(f"the closest-point search on a {type(path).__name__} needs a finite window")
