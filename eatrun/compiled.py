@@ -81,7 +81,13 @@ F_BOUND = 61        # divergence bound on |y|
 F_RTOL, F_ATOL = 62, 63   # DP5: relative and absolute tolerance
 F_HMAX = 64         # DP5: largest step, s (inf: none)
 F_MAXSTEPS = 65     # DP5: accepted + rejected steps after which the run ends (reason REASON_MAX_STEPS)
-N_F = 66
+F_HOLD = 66         # metrics.hold_time, s (settled)
+F_WIN0, F_WIN1 = 67, 68   # metrics.window [t0, t1], s (NaN: none)
+F_SEARCH = 69       # metrics.path_search, units of r (NaN: F_PATH_W)
+F_PATH_W = 70       # the path's default closest-point half-width (eatrun.metrics.default_path_search)
+F_PATH_END = 71     # the path's end (duration), units of r (inf: none)
+F_END_X, F_END_Y = 72, 73  # its end point, m
+N_F = 74
 MAX_ACT = 4
 
 
@@ -175,12 +181,29 @@ def kernel_spec(loop: Any, divergence_bound: float, rtol: float = 1e-8, atol: fl
         I[I_NAW] = len(w.anti_windup)
     if len(loop.sat) > 1:
         return None
+    from .metrics import DEFAULT_HOLD_TIME, default_path_search, path_end
+
+    F[F_HOLD] = DEFAULT_HOLD_TIME
+    F[F_WIN0] = F[F_WIN1] = F[F_SEARCH] = math.nan
+    F[F_PATH_W] = default_path_search(path)
+    end = path_end(path, 2)
+    F[F_PATH_END], F[F_END_X], F[F_END_Y] = (math.inf, 0.0, 0.0) if end is None else (end[0], *end[1])
     F[F_BOUND] = divergence_bound
     F[F_RTOL], F[F_ATOL] = rtol, atol
     F[F_HMAX] = math.inf if max_step is None else max_step
     F[F_MAXSTEPS] = max_steps
     return KernelSpec(I=I, F=F, n_y=len(plant.state_names) + 1, actuator_names=tuple(plant.actuator_names),
                       clipped_signals=tuple(dict.fromkeys(clipped)))
+
+
+def with_metrics(F: np.ndarray, metrics: Any) -> np.ndarray:
+    """A copy of the kernel parameters ``F`` with a scenario's ``metrics`` options (hold_time,
+    window, path_search) in their slots (:func:`kernel_spec` puts the defaults there)."""
+    F = np.array(F, dtype=np.float64)
+    F[F_HOLD] = metrics.hold_time
+    F[F_WIN0], F[F_WIN1] = metrics.window if metrics.window is not None else (math.nan, math.nan)
+    F[F_SEARCH] = math.nan if metrics.path_search is None else metrics.path_search
+    return F
 
 
 # sin and cos in one inlined call, for the DP5 loop: fdlibm's argument reduction (x - n pi/2,
@@ -421,7 +444,12 @@ M_NFEV = 27          # right-hand-side evaluations
 M_N_STEPS = 28       # steps taken (DP5: accepted; RK4: fixed steps)
 M_N_REJECTED = 29    # DP5: rejected steps
 M_LAST_ABOVE = 30    # internal: index of the last sample with error >= tolerance (-1: none)
-N_M = 31
+M_PATH_IAE, M_PATH_ISE, M_PATH_MAX, M_PATH_FINAL = 31, 32, 33, 34     # path error (eatrun.metrics)
+M_SCHED_IAE, M_SCHED_ISE, M_SCHED_MAX, M_SCHED_FINAL = 35, 36, 37, 38  # schedule error
+M_MAX_RMT, M_T_COMPLETE, M_T_START, M_R0, M_SETTLED = 39, 40, 41, 42, 43
+M_WIN_N, M_WIN_T0, M_WIN_TL = 44, 45, 46   # samples in metrics.window, first and last time
+M_WIN_ISE_E, M_WIN_MAX_E, M_WIN_ISE_P, M_WIN_MAX_P, M_WIN_ISE_S, M_WIN_MAX_S = 47, 48, 49, 50, 51, 52
+N_M = 53
 REASON_NONFINITE, REASON_BOUND, REASON_SINGULAR, REASON_STEP_SMALL, REASON_MAX_STEPS = 1, 2, 3, 4, 5
 
 SCHEME_RK4, SCHEME_DP5 = 0, 1
@@ -518,7 +546,7 @@ def _run(y0: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float, dt: float, n_s
 @njit(cache=True, error_model="numpy", inline="always")
 def _sample(t: float, y: np.ndarray, X: np.ndarray, Y: np.ndarray, u: np.ndarray, a_pre: np.ndarray,
             a: np.ndarray, V: float, sigma: float, tol: float, pvtol: bool, nq: int, n_act: int, n_in: int,
-            M: np.ndarray) -> None:
+            M: np.ndarray, I: np.ndarray, F: np.ndarray) -> None:
     """Fold the sample at time t (state y, with X, Y, u, a_pre, a, V, sigma of its evaluation)
     into the running metrics M (definitions as :func:`eatrun.metrics.compute_metrics`: IAE and
     ISE by the trapezoid rule over the samples, convergence time = first sample of the final
@@ -528,6 +556,7 @@ def _sample(t: float, y: np.ndarray, X: np.ndarray, Y: np.ndarray, u: np.ndarray
     else:
         e = abs(y[0] - X[0])
     k = int(M[M_N_SAMPLES])
+    _fold_views(t, y, I, F, tol, e, k, pvtol, M)  # before the previous sample's values are replaced
     if k == 0:
         M[M_V0] = V
         M[M_MAX_ERR] = e
@@ -566,6 +595,183 @@ def _sample(t: float, y: np.ndarray, X: np.ndarray, Y: np.ndarray, u: np.ndarray
     M[M_FINAL_RMT] = y[nq] - t
     M[M_T_END] = t
     M[M_N_SAMPLES] = k + 1
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _sinusoid_dist(u: float, v: float, A: float, w: float, ph: float, r: float, W: float) -> float:
+    """min over s in [r - W, r + W] of sqrt((u - A sin(w s + ph))^2 + v^2), exactly.
+
+    The interior minima are where sin(w s + ph) = clip(u / A, -1, 1) (the roots, or the nearer
+    turning point beyond the segment); the value there is the global one. When no such point
+    is in the window (a window shorter than a period), the minimum is at a window end."""
+    if A == 0.0:
+        return math.sqrt(u * u + v * v)
+    c = min(max(u / A, -1.0), 1.0)
+    m = u - A * c
+    best = math.sqrt(m * m + v * v)
+    if 2.0 * W * abs(w) >= 2.0 * math.pi:
+        return best
+    th_a, th_b = w * (r - W) + ph, w * (r + W) + ph
+    lo, hi = min(th_a, th_b), max(th_a, th_b)
+    b1 = math.asin(c)
+    for b in (b1, math.pi - b1):
+        if b + 2.0 * math.pi * math.ceil((lo - b) / (2.0 * math.pi)) <= hi:
+            return best
+    d1 = u - A * math.sin(lo)
+    d2 = u - A * math.sin(hi)
+    return math.sqrt(min(d1 * d1, d2 * d2) + v * v)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _path_dist(I: np.ndarray, F: np.ndarray, px: float, py: float, r: float, W: float, planar: bool) -> float:
+    """Distance from (px, py) (planar; else px against the path's x) to the path over
+    s in [r - W, r + W], in closed form (eatrun.metrics.closest_point is the reference)."""
+    kind = I[I_PATH]
+    if kind == PATH_LINE:
+        x0, y0, vx, vy = F[F_PATH], F[F_PATH + 1], F[F_PATH + 2], F[F_PATH + 3]
+        if not planar:
+            vy = 0.0
+        v2 = vx * vx + vy * vy
+        s = r
+        if v2 > 0.0:
+            s = ((px - x0) * vx + ((py - y0) * vy if planar else 0.0)) / v2
+            s = min(max(s, r - W), r + W)
+        dx = x0 + vx * s - px
+        dy = (y0 + vy * s - py) if planar else 0.0
+        return math.sqrt(dx * dx + dy * dy)
+    if kind == PATH_SINE:
+        A, w, x0, y0 = F[F_PATH], F[F_PATH + 1], F[F_PATH + 2], F[F_PATH + 3]
+        if F[F_PATH + 4] == 0.0:
+            return _sinusoid_dist(px - x0, (py - y0) if planar else 0.0, A, w, 0.0, r, W)
+        if not planar:  # the path's x is the constant x0
+            return abs(px - x0)
+        return _sinusoid_dist(py - y0, px - x0, A, w, 0.0, r, W)
+    cx, cy, R, w, phi0 = F[F_PATH], F[F_PATH + 1], F[F_PATH + 2], F[F_PATH + 3], F[F_PATH + 4]
+    if not planar:  # x = cx + R cos(phi) = cx + R sin(phi + pi/2)
+        return _sinusoid_dist(px - cx, 0.0, R, w, phi0 + 0.5 * math.pi, r, W)
+    dx, dy = px - cx, py - cy
+    rho = math.sqrt(dx * dx + dy * dy)
+    best = abs(rho - R)
+    if 2.0 * W * abs(w) >= 2.0 * math.pi:
+        return best
+    th_a, th_b = phi0 + w * (r - W), phi0 + w * (r + W)
+    lo, hi = min(th_a, th_b), max(th_a, th_b)
+    psi = math.atan2(dy, dx)
+    if psi + 2.0 * math.pi * math.ceil((lo - psi) / (2.0 * math.pi)) <= hi:
+        return best
+    ax, ay = dx - R * math.cos(lo), dy - R * math.sin(lo)
+    bx, by = dx - R * math.cos(hi), dy - R * math.sin(hi)
+    return math.sqrt(min(ax * ax + ay * ay, bx * bx + by * by))
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _fold_views(t: float, y: np.ndarray, I: np.ndarray, F: np.ndarray, tol: float, e: float, k: int,
+                planar: bool, M: np.ndarray) -> None:
+    """Fold sample k's path error, schedule error, |r - t|, mission end and metrics.window
+    statistics into M (definitions as eatrun.metrics; called by :func:`_sample` before it
+    replaces the previous sample's error and time, which the trapezoids here read).
+
+    A called function, not inlined: :func:`_sample` is inlined at three sites, and this code
+    compiled once keeps the first compile short."""
+    nq = I[I_NQ]
+    r = y[nq]
+    px = y[0]
+    py = y[2] if planar else 0.0
+    W = F[F_SEARCH] if not math.isnan(F[F_SEARCH]) else F[F_PATH_W]
+    dp = _path_dist(I, F, px, py, r, W, planar)
+    if k == 0:
+        M[M_R0] = r
+        M[M_T_START] = t
+    rs = M[M_R0] + (t - M[M_T_START])
+    kind = I[I_PATH]
+    if kind == PATH_SINE:
+        sn, _ = _sincos(F[F_PATH + 1] * rs)
+        mv = F[F_PATH] * sn
+        xs, ys = (F[F_PATH + 2] + mv, F[F_PATH + 3]) if F[F_PATH + 4] == 0.0 else (F[F_PATH + 2], F[F_PATH + 3] + mv)
+    elif kind == PATH_CIRCLE:
+        sn, cs = _sincos(F[F_PATH + 4] + F[F_PATH + 3] * rs)
+        xs, ys = F[F_PATH] + F[F_PATH + 2] * cs, F[F_PATH + 1] + F[F_PATH + 2] * sn
+    else:
+        xs, ys = F[F_PATH] + F[F_PATH + 2] * rs, F[F_PATH + 1] + F[F_PATH + 3] * rs
+    ex, ey = px - xs, (py - ys) if planar else 0.0
+    ds = math.sqrt(ex * ex + ey * ey)
+    rmt = abs(r - t)
+    if k == 0:
+        M[M_PATH_MAX], M[M_SCHED_MAX], M[M_MAX_RMT] = dp, ds, rmt
+    else:
+        h = t - M[M_T_END]
+        p0, s0 = M[M_PATH_FINAL], M[M_SCHED_FINAL]
+        M[M_PATH_IAE] += 0.5 * (p0 + dp) * h
+        M[M_PATH_ISE] += 0.5 * (p0 * p0 + dp * dp) * h
+        M[M_SCHED_IAE] += 0.5 * (s0 + ds) * h
+        M[M_SCHED_ISE] += 0.5 * (s0 * s0 + ds * ds) * h
+        M[M_PATH_MAX] = max(M[M_PATH_MAX], dp)
+        M[M_SCHED_MAX] = max(M[M_SCHED_MAX], ds)
+        M[M_MAX_RMT] = max(M[M_MAX_RMT], rmt)
+    end = F[F_PATH_END]
+    if math.isnan(M[M_T_COMPLETE]) and r >= end - 1e-9 * max(1.0, abs(end)):
+        fx = px - F[F_END_X]
+        fy = (py - F[F_END_Y]) if planar else 0.0
+        if fx * fx + fy * fy <= tol * tol:
+            M[M_T_COMPLETE] = t
+    w0, w1 = F[F_WIN0], F[F_WIN1]
+    if not math.isnan(w0):
+        eps = 1e-9 * max(1.0, abs(w1))
+        if t >= w0 - eps and t <= w1 + eps:
+            if M[M_WIN_N] > 0.0:
+                h = t - M[M_T_END]
+                e0, p0, s0 = M[M_FINAL_ERR], M[M_PATH_FINAL], M[M_SCHED_FINAL]
+                M[M_WIN_ISE_E] += 0.5 * (e0 * e0 + e * e) * h
+                M[M_WIN_ISE_P] += 0.5 * (p0 * p0 + dp * dp) * h
+                M[M_WIN_ISE_S] += 0.5 * (s0 * s0 + ds * ds) * h
+                M[M_WIN_MAX_E] = max(M[M_WIN_MAX_E], e)
+                M[M_WIN_MAX_P] = max(M[M_WIN_MAX_P], dp)
+                M[M_WIN_MAX_S] = max(M[M_WIN_MAX_S], ds)
+            else:
+                M[M_WIN_T0] = t
+                M[M_WIN_MAX_E], M[M_WIN_MAX_P], M[M_WIN_MAX_S] = e, dp, ds
+            M[M_WIN_N] += 1.0
+            M[M_WIN_TL] = t
+    M[M_PATH_FINAL] = dp
+    M[M_SCHED_FINAL] = ds
+
+
+def view_metrics(m: np.ndarray, F: np.ndarray) -> dict[str, Any]:
+    """The path, schedule, completion, settling and window metrics of one run from its row
+    of the batch engine's metrics array ``m`` and its parameters ``F`` (names as
+    :func:`eatrun.metrics.compute_metrics`; null values as NaN)."""
+    n = int(m[M_N_SAMPLES])
+    span = float(m[M_T_END] - m[M_T_START])
+
+    def rms(ise: float, last: float, samples: int, span: float) -> float:
+        if samples == 0:
+            return math.nan
+        if samples == 1:
+            return abs(float(last))
+        return math.sqrt(float(ise) / span) if span > 0 else math.nan
+
+    def fin(x: float) -> float:
+        x = float(x)
+        return x if math.isfinite(x) else math.nan
+
+    row: dict[str, Any] = {"settled": bool(m[M_SETTLED] == 1.0)}
+    for prefix, iae, ise, mx, last in (("path", M_PATH_IAE, M_PATH_ISE, M_PATH_MAX, M_PATH_FINAL),
+                                       ("schedule", M_SCHED_IAE, M_SCHED_ISE, M_SCHED_MAX, M_SCHED_FINAL)):
+        row[f"{prefix}_iae"] = fin(m[iae]) if n else math.nan
+        row[f"{prefix}_rms"] = rms(m[ise], m[last], n, span)
+        row[f"{prefix}_max_error"] = fin(m[mx]) if n else math.nan
+        row[f"{prefix}_final_error"] = fin(m[last]) if n else math.nan
+    row["max_abs_r_minus_t"] = fin(m[M_MAX_RMT]) if n else math.nan
+    row["time_to_complete"] = round(float(m[M_T_COMPLETE]), 12) if math.isfinite(m[M_T_COMPLETE]) else math.nan
+    if not math.isnan(F[F_WIN0]):
+        nw = int(m[M_WIN_N])
+        wspan = float(m[M_WIN_TL] - m[M_WIN_T0])
+        # a one-sample window's rms is that sample's value, its max error
+        for prefix, ise, mx in (("", M_WIN_ISE_E, M_WIN_MAX_E), ("path_", M_WIN_ISE_P, M_WIN_MAX_P),
+                                ("schedule_", M_WIN_ISE_S, M_WIN_MAX_S)):
+            row[f"{prefix}window_rms"] = rms(m[ise], m[mx], nw, wspan)
+            row[f"{prefix}window_max_error"] = fin(m[mx]) if nw else math.nan
+    return row
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
@@ -622,14 +828,14 @@ def _integrate(y: np.ndarray, yt: np.ndarray, dy: np.ndarray, acc: np.ndarray, X
                         k = int(M[M_N_SAMPLES])
                         for i in range(n):
                             Ys[i, k] = y[i]
-                    _sample(t, y, X, Y, u, a_pre, a, V, sigma, tol, pvtol, nq, n_act, n_in, M)
+                    _sample(t, y, X, Y, u, a_pre, a, V, sigma, tol, pvtol, nq, n_act, n_in, M, I, F)
                 if step == n_steps:
                     break
             _rk4_stage(stage, dt, y, yt, dy, acc)
         if status != 0 or step == n_steps:
             break
         M[M_N_STEPS] += 1.0
-    _finish(M, status, t_event, reason, nfev)
+    _finish(M, status, t_event, reason, nfev, F[F_HOLD])
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
@@ -642,11 +848,15 @@ def _eval_call(t: float, y: np.ndarray, I: np.ndarray, F: np.ndarray, X: np.ndar
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _finish(M: np.ndarray, status: int, t_event: float, reason: int, nfev: int) -> None:
+def _finish(M: np.ndarray, status: int, t_event: float, reason: int, nfev: int, hold: float) -> None:
     """The end of a run in M: status, event time, reason, calls; no convergence time for a
-    failed run or one whose last sample is still above the tolerance."""
+    failed run or one whose last sample is still above the tolerance; settled when the final
+    stretch below the tolerance lasts at least ``hold`` s (metrics.hold_time)."""
     if status != 0 or M[M_LAST_ABOVE] == M[M_N_SAMPLES] - 1:
         M[M_CONV] = np.nan
+    t_end = M[M_T_END]
+    M[M_SETTLED] = 1.0 if (not math.isnan(M[M_CONV]) and t_end - M[M_CONV] >= hold - 1e-9 * max(1.0, abs(t_end))) \
+        else 0.0
     M[M_STATUS] = status
     M[M_T_EVENT] = t_event
     M[M_REASON] = reason
@@ -665,6 +875,7 @@ def _init_metrics(M: np.ndarray, pvtol: bool) -> None:
     M[M_MAX_TD] = -np.inf if pvtol else np.nan
     M[M_MIN_TD] = np.inf if pvtol else np.nan
     M[M_LAST_ABOVE] = -1.0
+    M[M_T_COMPLETE] = np.nan
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -719,7 +930,7 @@ def _integrate_dp5(y: np.ndarray, ynew: np.ndarray, yt: np.ndarray, dy: np.ndarr
             if keep:
                 for i in range(n):
                     Ys[i, 0] = y[i]
-            _sample(t, y, X, Y, u, a_pre, a, V, sigma, tol, pvtol, nq, n_act, n_in, M)
+            _sample(t, y, X, Y, u, a_pre, a, V, sigma, tol, pvtol, nq, n_act, n_in, M, I, F)
     if reason != 0:
         status, t_event = 1, t
     k_next = 1
@@ -868,7 +1079,7 @@ def _integrate_dp5(y: np.ndarray, ynew: np.ndarray, yt: np.ndarray, dy: np.ndarr
                 if keep:
                     for i in range(n):
                         Ys[i, k_next] = yt[i]
-                _sample(tk, yt, X, Y, u, a_pre, a, V, sigma, tol, pvtol, nq, n_act, n_in, M)
+                _sample(tk, yt, X, Y, u, a_pre, a, V, sigma, tol, pvtol, nq, n_act, n_in, M, I, F)
                 k_next += 1
             if status != 0:
                 break
@@ -878,7 +1089,7 @@ def _integrate_dp5(y: np.ndarray, ynew: np.ndarray, yt: np.ndarray, dy: np.ndarr
                 K[0, i] = K[6, i]
             if t >= t_end:
                 break
-    _finish(M, status, t_event, reason, nfev)
+    _finish(M, status, t_event, reason, nfev, F[F_HOLD])
     M[M_N_STEPS] = n_acc
     M[M_N_REJECTED] = n_rej
 

@@ -220,7 +220,7 @@ def closest_point(path: Any, pos: tuple[np.ndarray, ...] | list[np.ndarray], r: 
     table = [c[0] for c in _positions(path, nodes, dims)]
     m = min(REFINED, k)
     per = max(1, _CHUNK // k)
-    arange = np.arange(k)
+    arange = np.arange(k - 1)  # k - 1 nodes from the first one >= r - w all lie below r + w
     lo, hi, centre, real = (np.empty((n, m)) for _ in range(4))
     for a in range(0, n, per):  # the coarse grid, a chunk of samples at a time
         b = min(a + per, n)
@@ -229,12 +229,11 @@ def closest_point(path: Any, pos: tuple[np.ndarray, ...] | list[np.ndarray], r: 
         pc = [p[a:b] for p in pos]
         j0 = np.ceil((lo_w - base) / h - 1e-12).astype(np.int64)
         idx = np.minimum(j0[:, None] + arange[None, :], n_nodes - 1)
-        S = np.concatenate([lo_w[:, None], nodes[idx], hi_w[:, None]], axis=1)
+        S = np.concatenate([lo_w[:, None], np.clip(nodes[idx], lo_w[:, None], hi_w[:, None]), hi_w[:, None]], axis=1)
         D = np.empty(S.shape)
         D[:, 1:-1] = sum((table[c][idx] - pc[c][:, None]) ** 2 for c in range(dims))
         D_ends = _sq_dist(path, np.concatenate([lo_w, hi_w]), [np.concatenate([p, p]) for p in pc]).reshape(2, -1)
         D[:, 0], D[:, -1] = D_ends[0], D_ends[1]
-        D[:, 1:-1] = np.where(S[:, 1:-1] > hi_w[:, None], np.inf, D[:, 1:-1])
         inf = np.full((b - a, 1), np.inf)
         left = np.concatenate([inf, D[:, :-1]], axis=1)
         right = np.concatenate([D[:, 1:], inf], axis=1)
@@ -251,6 +250,7 @@ def closest_point(path: Any, pos: tuple[np.ndarray, ...] | list[np.ndarray], r: 
     s_ref = _newton(path, pm, lo.copy(), hi.copy(), centre.copy(), real.ravel() > 0)
     pts = np.stack([s_ref, lo, hi, centre], axis=1)  # (n * m, 4)
     vals = _sq_dist(path, pts, [p[:, None] for p in pm])
+    vals[~(real.ravel() > 0)] = np.inf  # fewer local minima than REFINED: the rest are no candidates
     pts, vals = pts.reshape(n, 4 * m), vals.reshape(n, 4 * m)
     j = np.argmin(vals, axis=1)
     r_path = np.take_along_axis(pts, j[:, None], axis=1)[:, 0]

@@ -84,8 +84,11 @@ SCIPY_CHUNK = 4
 
 PARTIAL = ".partial"
 
-METRIC_KEYS = ("t_end", "iae", "ise", "max_error", "final_error", "convergence_time", "V_initial", "V_final",
-               "time_to_1pct_V", "final_r", "final_r_minus_t", "sigma_min", "sigma_max", "saturation_time")
+METRIC_KEYS = ("t_end", "iae", "ise", "max_error", "final_error", "convergence_time", "settled", "V_initial",
+               "V_final", "time_to_1pct_V", "final_r", "final_r_minus_t", "sigma_min", "sigma_max", "path_iae",
+               "path_rms", "path_max_error", "path_final_error", "schedule_iae", "schedule_rms",
+               "schedule_max_error", "schedule_final_error", "max_abs_r_minus_t", "time_to_complete",
+               "saturation_time")
 """Scalar metrics of :func:`eatrun.metrics.compute_metrics`, in its order (then
 ``saturation_time_by_signal.<signal>``, ``peak_inputs.<input>``, ``min_y``, ``max_T_d``,
 ``min_T_d``, ``nfev``, ``n_steps``)."""
@@ -625,7 +628,8 @@ def run_task(task: CompiledBlock | ScipyChunk) -> TaskResult:
         Yout = np.zeros_like(task.Y0)
         C.run_batch(task.Y0, task.I, task.F, 0.0, task.dt, task.n_steps, task.sample_every, task.tol, M, Yout,
                     C.SCHEMES[task.scheme])
-        rows = [kernel_metrics(M[k], task.naming[k], task.dt, task.scheme) for k in range(n)]
+        rows = [{**kernel_metrics(M[k], task.naming[k], task.dt, task.scheme), **C.view_metrics(M[k], task.F[k])}
+                for k in range(n)]
         return TaskResult(task.indices.tolist(), rows, "compiled", time.perf_counter() - t0)
     from .scenario import load_scenario_text
 
@@ -793,7 +797,7 @@ def plan_tasks(runs: Sequence[RunDef], loaded: LoadedScenario, block: int = DEFA
         if g is None:
             g = groups[key] = {"I": spec.I, "dt": dt, "n_steps": n_steps, "every": every, "rows": [], "emitted": 0}
         y0 = r.y0 if r.y0 is not None else initial_state(s, loop)
-        g["rows"].append((r.index, y0, spec.F, float(s.metrics.tolerance), naming))
+        g["rows"].append((r.index, y0, C.with_metrics(spec.F, s.metrics), float(s.metrics.tolerance), naming))
         want = min(FIRST_BLOCK if g["emitted"] == 0 else block, block)
         if len(g["rows"]) >= want:
             g["emitted"] += 1

@@ -169,7 +169,8 @@ class Painter:
 
 
 def _success(df: Any) -> Any:
-    return (df["status"] == "completed") & df["convergence_time"].notna()
+    """Completed and settled (the error below metrics.tolerance over the last metrics.hold_time s)."""
+    return (df["status"] == "completed") & (df["settled"] == True)  # noqa: E712 (NaN in rows of older sweeps)
 
 
 def _fmt(x: Any, digits: int = 4) -> str:

@@ -227,3 +227,51 @@ def test_compiled_rhs_in_lsoda_gives_the_python_result() -> None:
     b = simulate(PVTOL, "tracking.method=sdeat", "simulation.rhs=compiled")
     assert np.max(np.abs(a.y[[0, 2]] - b.y[[0, 2]])) < 1e-6
 
+
+
+VIEWS = COVERED + [
+    (PVTOL, ("initial.mode=hover", "initial.error.y=0.3", "metrics.path_search=0.4", "metrics.window=[0.5, 2.5]")),
+    (PVTOL, ("path.type=circle", "initial.mode=hover", "initial.error.x=0.8", "metrics.path_search=0.3",
+             "metrics.hold_time=0.2")),
+    (PVTOL, ("path.type=sine", "path.axis=y", "initial.mode=hover", "metrics.path_search=0.2")),
+    (PVTOL, ("tracking.method=tt", "path={type: line, velocity: [1.0, 0.5], length: 2.0}", "initial.error.x=0.01",
+             "initial.error.y=0.0", "metrics.window=[3.5, 4]")),
+    (PVTOL, ("path.type=line", "path.velocity=[0.8, -0.3]", "initial.mode=hover", "metrics.path_search=0.1")),
+    (INTEGRATOR, ("tracking.method=tt", "metrics.window=[1, 1.0005]")),
+    (INTEGRATOR, ("path.type=circle", "metrics.path_search=0.5")),
+    (INTEGRATOR, ("path.type=sine", "path.axis=y")),
+]
+
+
+@pytest.mark.parametrize("scheme", ["rk4", "dp5"])
+@pytest.mark.parametrize("text, overrides", VIEWS)
+def test_batch_path_and_schedule_metrics_equal_compute_metrics(text: str, overrides: tuple[str, ...],
+                                                               scheme: str) -> None:
+    """The kernel's closed-form path error (line, sine, circle; whole curve or a narrow
+    metrics.path_search window), schedule error, time_to_complete, settled and window
+    statistics are compute_metrics (the grid-and-Newton reference) of the same samples."""
+    s, loop, spec = _loop(text, *overrides, "simulation.duration=4")
+    F = C.with_metrics(spec.F, s.metrics)
+    y0 = initial_state(s, loop)
+    n_steps = 4000
+    Ys = np.zeros((spec.n_y, n_steps + 1))
+    n = C.run_one_samples(y0, spec.I, F, 0.0, 1e-3, n_steps, 1, Ys, C.SCHEMES[scheme])
+    t = np.round(np.arange(n) * 1e-3, 12)
+    res = SimulationResult(loop=loop, t=t, y=Ys[:, :n], signals=loop.signals(t, Ys[:, :n]), status="completed",
+                           message="", t_event=None, duration=4.0, nfev=0, n_steps=0, wall_time=0.0)
+    m = compute_metrics(res, s.metrics)
+    M, Yout = np.zeros(C.N_M), np.zeros(spec.n_y)
+    C.run_one(y0, spec.I, F, 0.0, 1e-3, n_steps, 1, s.metrics.tolerance, M, Yout, C.SCHEMES[scheme])
+    got = C.view_metrics(M, F)
+    keys = [k for k in m if k.startswith(("path_", "schedule_", "window_")) or k in
+            ("max_abs_r_minus_t", "time_to_complete", "settled")]
+    assert set(keys) == set(got), set(keys) ^ set(got)
+    for k in keys:
+        if m[k] is None:
+            assert math.isnan(got[k]), k
+        elif isinstance(m[k], bool):
+            assert got[k] is m[k], k
+        else:
+            assert got[k] == pytest.approx(m[k], rel=1e-9, abs=1e-9), k
+    if "length" in str(overrides):
+        assert m["time_to_complete"] == pytest.approx(round(2.0 / math.hypot(1.0, 0.5), 3), abs=1e-12)
