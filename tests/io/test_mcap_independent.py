@@ -30,7 +30,7 @@ from typer.testing import CliRunner
 from eatrun import __version__
 from eatrun.cli import app
 from eatrun.io.mcap.reader import iter_mcap_json
-from eatrun.io.mcap.schemas import SAMPLE_TOPICS
+from eatrun.io.mcap.schemas import PERTURBATION_TOPIC, SAMPLE_TOPICS
 from eatrun.io.output import read_csv
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -118,11 +118,14 @@ def _check_against_folder(got: dict[str, Any], folder: Path) -> None:
     n = len(csv["t"])
     assert got["profile"] == "" and got["library"] == f"eatrun {__version__}"
     ch = got["channels"]
-    assert set(ch) == {*SAMPLE_TOPICS, "/events", "/metrics"}
+    perturbed = any(c.startswith("F_wind_") or c.endswith(("_lag", "_delayed", "_measured")) for c in csv)
+    sample_topics = (*SAMPLE_TOPICS, PERTURBATION_TOPIC) if perturbed else SAMPLE_TOPICS
+    assert set(ch) == {*sample_topics, "/events", "/metrics"}
     assert all(c["messageEncoding"] == "json" and c["schemaEncoding"] == "jsonschema" for c in ch.values())
     assert {c["schema"] for c in ch.values()} == {"eatrun.State", "eatrun.Reference", "eatrun.Input", "eatrun.Error",
-                                                  "eatrun.Tracking", "eatrun.Event", "eatrun.Metrics"}
-    assert all(ch[tp]["count"] == n for tp in SAMPLE_TOPICS)
+                                                  "eatrun.Tracking", "eatrun.Event", "eatrun.Metrics",
+                                                  *(["eatrun.Perturbation"] if perturbed else [])}
+    assert all(ch[tp]["count"] == n for tp in sample_topics)
     assert ch["/metrics"]["count"] == 1
     ours = [d for _, _, d in iter_mcap_json(folder / "log.mcap", ["/events"])]  # the Python reader
     assert ch["/events"]["count"] == len(ours) >= 1
@@ -130,7 +133,7 @@ def _check_against_folder(got: dict[str, Any], folder: Path) -> None:
     total = sum(c["count"] for c in ch.values())
     assert st["messageCount"] == got["streamedMessages"] == total
     assert st["chunkCount"] == got["chunkCount"] >= 1
-    assert (st["channelCount"], st["schemaCount"], st["metadataCount"]) == (7, 7, 1)
+    assert (st["channelCount"], st["schemaCount"], st["metadataCount"]) == (7 + perturbed, 7 + perturbed, 1)
     assert st["messageStartTime"] == "0"
     # every CSV column, from its channel, equal to the CSV bit for bit
     meta = got["metadata"]["eatrun"]
@@ -138,7 +141,7 @@ def _check_against_folder(got: dict[str, Any], folder: Path) -> None:
     where = json.loads(meta["column_topics"])
     for name, values in csv.items():
         assert _same_column(got["columns"][where[name]][name], values), name
-    for tp in SAMPLE_TOPICS:
+    for tp in sample_topics:
         assert _same_column(got["columns"][tp]["t"], csv["t"]), tp
         assert got["logTimes"][tp] == ["0", str(round(csv["t"][-1] * 1e9))]
     assert _same_column(got["columns"]["/tracking"]["r_minus_t"], csv["r"] - csv["t"])
@@ -157,11 +160,16 @@ def test_the_typescript_reader_reads_the_logs_and_they_match_the_csv(
     res = runner.invoke(app, ["simulate", str(ROOT / "scenarios" / "integrator_fig3.yaml"), "--out", str(diverged),
                               "--set", "simulation.divergence_bound=2.0", "--set", "tracking.method=tt"])
     assert res.exit_code == 3, res.output
+    perturbed = tmp_path / "perturbed"  # with a /perturbation channel
+    res = runner.invoke(app, ["simulate", str(ROOT / "scenarios" / "pvtol_delayed.yaml"), "--out", str(perturbed),
+                              "--set", "simulation.duration=1", "--set", "perturbations.actuator_lag={u2: 0.05}",
+                              "--set", "perturbations.wind={force: [0.5, 0.0], gust_amplitude: [0.2, 0.1]}"])
+    assert res.exit_code == 0, res.output
     exported = tmp_path / "exported"  # the log rebuilt from the CSV by `eatrun export --to mcap`
     shutil.copytree(pvtol, exported)
     res = runner.invoke(app, ["export", str(exported), "--to", "mcap", "--force"])
     assert res.exit_code == 0, res.output
-    folders = [pvtol, diverged, exported]
+    folders = [pvtol, diverged, perturbed, exported]
     for got, folder in zip(_read_with_node(node_reader, *(f / "log.mcap" for f in folders)), folders):
         _check_against_folder(got, folder)
     assert json.loads((diverged / "metrics.json").read_text())["status"] == "diverged"

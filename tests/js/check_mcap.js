@@ -22,7 +22,7 @@ const decompressHandlers = {
   zstd: (buffer, decompressedSize) => fzstd.decompress(buffer, new Uint8Array(Number(decompressedSize))),
 };
 const decoder = new TextDecoder("utf-8", { fatal: true });
-const SAMPLE_TOPICS = new Set(["/state", "/reference", "/input", "/error", "/tracking"]);
+const SAMPLE_TOPICS = new Set(["/state", "/reference", "/input", "/error", "/tracking", "/perturbation"]);
 
 function fail(file, why) {
   throw new Error(`${file}: ${why}`);
