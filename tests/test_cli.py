@@ -176,7 +176,8 @@ def test_simulate_plot_writes_the_figures_and_report(tmp_path) -> None:  # type:
     r = CliRunner().invoke(app, ["simulate", str(f), "--plot", "--format", "pdf", "--out", str(out), "--no-mcap"])
     assert r.exit_code == 0, r.output
     names = sorted(p.name for p in (out / "figures").iterdir())
-    assert names == ["inputs.pdf", "inputs.png", "pvtol_comparison.pdf", "pvtol_comparison.png"]
+    assert names == ["inputs.pdf", "inputs.png", "pvtol_comparison.pdf", "pvtol_comparison.png", "tradeoff.pdf",
+                     "tradeoff.png"]
     assert "![pvtol_comparison](figures/pvtol_comparison.png)" in (out / "report.md").read_text()
     bad = CliRunner().invoke(app, ["simulate", str(f), "--plot", "--format", "bmp", "--out", str(tmp_path / "x")])
     assert bad.exit_code == 2 and "unknown figure format 'bmp'" in bad.output

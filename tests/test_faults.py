@@ -190,8 +190,8 @@ def test_signal_during_reproduce_keeps_finished_experiments_complete(tmp_path: P
     _wait_for(first.exists, proc)
     proc.send_signal(sig)
     _finish(proc, sig, tmp_path)
-    assert sorted(p.name for p in first.iterdir()) == ["comparison.csv", "comparison.md", "figures", "ndeat",
-                                                      "report.md", "sdeat", "tt"]
+    assert sorted(p.name for p in first.iterdir()) == ["compare.json", "comparison.csv", "comparison.md", "figures",
+                                                      "ndeat", "report.md", "sdeat", "tt"]
     assert _assert_complete(tmp_path / "rep") > 10
     assert not (tmp_path / "rep" / "REPORT.md").exists() and not (tmp_path / "rep" / "verdicts.json").exists()
     second = tmp_path / "rep" / "runs" / "fig3_lyapunov"

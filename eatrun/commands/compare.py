@@ -1,7 +1,8 @@
 """``eatrun compare``: one scenario under several tracking methods, side by side.
 
-Runs go in parallel processes into ``OUT/<method>/`` run folders; then ``comparison.csv``,
-``comparison.md`` (best value per column in bold), ``figures/`` and ``report.md`` are written
+Runs go in parallel processes into ``OUT/<method>/`` run folders; then ``compare.json`` (the
+order of ``--methods``), ``comparison.csv``, ``comparison.md`` (best value per column in bold,
+rows in the order of ``--methods``), ``figures/`` and ``report.md`` are written
 from the run folders (see :mod:`eatrun.report.tables`). The whole OUT folder is assembled under a
 temporary name and renamed into place.
 """
@@ -61,7 +62,7 @@ def compare(loaded: LoadedScenario, methods: list[str], out: Path | None = None,
             jobs: int = 0, mcap: bool | None = None, formats: tuple[str, ...] = ("png", "svg"),
             progress: bool = True, figures: bool = True) -> CompareOutcome:
     """Run ``loaded`` under each method and write the comparison folder."""
-    from eatrun.report.tables import write_report
+    from eatrun.report.tables import write_method_order, write_report
 
     # validate every variant before anything is written
     variants = {m: with_overrides(loaded, [f"tracking.method={m}"]) for m in methods}
@@ -86,6 +87,7 @@ def compare(loaded: LoadedScenario, methods: list[str], out: Path | None = None,
                     _progress(progress, i, len(tasks), Path(f).name, m, dt)
                     metrics[Path(f).name] = m
         metrics = {m: metrics[m] for m in methods}
+        write_method_order(folder.tmp, methods)
         write_report(folder.tmp, formats=formats, figures=figures, jobs=n_jobs)
         final = folder.commit()
     return CompareOutcome(final, metrics)

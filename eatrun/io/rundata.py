@@ -123,3 +123,57 @@ def load_runs(run_dirs: Iterable[Path]) -> dict[str, RunData]:
             raise ValueError(f"{d}: a second run of method {method!r}; give one run per method")
         runs[method] = run
     return runs
+
+
+def _num_list(v: Any) -> str:
+    return "[" + ", ".join(f"{float(x):g}" for x in v) + "]"
+
+
+def perturbations_in_effect(scenario: dict[str, Any]) -> list[str]:
+    """Every perturbation a resolved scenario (as read back from ``scenario.resolved.yaml``)
+    puts into effect, each as "name values" text with units, in the order of the
+    ``perturbations`` section; an empty list for an unperturbed run.
+
+    ``delta`` (input scale), ``saturation`` (its limits, anti-windup), ``actuator_lag`` (s),
+    ``delay`` (s), ``parameter_mismatch`` (relative, %), ``wind`` (N, s) and ``sensor_noise``
+    (the state's units, sampled every s); entries that are off or zero are left out.
+    """
+    p = scenario.get("perturbations") or {}
+    out: list[str] = []
+    delta = p.get("delta", 0.0)
+    if isinstance(delta, dict):
+        nonzero = {k: v for k, v in delta.items() if v}
+        if nonzero:
+            out.append("delta " + ", ".join(f"{k} {float(v):+g}" for k, v in nonzero.items()))
+    elif delta:
+        out.append(f"delta {float(delta):+g}")
+    sat = p.get("saturation") or {}
+    if sat.get("enabled") and sat.get("limits"):
+        out.append("saturation " + ", ".join(f"{k} {_num_list(v)}" for k, v in sat["limits"].items())
+                   + (" with anti-windup" if sat.get("anti_windup") else ""))
+    for key, what in (("actuator_lag", "actuator lag"), ("delay", "delay")):
+        on = {k: v for k, v in (p.get(key) or {}).items() if v}
+        if on:
+            out.append(f"{what} " + ", ".join(f"{k} {float(v):g} s" for k, v in on.items()))
+    mismatch = {k: v for k, v in (p.get("parameter_mismatch") or {}).items() if v}
+    if mismatch:
+        out.append("parameter mismatch " + ", ".join(f"{k} {100 * float(v):+g} %" for k, v in mismatch.items()))
+    wind = p.get("wind")
+    if isinstance(wind, dict):
+        parts = []
+        if any(wind.get("force") or ()):
+            parts.append(f"force {_num_list(wind['force'])} N")
+        if any(wind.get("gust_amplitude") or ()):
+            parts.append(f"gust {_num_list(wind['gust_amplitude'])} N, period {float(wind['gust_period']):g} s")
+        if any(wind.get("random_std") or ()):
+            parts.append(f"random std {_num_list(wind['random_std'])} N, correlation time "
+                         f"{float(wind['correlation_time']):g} s")
+        if parts:
+            out.append("wind " + "; ".join(parts))
+    noise = p.get("sensor_noise")
+    if isinstance(noise, dict):
+        std = {k: v for k, v in (noise.get("std") or {}).items() if v}
+        if std:
+            out.append("sensor noise std " + ", ".join(f"{k} {float(v):g}" for k, v in std.items())
+                       + f" (state units), every {float(noise.get('sample_time', 0.001)):g} s")
+    return out

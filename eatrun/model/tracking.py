@@ -220,3 +220,11 @@ class PF:
 
 
 METHODS.register("pf", PF, "path following by projection (Remark 3 baseline): r minimises V or the distance")
+
+METHOD_LABELS: dict[str, str] = {"tt": "TT", "ndeat": "NDEAT", "sdeat": "SDEAT", "pf": "PF"}
+"""How every table, figure legend and report writes a method (the paper's names)."""
+
+
+def method_label(name: str) -> str:
+    """The display name of tracking method ``name`` (TT, NDEAT, SDEAT, PF; other names as given)."""
+    return METHOD_LABELS.get(name, name)

@@ -1,45 +1,57 @@
 """Figures of runs in the layout of the paper's Figures 3-8, as pure functions of run data.
 
 Nothing here simulates: every figure function takes ``runs``, a mapping from a method name
-("tt", "ndeat", "sdeat" or any other) to :class:`RunData` (the columns of a ``timeseries.csv``,
-the ``metrics.json`` and the ``scenario.resolved.yaml`` of one run folder), and returns a
-:class:`matplotlib.figure.Figure`. Figures are built on ``Figure`` directly, without pyplot, so no
-global backend or figure registry is touched; :func:`save_figure` writes them atomically.
+("tt", "ndeat", "sdeat", "pf" or any other) to :class:`RunData` (the columns of a
+``timeseries.csv``, the ``metrics.json`` and the ``scenario.resolved.yaml`` of one run folder),
+and returns a :class:`matplotlib.figure.Figure`. Figures are built on ``Figure`` directly,
+without pyplot, so no global backend or figure registry is touched; :func:`save_figure` writes
+them atomically. Legends write the methods as TT, NDEAT, SDEAT and PF; figure titles name the
+scenario, the initial error and every perturbation in effect; a run that did not complete ends
+in an X marker where it stopped (:mod:`eatrun.report.style`).
 
-Styles follow the paper (NDEAT solid, SDEAT dashed, TT dash-dotted) with a fixed colour per
-method; any other method gets a fallback style by its rank among the unknown names (sorted), so
-the same set of names always gets the same styles (:func:`method_styles`).
+Styles follow the paper (NDEAT solid, SDEAT dashed, TT dash-dotted, PF dotted) with a fixed
+colour per method; any other method gets a fallback style by its rank among the unknown names
+(sorted), so the same set of names always gets the same styles (:func:`method_styles`).
 
 Figures:
 
-- :func:`fig_pvtol_comparison` (Figures 4-6): Y vs X with the desired path, X-dot vs X, T_d vs t
-  with the saturation band, V vs t (log), sigma vs t and the position-error norm vs t.
+- :func:`fig_pvtol_comparison` (Figures 4-6): Y vs X with the desired path (equal scales),
+  X-dot vs X, T_d vs t with the saturated regions shaded, V vs t (log), sigma vs t and the
+  position-error norm vs t.
 - :func:`fig_integrator_comparison` (Figure 3): (a) e_x vs r, (b) r-dot = sigma vs t.
-- :func:`fig_inputs` (Figure 7): the demanded inputs vs t, one row per input, with the early
-  transient clipped by :func:`input_clip_time` and the clip stated in a caption.
+- :func:`eatrun.report.inputs.fig_inputs` (Figure 7): demanded and applied inputs with their
+  limits, on a symmetric-log scale that keeps the whole transient in view.
 - :func:`fig_xy_sigma` (Figure 8): desired and real XY trajectories (equal aspect), sigma vs t.
 - :func:`fig_unicycle_comparison` (unicycle, Section 2): Y vs X with the desired path, the heading
   error theta - theta_des(r) vs t, V vs t (log), sigma vs t, the position-error norm vs t and
   r - t vs t.
+- :func:`eatrun.report.tradeoff.fig_tradeoff` (every comparison): each method as a point of path
+  error against schedule error.
 - :func:`figures_for` picks the set for the runs' plant type.
 """
 
 from __future__ import annotations
 
-import io
-from collections.abc import Callable, Iterable, Mapping, Sequence
-from dataclasses import dataclass
-from pathlib import Path
-from typing import Any
+from collections.abc import Callable, Mapping
 
-import matplotlib
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
-from matplotlib.layout_engine import PlaceHolderLayoutEngine
 
-from eatrun.io.output import atomic_write
 from eatrun.io.rundata import RunData, load_run_data, load_runs
+from eatrun.report.inputs import LINEAR_FACTOR, fig_inputs, symlog_threshold
+from eatrun.report.style import (
+    CAPTION_GID,
+    PNG_DPI,
+    MethodStyle,
+    _check,
+    _finish,
+    _new_figure,
+    _plot_methods,
+    method_styles,
+    save_figure,
+)
+from eatrun.report.tradeoff import fig_tradeoff
 
 __all__ = [
     "RunData",
@@ -47,128 +59,28 @@ __all__ = [
     "load_run_data",
     "load_runs",
     "method_styles",
-    "input_clip_time",
+    "symlog_threshold",
     "fig_pvtol_comparison",
     "fig_integrator_comparison",
     "fig_inputs",
+    "fig_tradeoff",
     "fig_xy_sigma",
     "fig_unicycle_comparison",
     "heading_error",
     "figures_for",
     "save_figure",
-    "CLIP_FACTOR",
+    "saturated_spans",
+    "LINEAR_FACTOR",
     "CAPTION_GID",
     "PNG_DPI",
 ]
 
-PNG_DPI = 150
-CLIP_FACTOR = 5.0
-""":func:`input_clip_time` hides the start while any |u| exceeds this many times its run's median |u|."""
-
-CAPTION_GID = "eatrun-caption"
-"""The ``gid`` of a figure's bottom caption text (:func:`fig_inputs`), to find it in the figure or SVG."""
-
 DEFAULT_T_D_LIMITS = (0.0, 16.0)
-
-
-# --------------------------------------------------------------------------- styles
-
-
-@dataclass(frozen=True)
-class MethodStyle:
-    label: str
-    color: str
-    linestyle: Any
-    zorder: float
-
-    def kw(self) -> dict[str, Any]:
-        return {"label": self.label, "color": self.color, "linestyle": self.linestyle, "zorder": self.zorder,
-                "linewidth": 1.6}
-
-
-_KNOWN: dict[str, MethodStyle] = {
-    "ndeat": MethodStyle("NDEAT", "#1f77b4", "-", 2.3),
-    "sdeat": MethodStyle("SDEAT", "#2ca02c", "--", 2.2),
-    "tt": MethodStyle("TT", "#d62728", "-.", 2.1),
-}
-_FALLBACK_COLORS = ("#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf", "#7f7f7f", "#bcbd22")
-_FALLBACK_LINESTYLES: tuple[Any, ...] = (":", (0, (5, 1, 1, 1, 1, 1)), (0, (8, 2)), (0, (1, 1)))
-
-
-def method_styles(names: Iterable[str]) -> dict[str, MethodStyle]:
-    """The style of each method, in plotting order (NDEAT, SDEAT, TT, then the others sorted).
-
-    Known methods have fixed styles; the k-th unknown name (sorted) gets fallback colour k and
-    fallback line style k (each cycling), so a given set of names always maps to the same styles.
-    """
-    names = list(dict.fromkeys(names))
-    out = {n: _KNOWN[n] for n in _KNOWN if n in names}
-    for k, n in enumerate(sorted(n for n in names if n not in _KNOWN)):
-        out[n] = MethodStyle(n, _FALLBACK_COLORS[k % len(_FALLBACK_COLORS)],
-                             _FALLBACK_LINESTYLES[k % len(_FALLBACK_LINESTYLES)], 2.0 - 0.01 * k)
-    return out
+SATURATED_STYLE = {"facecolor": "#d62728", "alpha": 0.18, "hatch": "///", "edgecolor": "#d62728", "linewidth": 0.0}
+"""The shading of a saturated region (outside the limits; the allowed band stays white)."""
 
 
 # --------------------------------------------------------------------------- shared helpers
-
-
-def _check(runs: Mapping[str, RunData]) -> None:
-    if not runs:
-        raise ValueError("no runs to plot")
-
-
-def _title(runs: Mapping[str, RunData], what: str) -> str:
-    names = list(dict.fromkeys(r.name for r in runs.values()))
-    errors = list(dict.fromkeys(_format_error(r) for r in runs.values()))
-    errors = [e for e in errors if e]
-    title = f"{what}: {', '.join(names)}"
-    if errors:
-        title += f"; initial error {' | '.join(errors)}"
-    return title
-
-
-def _format_error(run: RunData) -> str:
-    """scenario['initial']['error'], restricted to the coordinates the run has an ``e_<k>`` column for."""
-    err = (run.scenario.get("initial") or {}).get("error")
-    if not isinstance(err, Mapping):
-        return ""
-    known = [k for k in err if f"e_{k}" in run.columns] or [k for k in err if k != "theta"]
-    if float(err.get("theta") or 0.0) != 0.0:
-        known.append("theta")  # a heading error (unicycle), in rad
-    return ", ".join(f"e_{k}(0) = {float(err[k]):g} {'rad' if k == 'theta' else 'm'}" for k in known)
-
-
-def _new_figure(runs: Mapping[str, RunData], what: str, nrows: int, ncols: int,
-                size: tuple[float, float], caption_room: bool = False) -> tuple[Figure, np.ndarray]:
-    _check(runs)
-    fig = Figure(figsize=size, layout="constrained")
-    if caption_room:
-        fig.get_layout_engine().set(rect=(0.0, 0.05, 1.0, 0.95))
-    axes = np.atleast_1d(fig.subplots(nrows, ncols, squeeze=False).ravel())
-    fig.suptitle(_title(runs, what), fontsize=11)
-    return fig, axes
-
-
-def _plot_methods(ax: Axes, runs: Mapping[str, RunData],
-                  xy: Callable[[RunData], tuple[np.ndarray, np.ndarray] | None]) -> None:
-    """One line per method through ``xy(run) -> (x, y)`` (None skips the run)."""
-    for method, style in method_styles(runs).items():
-        data = xy(runs[method])
-        if data is not None:
-            ax.plot(*data, **style.kw())
-
-
-def _finish(ax: Axes, xlabel: str, ylabel: str, title: str = "", legend: bool = False,
-            unit_line: bool = False) -> None:
-    if unit_line:
-        ax.axhline(1.0, color="0.5", linewidth=0.8, linestyle=":", zorder=1)
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel(ylabel)
-    if title:
-        ax.set_title(title, fontsize=10)
-    ax.grid(True, alpha=0.3)
-    if legend:
-        ax.legend(fontsize=8, loc="best")
 
 
 def _reference(runs: Mapping[str, RunData]) -> RunData:
@@ -216,16 +128,27 @@ def _t_d_limits(runs: Mapping[str, RunData]) -> tuple[float, float]:
 
 
 def _saturation_band(ax: Axes, lo: float, hi: float) -> None:
-    """Shade the region outside [lo, hi] and draw the limits, keeping both limits in view."""
+    """Shade only the regions outside [lo, hi] (hatched) and draw the limits, keeping both in view;
+    the allowed band [lo, hi] is left unshaded (:func:`saturated_spans` reads the shading back)."""
     y0, y1 = ax.get_ylim()
     pad = 0.05 * (max(y1, hi) - min(y0, lo))
     y0, y1 = min(y0, lo - pad), max(y1, hi + pad)
-    ax.axhspan(hi, y1, color="#d62728", alpha=0.08, zorder=0, label="saturated (outside limits)")
-    ax.axhspan(y0, lo, color="#d62728", alpha=0.08, zorder=0)
+    ax.axhspan(hi, y1, zorder=0, label="saturated (outside the limits)", gid="eatrun-saturated", **SATURATED_STYLE)
+    ax.axhspan(y0, lo, zorder=0, gid="eatrun-saturated", **SATURATED_STYLE)
     for v in (lo, hi):
         ax.axhline(v, color="#d62728", linewidth=0.9, linestyle=(0, (4, 2)), zorder=1)
     ax.plot([], [], color="#d62728", linewidth=0.9, linestyle=(0, (4, 2)), label=f"limits [{lo:g}, {hi:g}] N")
     ax.set_ylim(y0, y1)
+
+
+def saturated_spans(ax: Axes) -> list[tuple[float, float]]:
+    """The (bottom, top) data values of the saturated shading drawn on ``ax``, sorted."""
+    out = []
+    for p in ax.patches:
+        if p.get_gid() == "eatrun-saturated":
+            y, h = float(p.get_y()), float(p.get_height())
+            out.append((min(y, y + h), max(y, y + h)))
+    return sorted(out)
 
 
 def _vs_t(name: str) -> Callable[[RunData], tuple[np.ndarray, np.ndarray]]:
@@ -236,15 +159,15 @@ def _vs_t(name: str) -> Callable[[RunData], tuple[np.ndarray, np.ndarray]]:
 
 
 def fig_pvtol_comparison(runs: Mapping[str, RunData]) -> Figure:
-    """Figures 4-6 layout (2x3): Y/X, X-dot/X, T_d/t with saturation, V/t (log), sigma/t, |e|/t."""
+    """Figures 4-6 layout (2x3): Y/X (equal scales), X-dot/X, T_d/t with the saturated regions
+    shaded, V/t (log, m^2), sigma/t, |e|/t; a run that did not complete is marked where it stopped."""
     fig, ax = _new_figure(runs, "PVTOL", 2, 3, (15.0, 8.5))
 
     _draw_desired_path(ax[0], runs)
     _plot_methods(ax[0], runs, lambda r: (r.col("x"), r.col("y")))
     _mark_start(ax[0], runs, "x", "y")
-    if any(run.path_type == "circle" for run in runs.values()):
-        ax[0].set_aspect("equal", adjustable="datalim")
-    _finish(ax[0], "X [m]", "Y [m]", "Y vs X", legend=True)
+    ax[0].set_aspect("equal", adjustable="datalim")  # equal scales: a dip is drawn as deep as it is
+    _finish(ax[0], "X [m]", "Y [m]", "Y vs X (equal scales; o: start)", legend=True)
 
     ref = _reference(runs)
     desired = ref.has("x_des", "r") and len(ref.col("r")) > 1 and bool(np.all(np.diff(ref.col("r")) > 0))
@@ -262,7 +185,7 @@ def fig_pvtol_comparison(runs: Mapping[str, RunData]) -> Figure:
 
     _plot_methods(ax[3], runs, lambda r: (r.col("t"), _positive(r.col("V"))))
     ax[3].set_yscale("log")
-    _finish(ax[3], "t [s]", "V [-]", "Lyapunov function V")
+    _finish(ax[3], "t [s]", "V = e_z^T P e_z [m^2]", "Lyapunov function V (P_ij in s^(i+j))")
 
     _plot_methods(ax[4], runs, _vs_t("sigma"))
     _finish(ax[4], "t [s]", "sigma = dr/dt [-]", "tracking rate sigma", unit_line=True)
@@ -280,99 +203,6 @@ def fig_integrator_comparison(runs: Mapping[str, RunData]) -> Figure:
     _finish(ax[0], "r [s]", "e = x - x_des(r) [m]", "(a) error vs path parameter r", legend=True)
     _plot_methods(ax[1], runs, _vs_t("sigma"))
     _finish(ax[1], "t [s]", "r-dot = sigma [-]", "(b) r-dot", legend=True, unit_line=True)
-    return fig
-
-
-_INPUT_UNITS = {"pvtol": {"u1": "N/s", "u2": "-"}, "integrator": {"u": "m/s"},
-                "unicycle": {"u1": "m/s", "u2": "rad/s"}}
-
-
-def _input_names(runs: Mapping[str, RunData]) -> list[str]:
-    """Demanded-input columns: ``u``, ``u1``, ``u2``, ... (not the ``*_applied`` ones), in any run."""
-    names = {n for run in runs.values() for n in run.columns if n == "u" or (n[:1] == "u" and n[1:].isdigit())}
-    return sorted(names, key=lambda n: (len(n), n))
-
-
-def input_clip_time(runs: Mapping[str, RunData], factor: float = CLIP_FACTOR) -> float | None:
-    """The start of the clip of :func:`fig_inputs`, or None when nothing needs hiding.
-
-    Rule: for every run and demanded input u, the threshold is ``factor`` times the median of
-    |u| over the whole run; the clip time is the first sample time after which |u| stays at or
-    below its threshold until the end, and the figure starts at the latest such time over all
-    runs and inputs. Inputs whose median |u| is 0 are ignored. No clip (None) when no sample
-    exceeds its threshold, or when the rule would leave nothing (an exceedance at the last sample).
-    """
-    found = _input_clip(runs, factor)
-    return found[0] if found else None
-
-
-def _input_clip(runs: Mapping[str, RunData], factor: float) -> tuple[float, str] | None:
-    """(clip time, "<METHOD> <input>" that sets it) by the rule of :func:`input_clip_time`."""
-    _check(runs)
-    best: tuple[float, str] | None = None
-    for method, style in method_styles(runs).items():
-        run = runs[method]
-        t = run.col("t")
-        for name in _input_names(runs):
-            if name not in run.columns:
-                continue
-            a = np.abs(run.col(name))
-            med = float(np.nanmedian(a)) if a.size else 0.0
-            if not med > 0:
-                continue
-            above = np.nonzero(~(a <= factor * med))[0]
-            if not len(above):
-                continue
-            if above[-1] + 1 >= len(t):
-                return None
-            start = float(t[above[-1] + 1])
-            if best is None or start > best[0]:
-                best = (start, f"{style.label} {name}")
-    return best
-
-
-def fig_inputs(runs: Mapping[str, RunData], clip_start: float | None = None) -> Figure:
-    """Figure 7 layout: each demanded input vs t (one row per input), all methods overlaid.
-
-    The plot starts at ``clip_start`` if given, else at :func:`input_clip_time` (TT's first
-    instants would otherwise crush the scale); a caption at the bottom states what is hidden.
-    Pass ``clip_start=0`` (or any time at or before the start) to show everything.
-    """
-    names = _input_names(runs)
-    if not names:
-        raise KeyError("no demanded-input column (u, u1, u2, ...) in the runs")
-    if clip_start is None:
-        clip, setter = _input_clip(runs, CLIP_FACTOR) or (None, "")
-        why = f"set by {setter}: after it every |u| stays within {CLIP_FACTOR:g}x the median |u| of its run"
-    else:
-        clip, why = float(clip_start), "clip_start given"
-    t0 = min(float(run.col("t")[0]) for run in runs.values())
-    clip = clip if clip is not None and clip > t0 else None
-    fig, ax = _new_figure(runs, "demanded inputs", len(names), 1, (10.0, 3.2 * len(names) + 1.0),
-                          caption_room=clip is not None)
-    units = _INPUT_UNITS.get(next(iter(runs.values())).plant_type or "", {})
-
-    def window(name: str) -> Callable[[RunData], tuple[np.ndarray, np.ndarray] | None]:
-        def xy(run: RunData) -> tuple[np.ndarray, np.ndarray] | None:
-            if name not in run.columns:
-                return None
-            t = run.col("t")
-            keep = t >= clip if clip is not None else np.ones(t.shape, bool)
-            return t[keep], run.col(name)[keep]
-        return xy
-
-    for k, name in enumerate(names):
-        _plot_methods(ax[k], runs, window(name))
-        ax[k].axhline(0.0, color="0.5", linewidth=0.8, linestyle=":", zorder=1)
-        _finish(ax[k], "t [s]", f"{name} [{units.get(name, '?')}]", f"demanded input {name}", legend=k == 0)
-    if clip is not None:
-        styles = method_styles(runs)
-        peaks = "; ".join(
-            f"peak |{n}|: " + ", ".join(f"{styles[m].label} {float(np.nanmax(np.abs(runs[m].col(n)))):.3g}"
-                                       for m in styles if n in runs[m].columns)
-            for n in names)
-        fig.text(0.5, 0.012, f"first {clip:.3g} s not shown ({why}). {peaks}",
-                 ha="center", va="bottom", fontsize=8, wrap=True, gid=CAPTION_GID)
     return fig
 
 
@@ -455,14 +285,16 @@ FIGURES: dict[str, Callable[[Mapping[str, RunData]], Figure]] = {
     "xy_sigma": fig_xy_sigma,
     "integrator_comparison": fig_integrator_comparison,
     "unicycle_comparison": fig_unicycle_comparison,
+    "tradeoff": fig_tradeoff,
 }
 """Every figure by name (the file stem under ``figures/``)."""
 
 
 def figure_names(runs: Mapping[str, RunData]) -> list[str]:
     """The figure set for the runs' plant: pvtol -> pvtol_comparison, inputs (and xy_sigma on a
-    circle path); integrator -> integrator_comparison; unicycle -> unicycle_comparison, inputs.
-    Mixed or unknown plants are an error."""
+    circle path); integrator -> integrator_comparison; unicycle -> unicycle_comparison, inputs;
+    every set ends with tradeoff (path error against schedule error). Mixed or unknown plants
+    are an error."""
     _check(runs)
     plants = {run.plant_type for run in runs.values()}
     if len(plants) != 1:
@@ -472,49 +304,14 @@ def figure_names(runs: Mapping[str, RunData]) -> list[str]:
         names = ["pvtol_comparison", "inputs"]
         if any(run.path_type == "circle" for run in runs.values()):
             names.append("xy_sigma")
-        return names
+        return [*names, "tradeoff"]
     if plant == "integrator":
-        return ["integrator_comparison"]
+        return ["integrator_comparison", "tradeoff"]
     if plant == "unicycle":
-        return ["unicycle_comparison", "inputs"]
+        return ["unicycle_comparison", "inputs", "tradeoff"]
     raise ValueError(f"no figures defined for plant type {plant!r}")
 
 
 def figures_for(runs: Mapping[str, RunData]) -> dict[str, Figure]:
     """Every figure of :func:`figure_names`, built."""
     return {name: FIGURES[name](runs) for name in figure_names(runs)}
-
-
-# --------------------------------------------------------------------------- saving
-
-_METADATA = {"svg": {"Date": None, "Creator": None}, "pdf": {"CreationDate": None, "ModDate": None, "Creator": None,
-                                                             "Producer": None},
-             "png": {"Software": None}}
-
-
-def save_figure(fig: Figure, out_base: Path, formats: Sequence[str] = ("png", "svg")) -> list[Path]:
-    """Write ``out_base.<fmt>`` for each format (PNG at 150 dpi; SVG/PDF vector), atomically.
-
-    The files carry no date or software stamp and SVG ids use a fixed hash salt, so saving the
-    same figure twice gives identical bytes. The figure's layout is computed once and frozen.
-    """
-    out_base = Path(out_base)
-    out_base.parent.mkdir(parents=True, exist_ok=True)
-    paths = []
-    engine = fig.get_layout_engine()
-    if engine is not None and not isinstance(engine, PlaceHolderLayoutEngine):
-        # Lay the figure out once and freeze it: every format then shares one layout (about
-        # 0.4 s less per extra format) and saving the figure again gives the same bytes.
-        engine.execute(fig)
-        fig.set_layout_engine("none")
-    for fmt in formats:
-        fmt = fmt.lower().lstrip(".")
-        if fmt not in _METADATA:
-            raise ValueError(f"unsupported figure format {fmt!r} (use one of {', '.join(_METADATA)})")
-        buf = io.BytesIO()
-        with matplotlib.rc_context({"svg.hashsalt": "eatrun", "svg.id": None}):
-            fig.savefig(buf, format=fmt, dpi=PNG_DPI, metadata=_METADATA[fmt])
-        path = out_base.with_name(f"{out_base.name}.{fmt}")
-        atomic_write(path, lambda f, data=buf.getvalue(): f.write(data), mode="wb")
-        paths.append(path)
-    return paths

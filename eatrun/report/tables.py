@@ -12,22 +12,56 @@ from pathlib import Path
 from typing import Any
 
 from eatrun.errors import OutputError
-from eatrun.io.output import write_text
-from eatrun.io.rundata import load_run_data, read_mapping
+from eatrun.io.output import write_json, write_text
+from eatrun.io.rundata import load_run_data, perturbations_in_effect, read_mapping
+from eatrun.model.tracking import method_label
 
 # Direction of "better" for the metrics marked in comparison.md (None: no ranking).
 BETTER: dict[str, str | None] = {
     "iae": "min", "ise": "min", "max_error": "min", "final_error": "min", "convergence_time": "min",
     "time_to_1pct_V": "min", "V_final": "min", "saturation_time": "min", "abs_final_r_minus_t": "min",
-    "min_y": "max",
+    "min_y": "max", "path_iae": "min", "path_rms": "min", "path_max_error": "min", "path_final_error": "min",
+    "schedule_iae": "min", "schedule_rms": "min", "schedule_max_error": "min", "schedule_final_error": "min",
+    "max_abs_r_minus_t": "min", "time_to_complete": "min", "window_rms": "min", "window_max_error": "min",
+    "path_window_rms": "min", "path_window_max_error": "min", "schedule_window_rms": "min",
+    "schedule_window_max_error": "min",
 }
-TABLE_COLUMNS = ["status", "convergence_time", "iae", "ise", "max_error", "final_error", "V_initial", "V_final",
-                 "time_to_1pct_V", "final_r", "final_r_minus_t", "sigma_min", "sigma_max", "saturation_time",
-                 "min_y", "max_T_d", "min_T_d"]
+BOLD_MARGIN = 1e-6
+"""A value is bold only when it beats every other completed run's by more than this, relative."""
+RUN_COLUMNS = ["status", "t_end"]
+TRACKING_COLUMNS = ["convergence_time", "settled", "iae", "ise", "max_error", "final_error", "V_initial", "V_final",
+                    "time_to_1pct_V", "final_r", "final_r_minus_t", "sigma_min", "sigma_max", "saturation_time",
+                    "min_y", "max_T_d", "min_T_d"]
+"""The error against the reference at each method's own r (the keys the claims use), and the rest."""
+VIEW_COLUMNS = ["path_iae", "path_rms", "path_max_error", "path_final_error", "schedule_iae", "schedule_rms",
+                "schedule_max_error", "schedule_final_error", "max_abs_r_minus_t", "time_to_complete",
+                "window_rms", "window_max_error", "path_window_rms", "path_window_max_error", "schedule_window_rms",
+                "schedule_window_max_error"]
+"""Path error and schedule error: the same yardstick for every method (and the metrics.window ones)."""
+TABLE_COLUMNS = [*RUN_COLUMNS, *TRACKING_COLUMNS, *VIEW_COLUMNS]
+ORDER_FILE = "compare.json"
+"""In a compare folder: ``{"methods": [...]}``, the order of ``--methods`` (rows, legends, reports)."""
+
+
+def write_method_order(folder: Path, methods: list[str]) -> None:
+    """Record the order of ``--methods`` in a compare folder (:data:`ORDER_FILE`)."""
+    write_json(Path(folder) / ORDER_FILE, {"methods": list(methods)})
+
+
+def _method_order(folder: Path) -> list[str]:
+    path = folder / ORDER_FILE
+    if not path.exists():
+        return []
+    methods = read_mapping(path).get("methods")
+    if not isinstance(methods, list) or not all(isinstance(m, str) for m in methods):
+        raise OutputError(f"{path}: 'methods' must be a list of method names")
+    return methods
 
 
 def find_runs(folder: Path) -> dict[str, Path]:
-    """Method -> run folder for a compare folder, or {method: folder} for a single run."""
+    """Method -> run folder for a compare folder (in the order of its ``--methods``, recorded in
+    :data:`ORDER_FILE`; folders it does not name after them, by name), or {method: folder} for a
+    single run."""
     folder = Path(folder)
     if not folder.is_dir():
         raise OutputError(f"{folder}: not a folder")
@@ -40,16 +74,22 @@ def find_runs(folder: Path) -> dict[str, Path]:
     runs = {p.name: p for p in sorted(folder.iterdir()) if p.is_dir() and (p / "metrics.json").exists()}
     if not runs:
         raise OutputError(f"{folder}: no run folders (with metrics.json) inside")
-    return runs
+    order = [m for m in _method_order(folder) if m in runs]
+    return {**{m: runs[m] for m in order}, **{m: p for m, p in runs.items() if m not in order}}
 
 
-def table_rows(metrics: dict[str, dict[str, Any]]) -> tuple[list[str], list[list[Any]]]:
-    """Column names and one row per method (peak inputs flattened to ``peak_<input>``)."""
+def table_rows(metrics: dict[str, dict[str, Any]], columns: list[str] | None = None) -> tuple[list[str], list[list[Any]]]:
+    """Column names and one row per method, in the order of ``metrics`` (the method written as
+    TT, NDEAT, SDEAT, PF; peak inputs flattened to ``peak_<input>``). ``columns``: which of
+    :data:`TABLE_COLUMNS` (default all; those no run has are left out)."""
     inputs = sorted({k for m in metrics.values() for k in m.get("peak_inputs", {})})
-    cols = [c for c in TABLE_COLUMNS if any(c in m for m in metrics.values())] + [f"peak_{i}" for i in inputs]
+    wanted = TABLE_COLUMNS if columns is None else columns
+    cols = [c for c in wanted if c != "peak_inputs" and any(c in m for m in metrics.values())]
+    if columns is None or "peak_inputs" in columns:
+        cols += [f"peak_{i}" for i in inputs]
     rows = []
     for method, m in metrics.items():
-        row = [method]
+        row: list[Any] = [method_label(method)]
         for c in cols:
             row.append(m.get("peak_inputs", {}).get(c[5:]) if c.startswith("peak_") else m.get(c))
         rows.append(row)
@@ -59,13 +99,25 @@ def table_rows(metrics: dict[str, dict[str, Any]]) -> tuple[list[str], list[list
 def _fmt(v: Any) -> str:
     if v is None:
         return "-"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
     if isinstance(v, float):
         return f"{v:.4g}"
     return str(v)
 
 
-def comparison_markdown(metrics: dict[str, dict[str, Any]]) -> str:
-    header, rows = table_rows(metrics)
+def best_value(values: list[float], direction: str) -> float | None:
+    """The best of ``values`` ("min" or "max") when it beats every other one by more than
+    :data:`BOLD_MARGIN` relative (|best - next| > margin max(|best|, |next|)); None on a tie or
+    with fewer than two values."""
+    if len(values) < 2:
+        return None
+    ordered = sorted(values, reverse=direction == "max")
+    b, nxt = ordered[0], ordered[1]
+    return b if abs(nxt - b) > BOLD_MARGIN * max(abs(b), abs(nxt)) else None
+
+
+def _markdown_table(header: list[str], rows: list[list[Any]]) -> list[str]:
     # Only completed runs compete for "best": a run that stopped early has short integrals.
     done = [r for r in rows if r[header.index("status")] == "completed"] if "status" in header else rows
     best: dict[int, Any] = {}
@@ -74,8 +126,10 @@ def comparison_markdown(metrics: dict[str, dict[str, Any]]) -> str:
         direction = BETTER.get(key) or ("min" if name.startswith("peak_") else None)
         vals = [(abs(r[j]) if key.startswith("abs_") else r[j]) for r in done if isinstance(r[j], (int, float))
                 and not isinstance(r[j], bool) and math.isfinite(r[j])]
-        if direction and len(vals) > 1:
-            best[j] = min(vals) if direction == "min" else max(vals)
+        if direction:
+            b = best_value(vals, direction)
+            if b is not None:
+                best[j] = b
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for r in rows:
         cells = []
@@ -84,9 +138,27 @@ def comparison_markdown(metrics: dict[str, dict[str, Any]]) -> str:
             key_v = abs(v) if (header[j] == "final_r_minus_t" and isinstance(v, float)) else v
             cells.append(f"**{_fmt(v)}**" if competes and j in best and key_v == best[j] else _fmt(v))
         lines.append("| " + " | ".join(cells) + " |")
+    return lines
+
+
+def comparison_markdown(metrics: dict[str, dict[str, Any]]) -> str:
+    """Two tables, one row per method in the order of ``metrics``: the error against each
+    method's own reference (and the rest of the run's metrics), then the path and schedule
+    errors; each starts with the run's status and t_end."""
+    lines = ["Error against the reference at each method's own r (what EAT's rate law reduces):", ""]
+    lines += _markdown_table(*table_rows(metrics, [*RUN_COLUMNS, *TRACKING_COLUMNS, "peak_inputs"]))
+    views = [c for c in VIEW_COLUMNS  # time_to_complete only for a path with an end
+             if c != "time_to_complete" or any(m.get(c) is not None for m in metrics.values())]
+    header, rows = table_rows(metrics, [*RUN_COLUMNS, *views])
+    if len(header) > 1 + len(RUN_COLUMNS):
+        lines += ["", "Path error (distance to the path as a curve) and schedule error (distance to p_des(r(0) + t), "
+                      "where the reference is at time t): the same yardstick for every method:", ""]
+        lines += _markdown_table(header, rows)
     lines.append("")
-    lines.append("Bold: best value in the column among the completed runs (smallest error, time, saturation, "
-                 "|r - t| or peak input; highest min_y). Times in s, errors in m, IAE in m s, ISE in m^2 s.")
+    lines.append(f"Bold: best value in the column among the completed runs (smallest error, time, saturation, "
+                 f"|r - t| or peak input; highest min_y), only when it beats every other by more than "
+                 f"{BOLD_MARGIN:g} relative. Times in s, errors in m, IAE in m s, ISE in m^2 s; settled: the error "
+                 "stayed below metrics.tolerance over the last metrics.hold_time s.")
     return "\n".join(lines) + "\n"
 
 
@@ -98,19 +170,47 @@ def comparison_csv(metrics: dict[str, dict[str, Any]]) -> str:
     return "\n".join(out) + "\n"
 
 
+def _mapping_text(m: Any, unit: str) -> str:
+    if not m:
+        return "none"
+    return ", ".join(f"{k} {v:g}{unit}" for k, v in m.items())
+
+
 def modelling_choices(scenario: dict[str, Any]) -> list[str]:
-    sat = scenario["perturbations"]["saturation"]
+    """The choices and every perturbation in effect, with values, as report lines."""
+    p = scenario["perturbations"]
+    sat = p["saturation"]
     sim = scenario["simulation"]
+    met = scenario.get("metrics") or {}
+    wind = p.get("wind")
+    noise = p.get("sensor_noise")
+    wind_text = "none"
+    if isinstance(wind, dict) and (any(wind.get("force") or ()) or any(wind.get("gust_amplitude") or ())
+                                   or any(wind.get("random_std") or ())):
+        wind_text = next((x[len("wind "):] for x in perturbations_in_effect(scenario) if x.startswith("wind ")), "none")
+    noise_text = "none"
+    if isinstance(noise, dict) and any((noise.get("std") or {}).values()):
+        noise_text = next((x[len("sensor noise "):] for x in perturbations_in_effect(scenario)
+                           if x.startswith("sensor noise ")), "none")
+    window = met.get("window")
     return [
         f"initial state mode: `{scenario['initial']['mode']}`; "
         f"initial error {scenario['initial']['error']} (x, y in m, theta in rad)",
         f"saturation: {'on' if sat['enabled'] else 'off'}, limits {sat['limits']}, "
         f"anti-windup {'on' if sat['anti_windup'] else 'off'}",
-        f"input scale delta: {scenario['perturbations']['delta']}",
+        f"input scale delta: {p['delta']}",
+        f"actuator lag: {_mapping_text(p.get('actuator_lag'), ' s')}",
+        f"transport delay: {_mapping_text(p.get('delay'), ' s')}",
+        f"parameter mismatch (relative): {_mapping_text(p.get('parameter_mismatch'), '')}",
+        f"wind: {wind_text}",
+        f"sensor noise: {noise_text}",
         f"tracking: k_sigma = {scenario['tracking']['k_sigma']}, a_rt = {scenario['tracking']['a_rt']}, "
         f"form `{scenario['tracking']['form']}`",
         f"solver: {sim['solver']}, rtol {sim['rtol']:g}, atol {sim['atol']:g}, output_dt {sim['output_dt']:g} s, "
         f"duration {sim['duration']:g} s",
+        f"metrics: tolerance {met.get('tolerance', 0.05):g} m, hold_time {met.get('hold_time', 0.5):g} s, window "
+        f"{'none' if window is None else f'[{window[0]:g}, {window[1]:g}] s'}, path_search "
+        f"{'the whole curve' if met.get('path_search') is None else format(met['path_search'], 'g') + ' s'}",
     ]
 
 
@@ -158,7 +258,8 @@ def write_report(folder: Path, formats: tuple[str, ...] = ("png", "svg"), figure
     scen = next(iter(data.values())).scenario
     lines = [f"# {scen['name']}", "", scen.get("description", ""), "",
              f"Plant `{scen['plant']['type']}`, controller `{scen['controller']['type']}`, "
-             f"path `{scen['path']['type']}`; methods: {', '.join(runs)}.", "", "## Metrics", "", table,
+             f"path `{scen['path']['type']}`; methods: {', '.join(method_label(m) for m in runs)}.", "", "## Metrics", "",
+             table,
              "## Modelling choices in effect", ""]
     lines += [f"- {c}" for c in modelling_choices(scen)]
     lines += ["", "## Figures", ""]

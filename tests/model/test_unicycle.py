@@ -267,7 +267,7 @@ def test_unicycle_figure(tmp_path: Path) -> None:
     for k, m in enumerate(("tt", "ndeat", "sdeat")):
         np.testing.assert_allclose(heading_error(runs[m]), np.exp(-(1 + k) * runs[m].columns["t"]), atol=1e-9)
     assert "e_theta(0) = 1 rad" in fig._suptitle.get_text()
-    assert list(figures_for(runs)) == ["unicycle_comparison", "inputs"]
+    assert list(figures_for(runs)) == ["unicycle_comparison", "inputs", "tradeoff"]
     assert [ax.get_ylabel() for ax in figures_for(runs)["inputs"].get_axes()] == ["u1 [m/s]", "u2 [rad/s]"]
     paths = save_figure(fig, tmp_path / "unicycle")
     assert paths[0].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -13,29 +13,33 @@ import yaml
 from eatrun.io.output import write_csv, write_json
 from eatrun.report.plots import (
     CAPTION_GID,
-    CLIP_FACTOR,
+    LINEAR_FACTOR,
     RunData,
     fig_inputs,
     fig_integrator_comparison,
     fig_pvtol_comparison,
+    fig_tradeoff,
     fig_xy_sigma,
     figures_for,
-    input_clip_time,
     load_run_data,
     load_runs,
     method_styles,
+    saturated_spans,
     save_figure,
+    symlog_threshold,
 )
 
 METHODS = ("tt", "ndeat", "sdeat")
 EXPECTED_LS = {"NDEAT": "-", "SDEAT": "--", "TT": "-."}
+VIEWS = {"tt": (0.62, 1.85, 0.0), "ndeat": (0.001, 5.3, 0.32), "sdeat": (0.002, 2.7, 0.31)}
+"""Synthetic (path_iae, schedule_iae, max_abs_r_minus_t) per method."""
 
 
 def _scenario(plant: str, method: str, path: str = "sine") -> dict:
     sc = {"name": f"synthetic_{plant}", "plant": {"type": plant}, "path": {"type": path},
           "tracking": {"method": method}, "initial": {"error": {"x": -1.5, "y": 0.0}}}
     if plant == "pvtol":
-        sc["perturbations"] = {"saturation": {"limits": {"T_d": [0.0, 16.0], "u2": [-1.0, 1.0]}}}
+        sc["perturbations"] = {"saturation": {"enabled": True, "limits": {"T_d": [0.0, 16.0], "u2": [-1.0, 1.0]}}}
     return sc
 
 
@@ -60,7 +64,10 @@ def _pvtol_run(k: int, method: str, path: str = "sine", n: int = 201) -> RunData
             "y_dot": np.gradient(y, t), "theta": 0 * t, "theta_dot": 0 * t, "T": np.clip(T_d, 0, 16), "T_d": T_d,
             "u1": u1, "u2": u2, "u1_applied": u1, "u2_applied": np.clip(u2, -1, 1),
             "T_d_applied": np.clip(T_d, 0, 16), "x_des": x_des, "y_des": y_des, "e_x": e_x, "e_y": e_y}
-    return RunData(columns=cols, metrics={"status": "completed"}, scenario=_scenario("pvtol", method, path))
+    p_iae, s_iae, rmt = VIEWS.get(method, (0.5, 1.0, 0.1))
+    metrics = {"status": "completed", "settled": True, "path_iae": p_iae, "schedule_iae": s_iae,
+               "max_abs_r_minus_t": rmt}
+    return RunData(columns=cols, metrics=metrics, scenario=_scenario("pvtol", method, path))
 
 
 def _integrator_run(k: int, method: str, n: int = 101) -> RunData:
@@ -109,6 +116,7 @@ def _check_saved(fig, tmp_path: Path, name: str) -> None:
 def test_styles_fixed_and_deterministic() -> None:
     s = method_styles(["tt", "zeta", "sdeat", "alpha", "ndeat"])
     assert list(s) == ["ndeat", "sdeat", "tt", "alpha", "zeta"]
+    assert method_styles(["pf", "tt"])["pf"].label == "PF"  # the paper's names in every legend
     assert {v.label: v.linestyle for k, v in s.items() if k in METHODS} == EXPECTED_LS
     assert s == method_styles(["alpha", "ndeat", "zeta", "tt", "sdeat"])
     extra = [s["alpha"], s["zeta"]]
@@ -124,7 +132,7 @@ def test_pvtol_comparison(pvtol_runs, tmp_path) -> None:
     assert labels[0] == ("X [m]", "Y [m]")
     assert labels[1] == ("X [m]", "X-dot [m/s]")
     assert labels[2] == ("t [s]", "T_d [N]")
-    assert labels[3] == ("t [s]", "V [-]")
+    assert labels[3] == ("t [s]", "V = e_z^T P e_z [m^2]")
     assert labels[4][1].startswith("sigma") and labels[5][1].startswith("||e||")
     assert all("[" in x and "[" in y for x, y in labels)
     assert axes[3].get_yscale() == "log"
@@ -134,10 +142,45 @@ def test_pvtol_comparison(pvtol_runs, tmp_path) -> None:
     assert axes[0].get_legend() is not None and axes[2].get_legend() is not None
     lo, hi = axes[2].get_ylim()
     assert lo < 0.0 and hi > pvtol_runs["tt"].columns["T_d"].max()  # both limits and the TT peak in view
-    assert len(axes[2].patches) == 2  # the shaded bands above 16 N and below 0 N
+    # only the saturated regions are shaded: above 16 N and below 0 N, never the band between
+    spans = saturated_spans(axes[2])
+    assert len(spans) == 2 and spans[0][1] == 0.0 and spans[1][0] == 16.0
+    assert spans[0][0] == pytest.approx(lo) and spans[1][1] == pytest.approx(hi)
+    assert axes[0].get_aspect() == 1.0  # Y vs X at equal scales
     title = fig._suptitle.get_text()
-    assert "synthetic_pvtol" in title and "-1.5 m" in title
+    assert "synthetic_pvtol" in title and "-1.5 m" in title and "saturation T_d [0, 16], u2 [-1, 1]" in title
     _check_saved(fig, tmp_path, "pvtol")
+
+
+def test_failed_run_marked_where_it_stopped(pvtol_runs) -> None:
+    """A run that did not complete ends in an X marker at its last sample, on every panel,
+    labelled with its status and time; completed runs get none."""
+    tt = pvtol_runs["tt"]
+    keep = tt.columns["t"] <= 1.2
+    pvtol_runs["tt"] = RunData({k: v[keep] for k, v in tt.columns.items()},
+                               {**tt.metrics, "status": "diverged", "t_event": 1.2}, tt.scenario)
+    axes = fig_pvtol_comparison(pvtol_runs).get_axes()
+    for ax in axes:
+        marks = [ln for ln in ax.get_lines() if ln.get_marker() == "X"]
+        assert [m.get_label() for m in marks] == ["TT diverged at t = 1.2 s"], ax.get_title()
+    x, y = pvtol_runs["tt"].columns["x"][-1], pvtol_runs["tt"].columns["y"][-1]
+    m = next(ln for ln in axes[0].get_lines() if ln.get_marker() == "X")
+    assert (m.get_xdata()[0], m.get_ydata()[0]) == (x, y)
+
+
+def test_titles_name_the_perturbations(pvtol_runs) -> None:
+    for run in pvtol_runs.values():
+        run.scenario["perturbations"].update(
+            delta=0.1, actuator_lag={"u2": 0.05}, delay={"u1": 0.01}, parameter_mismatch={"m": 0.1},
+            wind={"force": [0.5, 0.0], "gust_amplitude": [0.0, 0.0], "random_std": [0.0, 0.0]},
+            sensor_noise={"std": {"x": 0.001}, "sample_time": 0.001})
+    title = fig_pvtol_comparison(pvtol_runs)._suptitle.get_text()
+    assert title.splitlines()[1] == ("delta +0.1; saturation T_d [0, 16], u2 [-1, 1]; actuator lag u2 0.05 s; "
+                                     "delay u1 0.01 s; parameter mismatch m +10 %; wind force [0.5, 0] N; "
+                                     "sensor noise std x 0.001 (state units), every 0.001 s")
+    for run in pvtol_runs.values():
+        run.scenario["perturbations"] = {"saturation": {"enabled": False}}
+    assert fig_inputs(pvtol_runs)._suptitle.get_text().splitlines()[1] == "no perturbation"
 
 
 def test_t_d_limits_default_and_from_scenario(pvtol_runs) -> None:
@@ -165,45 +208,65 @@ def test_integrator_comparison(integrator_runs, tmp_path) -> None:
     _check_saved(fig, tmp_path, "integrator")
 
 
-def test_input_clip_rule(pvtol_runs) -> None:
-    t = pvtol_runs["tt"].columns["t"]
-    expected = 0.0
-    for run in pvtol_runs.values():
-        for name in ("u1", "u2"):
-            a = np.abs(run.columns[name])
-            above = np.nonzero(a > CLIP_FACTOR * np.median(a))[0]
-            if len(above):
-                expected = max(expected, t[above[-1] + 1])
-    assert expected > 0.0
-    assert input_clip_time(pvtol_runs) == pytest.approx(expected)
+def test_symlog_threshold_rule(pvtol_runs) -> None:
+    """Linear within LINEAR_FACTOR x the smallest positive median |u| of the runs; a linear axis
+    when nothing goes beyond that."""
+    meds = [np.median(np.abs(r.columns["u1"])) for r in pvtol_runs.values()]
+    assert symlog_threshold(pvtol_runs, "u1") == pytest.approx(LINEAR_FACTOR * min(meds))
+    # T_d: TT's 50.7 N peak stays within 5 x the 10.7 N median: a linear axis shows it all
+    assert max(r.columns["T_d"].max() for r in pvtol_runs.values()) < LINEAR_FACTOR * 10.7
+    assert symlog_threshold(pvtol_runs, "T_d") is None
     calm = {m: r for m, r in pvtol_runs.items() if m != "tt"}
-    assert input_clip_time(calm) is None
+    assert symlog_threshold(calm, "u1") is None  # NDEAT, SDEAT: no transient beyond 5 x the median
 
 
-def test_inputs_clipped_with_caption(pvtol_runs, tmp_path) -> None:
+def test_inputs_show_the_whole_run_with_applied_and_limits(pvtol_runs, tmp_path) -> None:
+    """Nothing hidden: every line starts at t = 0; the TT transient is on a symmetric-log axis;
+    each row also has the applied signal (thin) and, where saturated, its limits."""
     fig = fig_inputs(pvtol_runs)
     axes = fig.get_axes()
-    assert len(axes) == 2
-    assert [ax.get_ylabel() for ax in axes] == ["u1 [N/s]", "u2 [-]"]
+    assert [ax.get_ylabel() for ax in axes] == ["u1 [N/s]", "u2 [-]", "T_d [N]"]
     assert all(ax.get_xlabel() == "t [s]" for ax in axes)
     for ax in axes:
         _check_method_lines(ax)
-    clip = input_clip_time(pvtol_runs)
+        assert min(min(ln.get_xdata()) for ln in ax.get_lines() if len(ln.get_xdata()) > 2) == 0.0
+    assert axes[0].get_yscale() == "symlog"
+    assert axes[0].get_yaxis().get_transform().linthresh == pytest.approx(symlog_threshold(pvtol_runs, "u1"))
+    thin = [ln for ln in axes[1].get_lines() if ln.get_label() == "_nolegend_" and ln.get_linewidth() < 1.0]
+    np.testing.assert_array_equal(thin[-1].get_ydata(), pvtol_runs["tt"].columns["u2_applied"])
+    limits = sorted(ln.get_ydata()[0] for ln in axes[1].get_lines() if ln.get_linestyle() == "--"
+                    and ln.get_color() == "0.25" and len(ln.get_ydata()))
+    assert limits == [-1.0, 1.0]
+    assert "limits [0, 16] N" in [t.get_text() for t in axes[2].get_legend().get_texts()]
     caption = _caption(fig)
-    assert caption.startswith(f"first {clip:.3g} s not shown") and "TT u1" in caption
-    assert min(min(ln.get_xdata()) for ln in axes[0].get_lines() if ln.get_label() in EXPECTED_LS) >= clip
+    assert caption.startswith("Whole run shown.") and "not shown" not in caption
+    assert "u1: symmetric-log axis, linear within +-" in caption and "peak |u1| NDEAT" in caption
     _check_saved(fig, tmp_path, "inputs")
 
 
-def test_inputs_unclipped(pvtol_runs, integrator_runs) -> None:
-    fig = fig_inputs(pvtol_runs, clip_start=0.0)
-    assert _caption(fig) == ""
-    tt = next(ln for ln in fig.get_axes()[0].get_lines() if ln.get_label() == "TT")
-    assert tt.get_xdata()[0] == 0.0
+def test_inputs_of_the_integrator(integrator_runs) -> None:
     fig = fig_inputs(integrator_runs)
     assert [ax.get_ylabel() for ax in fig.get_axes()] == ["u [m/s]"]
-    fig = fig_inputs(pvtol_runs, clip_start=0.5)
-    assert "clip_start given" in _caption(fig)
+
+
+def test_tradeoff_points(pvtol_runs, tmp_path) -> None:
+    """One point per method at (schedule_iae, path_iae) and (max |r - t|, path_iae), with the
+    path = schedule diagonal on the first panel; hollow when not settled, X when not completed."""
+    pvtol_runs["sdeat"].metrics["settled"] = False
+    pvtol_runs["tt"].metrics.update(status="diverged", t_event=1.25)
+    fig = fig_tradeoff(pvtol_runs)
+    a, b = fig.get_axes()
+    for ax, j in ((a, 1), (b, 2)):
+        pts = {ln.get_label().split()[0]: (ln.get_xdata()[0], ln.get_ydata()[0]) for ln in ax.get_lines()
+               if ln.get_marker() in ("o", "X")}
+        assert pts == {m.upper(): (v[j], v[0]) for m, v in VIEWS.items()}
+    labels = [ln.get_label() for ln in a.get_lines()]
+    assert "path error = schedule error" in labels
+    assert "TT (diverged at t = 1.25 s)" in labels and "SDEAT (not settled)" in labels
+    sd = next(ln for ln in a.get_lines() if ln.get_label().startswith("SDEAT"))
+    assert sd.get_markerfacecolor() == "white"
+    assert a.get_xlabel().startswith("schedule error IAE") and b.get_xlabel() == "max |r - t| [s]"
+    _check_saved(fig, tmp_path, "tradeoff")
 
 
 def test_xy_sigma(circle_runs, tmp_path) -> None:
@@ -222,9 +285,9 @@ def test_xy_sigma(circle_runs, tmp_path) -> None:
 
 
 def test_figures_for(pvtol_runs, circle_runs, integrator_runs) -> None:
-    assert list(figures_for(pvtol_runs)) == ["pvtol_comparison", "inputs"]
-    assert list(figures_for(circle_runs)) == ["pvtol_comparison", "inputs", "xy_sigma"]
-    assert list(figures_for(integrator_runs)) == ["integrator_comparison"]
+    assert list(figures_for(pvtol_runs)) == ["pvtol_comparison", "inputs", "tradeoff"]
+    assert list(figures_for(circle_runs)) == ["pvtol_comparison", "inputs", "xy_sigma", "tradeoff"]
+    assert list(figures_for(integrator_runs)) == ["integrator_comparison", "tradeoff"]
     with pytest.raises(ValueError, match="different plant types"):
         figures_for({"tt": pvtol_runs["tt"], "ndeat": integrator_runs["ndeat"]})
     with pytest.raises(ValueError):
