@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from eatrun.model.plants.pvtol import lyapunov_P
+from eatrun.model.tracking import method_label as L
 
 REPRODUCED, DEVIATES, NA = "reproduced", "deviates", "not applicable yet"
 
@@ -38,6 +39,20 @@ def _ok(flags: list[bool]) -> str:
 def _conv(m: dict[str, Any]) -> float:
     c = m.get("convergence_time")
     return float("inf") if c is None else float(c)
+
+
+VIEW_NOTE = "not judged: "
+"""Prefix of the evidence lines that show the path and schedule errors (issue 15): the two other
+views of a comparison, shown beside the claims' own evidence; no verdict rule reads them."""
+
+
+def _views(runs: dict[str, Any]) -> str:
+    """Path error, schedule error and max |r - t| of each run, as one evidence line."""
+    def line(key: str) -> str:
+        return ", ".join(f"{L(m)} {_num(r.metrics.get(key), '.4g')}" for m, r in runs.items())
+
+    return (f"{VIEW_NOTE}path IAE {line('path_iae')} m s; schedule IAE {line('schedule_iae')} m s; "
+            f"max |r - t| {line('max_abs_r_minus_t')} s")
 
 
 def _window(run: Any, name: str, t0: float, t1: float) -> np.ndarray:
@@ -77,17 +92,17 @@ def claim_c1(runs: dict[str, Any], variant: str, k_p: float = 0.5, k_r: float = 
         e0 = c["e_x"][0]
         exact = e0 * np.exp(-rate * c["t"])
         dev = float(np.max(np.abs(c["e_x"] - exact) / np.abs(exact)))
-        ev.append(f"{m}: max relative deviation from e0 exp(-{rate:g} t) = {dev:.2e}")
+        ev.append(f"{L(m)}: max relative deviation from e0 exp(-{rate:g} t) = {dev:.2e}")
         flags.append(dev < 1e-3)
     for m in ("ndeat", "sdeat"):
         s0 = float(runs[m].columns["sigma"][0])
-        ev.append(f"{m}: sigma(0) = {s0:.3f}")
+        ev.append(f"{L(m)}: sigma(0) = {s0:.3f}")
         flags.append(s0 < 1)
     sd, nd, tt = runs["sdeat"].metrics, runs["ndeat"].metrics, runs["tt"].metrics
-    ev.append(f"sdeat: max sigma = {sd['sigma_max']:.4f}; final r - t: sdeat {sd['final_r_minus_t']:.4f} s, "
-              f"ndeat {nd['final_r_minus_t']:.4f} s")
+    ev.append(f"SDEAT: max sigma = {sd['sigma_max']:.4f}; final r - t: SDEAT {sd['final_r_minus_t']:.4f} s, "
+              f"NDEAT {nd['final_r_minus_t']:.4f} s")
     flags.append(sd["sigma_max"] > 1 and abs(sd["final_r_minus_t"]) < 0.1 * abs(nd["final_r_minus_t"]))
-    ev.append(f"final r: ndeat {nd['final_r']:.4f}, tt {tt['final_r']:.4f}")
+    ev.append(f"final r: NDEAT {nd['final_r']:.4f}, TT {tt['final_r']:.4f}")
     flags.append(nd["final_r"] < tt["final_r"])
     return Verdict("C1", C1_TEXT, C1_RULE, variant, _ok(flags), ev)
 
@@ -143,12 +158,13 @@ def claim_c4(cases: dict[str, dict[str, Any]], variant: str) -> Verdict:
     for case, runs in cases.items():
         conv = {m: _conv(r.metrics) for m, r in runs.items()}
         strict = all(conv["ndeat"] < v for m, v in conv.items() if m != "ndeat")
-        ev.append(f"{case}: convergence_time " + ", ".join(f"{m} {v:.3f}" for m, v in conv.items()) + " s")
+        ev.append(f"{case}: convergence_time " + ", ".join(f"{L(m)} {v:.3f}" for m, v in conv.items()) + " s")
         flags.append(strict)
         v1 = {m: _t1pct(r.metrics) for m, r in runs.items()}
-        ev.append(f"{case}: time_to_1pct_V " + ", ".join(f"{m} {v:.3f}" for m, v in v1.items()) + " s")
+        ev.append(f"{case}: time_to_1pct_V " + ", ".join(f"{L(m)} {v:.3f}" for m, v in v1.items()) + " s")
         flags.append(v1["ndeat"] <= 0.5 * v1["tt"] and v1["sdeat"] <= 0.5 * v1["tt"])
         ratios[case] = v1["tt"] / max(v1["ndeat"], v1["sdeat"])
+        ev.append(f"{case}: " + _views(runs))
     if "delayed" in ratios:
         ev.append("TT / slower-EAT time_to_1pct_V ratio: " + ", ".join(f"{c} {r:.2f}" for c, r in ratios.items()))
         flags.append(ratios["delayed"] == max(ratios.values()))
@@ -164,7 +180,7 @@ def claim_c5(cases: dict[str, dict[str, Any]], variant: str) -> Verdict:
     ev, tt_long, eat_ok = [], 0, []
     for case, runs in cases.items():
         s = {m: _td_clipped(r) for m, r in runs.items()}
-        ev.append(f"{case}: T_d saturated " + ", ".join(f"{m} {v:.3f}" for m, v in s.items()) + " s")
+        ev.append(f"{case}: T_d saturated " + ", ".join(f"{L(m)} {v:.3f}" for m, v in s.items()) + " s")
         tt_long += s["tt"] >= 0.5
         eat_ok.append(s["ndeat"] <= 0.2 and s["sdeat"] <= 0.2)
     return Verdict("C5", C5_TEXT, C5_RULE, variant, _ok([tt_long >= 2, *eat_ok]), ev)
@@ -178,7 +194,7 @@ def claim_c6(cases: dict[str, dict[str, Any]], variant: str) -> Verdict:
     ev, tt_low, eat = [], False, []
     for case, runs in cases.items():
         y = {m: r.metrics["min_y"] for m, r in runs.items()}
-        ev.append(f"{case}: min y " + ", ".join(f"{m} {v:.3f}" for m, v in y.items()) + " m")
+        ev.append(f"{case}: min y " + ", ".join(f"{L(m)} {v:.3f}" for m, v in y.items()) + " m")
         tt_low |= y["tt"] < -0.5
         eat.append(y["ndeat"] >= -0.5 and y["sdeat"] >= -0.5)
     return Verdict("C6", C6_TEXT, C6_RULE, variant, _ok([tt_low, *eat]), ev)
@@ -198,9 +214,9 @@ def claim_c7(cases: dict[str, dict[str, Any]], variant: str) -> Verdict:
         late_nd = float(np.max(np.abs(_window(nd, "sigma", 3, 7.5) - 1)))
         late_sd = float(np.mean(_window(sd, "sigma", 3, 7.5)))
         gap = {m: abs(_at(r, "r", 7.0) - 7.0) for m, r in (("ndeat", nd), ("sdeat", sd))}
-        ev.append(f"{case}: early max|sigma-1| ndeat {early['ndeat']:.3f}, sdeat {early['sdeat']:.3f}; "
-                  f"late ndeat max|sigma-1| {late_nd:.4f}, sdeat mean sigma {late_sd:.4f}; "
-                  f"|r-t| at 7 s ndeat {gap['ndeat']:.4f}, sdeat {gap['sdeat']:.4f} s")
+        ev.append(f"{case}: early max|sigma-1| NDEAT {early['ndeat']:.3f}, SDEAT {early['sdeat']:.3f}; "
+                  f"late NDEAT max|sigma-1| {late_nd:.4f}, SDEAT mean sigma {late_sd:.4f}; "
+                  f"|r-t| at 7 s NDEAT {gap['ndeat']:.4f}, SDEAT {gap['sdeat']:.4f} s")
         flags += [min(early.values()) >= 0.5, late_nd <= 0.05, late_sd > 1, gap["sdeat"] <= 0.25 * gap["ndeat"]]
     return Verdict("C7", C7_TEXT, C7_RULE, variant, _ok(flags), ev)
 
@@ -213,7 +229,7 @@ C8_RULE = ("ahead case: every method converges (convergence_time not null) with 
 def claim_c8(runs: dict[str, Any], variant: str) -> Verdict:
     ev, flags = [], []
     for m, r in runs.items():
-        ev.append(f"{m}: convergence_time {r.metrics['convergence_time']}, min y {r.metrics['min_y']:.3f} m, "
+        ev.append(f"{L(m)}: convergence_time {r.metrics['convergence_time']}, min y {r.metrics['min_y']:.3f} m, "
                   f"clipped in first 1 s: {_any_clipped(r, 0, 1):.3f} s")
         flags.append(r.metrics["convergence_time"] is not None and r.metrics["min_y"] >= -0.5)
     flags.append(_any_clipped(runs["tt"], 0, 1) > 0)
@@ -242,8 +258,9 @@ def claim_c10(runs: dict[str, Any], variant: str) -> Verdict:
     ev, flags = [], []
     for u in ("u1", "u2"):
         rms = {m: float(np.sqrt(np.mean(_window(r, u, 0.1, 3.0) ** 2))) for m, r in runs.items()}
-        ev.append(f"RMS {u}: " + ", ".join(f"{m} {v:.3f}" for m, v in rms.items()))
+        ev.append(f"RMS {u}: " + ", ".join(f"{L(m)} {v:.3f}" for m, v in rms.items()))
         flags += [rms["ndeat"] < rms["sdeat"], rms["tt"] >= 2 * rms["sdeat"]]
+    ev.append(_views(runs))
     return Verdict("C10", C10_TEXT, C10_RULE, variant, _ok(flags), ev)
 
 
@@ -257,9 +274,10 @@ def claim_c11(runs: dict[str, Any], variant: str) -> Verdict:
     eat = {m: r for m, r in runs.items() if m != "pf"}
     iae = {m: r.metrics["iae"] for m, r in eat.items()}
     conv = {m: r.metrics["convergence_time"] for m, r in eat.items()}
-    ev = ["IAE " + ", ".join(f"{m} {v:.4f}" for m, v in iae.items()) + " m s",
-          "convergence_time " + ", ".join(f"{m} {v}" for m, v in conv.items()) + " s"]
+    ev = ["IAE " + ", ".join(f"{L(m)} {v:.4f}" for m, v in iae.items()) + " m s",
+          "convergence_time " + ", ".join(f"{L(m)} {v}" for m, v in conv.items()) + " s"]
     flags = [conv["ndeat"] is not None, conv["sdeat"] is not None, iae["ndeat"] < iae["sdeat"] < iae["tt"]]
+    ev.append(_views(runs))
     pf = runs.get("pf")
     if pf is None:
         ev.append("PF: not run")
@@ -279,7 +297,8 @@ C12_RULE = ("sweeps of the Table 1 delayed case over delta in [-0.3, 0.3] (7 poi
 
 
 def claim_c12(families: dict[str, list[dict[str, Any]]]) -> Verdict:
-    """C12 from sweep rows (``method``, ``status``, ``convergence_time``, ``iae``) per family."""
+    """C12 from sweep rows (``method``, ``status``, ``convergence_time``, ``iae``; shown, not judged:
+    ``path_iae``, ``schedule_iae``, ``settled``) per family."""
     import math
     import statistics
 
@@ -293,11 +312,30 @@ def claim_c12(families: dict[str, list[dict[str, Any]]]) -> Verdict:
             iae = [float(r["iae"]) for r in mine if r["iae"] is not None and math.isfinite(float(r["iae"]))]
             stats[m] = (len(ok) / len(mine) if mine else 0.0, statistics.median(iae) if iae else math.inf,
                         len(mine))
-        ev.append(f"{fam}: " + ", ".join(f"{m} success {k[0]:.0%} of {k[2]}, median IAE {k[1]:.4g} m s"
+        ev.append(f"{fam}: " + ", ".join(f"{L(m)} success {k[0]:.0%} of {k[2]}, median IAE {k[1]:.4g} m s"
                                          for m, k in stats.items()))
+        ev.append(f"{fam}: {VIEW_NOTE}" + "; ".join(
+            f"{L(m)} median path IAE {_median(rows, m, 'path_iae')}, median schedule IAE "
+            f"{_median(rows, m, 'schedule_iae')} m s, settled {_share(rows, m, 'settled')}" for m in stats))
         for m in ("ndeat", "sdeat"):
             flags.append(stats[m][0] >= stats["tt"][0] and stats[m][1] <= stats["tt"][1])
     return Verdict("C12", C12_TEXT, C12_RULE, "sweeps", _ok(flags) if families else NA, ev)
+
+
+def _median(rows: list[dict[str, Any]], method: str, key: str) -> str:
+    """The median of ``key`` over the finite values of ``method``'s rows, as text ("-": none)."""
+    import math
+    import statistics
+
+    vals = [float(r[key]) for r in rows if r["method"] == method and r.get(key) is not None
+            and math.isfinite(float(r[key]))]
+    return format(statistics.median(vals), ".4g") if vals else "-"
+
+
+def _share(rows: list[dict[str, Any]], method: str, key: str) -> str:
+    """The share of ``method``'s rows whose ``key`` is true, as a percentage ("-": no rows)."""
+    mine = [r for r in rows if r["method"] == method]
+    return f"{sum(1 for r in mine if r.get(key) is True) / len(mine):.0%}" if mine else "-"
 
 
 def claims_not_built() -> list[Verdict]:
@@ -324,10 +362,10 @@ def claim_c13(runs: dict[str, Any], variant: str) -> Verdict:
     ev, flags = [], []
     conv = {m: _conv(r.metrics) for m, r in runs.items()}
     v1 = {m: _t1pct(r.metrics) for m, r in runs.items()}
-    ev.append("status " + ", ".join(f"{m} {r.metrics['status']}" for m, r in runs.items()))
-    ev.append("convergence_time " + ", ".join(f"{m} {v:.3f}" for m, v in conv.items()) + " s")
-    ev.append("time_to_1pct_V " + ", ".join(f"{m} {v:.3f}" for m, v in v1.items()) + " s")
-    ev.append("IAE " + ", ".join(f"{m} {_num(r.metrics.get('iae'), '.4f')}" for m, r in runs.items()) + " m s")
+    ev.append("status " + ", ".join(f"{L(m)} {r.metrics['status']}" for m, r in runs.items()))
+    ev.append("convergence_time " + ", ".join(f"{L(m)} {v:.3f}" for m, v in conv.items()) + " s")
+    ev.append("time_to_1pct_V " + ", ".join(f"{L(m)} {v:.3f}" for m, v in v1.items()) + " s")
+    ev.append("IAE " + ", ".join(f"{L(m)} {_num(r.metrics.get('iae'), '.4f')}" for m, r in runs.items()) + " m s")
     nd = runs["ndeat"].metrics
     flags.append(nd["status"] == "completed" and nd.get("convergence_time") is not None)
     flags.append(conv["ndeat"] <= conv["tt"])

@@ -20,6 +20,7 @@ from eatrun.commands.compare import compare
 from eatrun.errors import OutputError, ScenarioError
 from eatrun.io.output import copy_file, write_json, write_text
 from eatrun.io.rundata import load_run_data
+from eatrun.model.tracking import method_label
 from eatrun.report.tables import find_runs, modelling_choices
 from eatrun.scenario.load import load_scenario
 
@@ -91,7 +92,8 @@ def run_c12(out: Path, progress: bool = True) -> dict[str, Path]:
 
 
 def c12_rows(folder: Path) -> list[dict[str, Any]]:
-    """The rows of a C12 sweep (``sweep.csv``) with NaN as None."""
+    """The rows of a C12 sweep (``sweep.csv``): the numbers C12 reads (and shows) as floats with NaN
+    as None, ``settled`` as a bool (None when the sweep has no such column)."""
     import csv
     import math
 
@@ -99,13 +101,15 @@ def c12_rows(folder: Path) -> list[dict[str, Any]]:
     with open(folder / "sweep.csv", newline="", encoding="utf-8") as f:
         for r in csv.DictReader(f):
             row: dict[str, Any] = dict(r)
-            for k in ("convergence_time", "iae"):
+            for k in ("convergence_time", "iae", "path_iae", "schedule_iae", "max_abs_r_minus_t"):
                 v = row.get(k)
                 try:
                     x = float(v) if v not in (None, "") else math.nan
                 except ValueError:
                     x = math.nan
                 row[k] = None if math.isnan(x) else x
+            settled = row.get("settled")
+            row["settled"] = {"True": True, "False": False}.get(settled) if settled is not None else None
             rows.append(row)
     return rows
 
@@ -161,6 +165,34 @@ def verdict_map(verdicts: list[claims.Verdict]) -> dict[str, str]:
     return {f"{v.claim} [{v.variant}]": v.verdict for v in verdicts}
 
 
+VIEW_KEYS = (("iae", "IAE at own r"), ("path_iae", "path IAE"), ("schedule_iae", "schedule IAE"),
+             ("max_abs_r_minus_t", "max abs(r - t)"))
+
+
+def two_views(folders: dict[str, Path]) -> list[str]:
+    """A section of the report: for every Table 1 case and initial mode (and the equidistant
+    path), each method's error at its own r, path error and schedule error (IAE, m s) and max
+    |r - t| (s), from the runs' metrics."""
+    rows = []
+    names = [f"table1_{c}_{m}" for m in MODES for c in CASES] + ["test2_equidistant"]
+    for name in names:
+        if name not in folders:
+            continue
+        for method, path in find_runs(folders[name]).items():
+            m = load_run_data(path).metrics
+            cells = ["-" if m.get(k) is None else format(float(m[k]), ".4g") for k, _ in VIEW_KEYS]
+            rows.append(f"| {name} | {method_label(method)} | {m.get('status')} | " + " | ".join(cells) + " |")
+    if not rows:
+        return []
+    return ["## Two views: path error and schedule error", "",
+            "The claims judge the error against each method's own reference p_des(r). Beside it: the path "
+            "error (distance to the path as a curve, the closest point near r) and the schedule error "
+            "(distance to p_des(r(0) + t), where trajectory tracking has the reference). IAE in m s, |r - t| in s; "
+            "see `DISCUSSION.md`.", "",
+            "| experiment | method | status | " + " | ".join(t for _, t in VIEW_KEYS) + " |",
+            "|---|---|---|" + "---|" * len(VIEW_KEYS), *rows, ""]
+
+
 def write_paper_report(out: Path, folders: dict[str, Path], verdicts: list[claims.Verdict]) -> None:
     figdir = out / "figures"
     _make_folder(figdir)
@@ -179,8 +211,9 @@ def write_paper_report(out: Path, folders: dict[str, Path], verdicts: list[claim
         lines.append("None.")
     for v in dev:
         lines.append(f"- **{v.claim} [{v.variant}]**: " + "; ".join(v.evidence))
-    lines += ["", "See `DISCUSSION.md` beside this report for what each deviation depends on.", "",
-              "## Experiments", ""]
+    lines += ["", "See `DISCUSSION.md` beside this report for what each deviation depends on.", ""]
+    lines += two_views(folders)
+    lines += ["## Experiments", ""]
     for e in experiments():
         if e.name not in folders:
             continue

@@ -45,11 +45,12 @@ def _signal_rows(runs: Mapping[str, RunData]) -> list[str]:
 
 def symlog_threshold(runs: Mapping[str, RunData], name: str, factor: float = LINEAR_FACTOR) -> float | None:
     """The linear range of the symmetric-log axis of signal ``name``: ``factor`` times the
-    smallest positive median |value| over the runs (so the calmest run's steady part is drawn
-    linearly and every larger excursion, of any run, logarithmically); None (a linear axis) when
-    no sample of any run goes beyond it, or every median is 0."""
+    smallest positive median |value| over the completed runs (all runs if none completed), so
+    the calmest run's steady part is drawn linearly and every larger excursion logarithmically;
+    None (a linear axis) when no sample of those runs goes beyond it, or every median is 0."""
+    done = [r for r in runs.values() if r.metrics.get("status", "completed") == "completed"]
     meds, peaks = [], []
-    for run in runs.values():
+    for run in done or runs.values():  # a run that stopped at once does not set the scale
         if name in run.columns and len(run.col(name)):
             a = np.abs(run.col(name))
             meds.append(float(np.nanmedian(a)))

@@ -68,5 +68,8 @@ def fig_tradeoff(runs: Mapping[str, RunData]) -> Figure:
         else:
             a.text(0.5, 0.5, "no path_iae in these runs' metrics (made before eatrun logged it)",
                    ha="center", va="center", transform=a.transAxes, fontsize=9)
+        if pts and key == "schedule_iae" and all(r.plant_type == "integrator" for r in runs.values()):
+            a.text(0.03, 0.5, "one-coordinate plant: the path (its x axis) holds every x,\nso the path error "
+                   "is 0 and only the schedule differs", transform=a.transAxes, fontsize=9, color="0.3")
         _finish(a, xlabel, "path error IAE = integral of distance to the path dt [m s]", title, legend=bool(pts))
     return fig
