@@ -106,7 +106,9 @@ def fig_inputs(runs: Mapping[str, RunData]) -> Figure:
         scale = "linear axis"
         if thr is not None:
             ax[k].set_yscale("symlog", linthresh=thr, linscale=2.0)
-            ax[k].axhspan(-thr, thr, color="0.5", alpha=0.06, zorder=0)
+            ylim = ax[k].get_ylim()
+            ax[k].axhspan(-thr, thr, color="0.5", alpha=0.06, zorder=0)  # the linear band, not autoscaled
+            ax[k].set_ylim(ylim)
             shown = f" {unit}" if unit not in ("-", "?") else ""
             scale = f"symmetric-log axis, linear within +-{thr:.3g}{shown} (grey band)"
         peaks = ", ".join(f"{styles[m].label} {float(np.nanmax(np.abs(runs[m].col(name)))):.3g}"
