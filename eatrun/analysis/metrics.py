@@ -117,8 +117,8 @@ def _sq_dist(path: Any, s: np.ndarray, pos: list[np.ndarray]) -> np.ndarray:
 
 def _line_closest(path: Any, pos: list[np.ndarray], r: np.ndarray, w: float) -> np.ndarray:
     """The exact closest parameter on a line, clamped to [r - w, r + w]."""
-    v = (path._vx, path._vy)[: len(pos)]
-    p0 = (path._x0, path._y0)[: len(pos)]
+    v = tuple(path.config.velocity)[: len(pos)]
+    p0 = tuple(path.config.start)[: len(pos)]
     v2 = sum(c * c for c in v)
     if v2 == 0.0:
         return r.copy()
@@ -129,11 +129,14 @@ def _line_closest(path: Any, pos: list[np.ndarray], r: np.ndarray, w: float) -> 
 def _polyline_closest(path: Any, pos: list[np.ndarray], r: np.ndarray, w: float) -> np.ndarray:
     """The exact closest parameter on a corner path (straight pieces, the first and the last
     extended as lines), within [r - w, r + w]: the best clamped projection over the pieces."""
-    t = path._t
-    n_seg = len(path._rows)
+    t = path.corner_times
+    pts = path.config.points
+    n_seg = len(pts) - 1
+    rows = [(t[i], pts[i][0], pts[i][1], (pts[i + 1][0] - pts[i][0]) / (t[i + 1] - t[i]),
+             (pts[i + 1][1] - pts[i][1]) / (t[i + 1] - t[i])) for i in range(n_seg)]
     best_d = np.full(r.shape, np.inf)
     best_s = r.copy()
-    for i, (t0, x0, y0, vx, vy) in enumerate(path._rows):
+    for i, (t0, x0, y0, vx, vy) in enumerate(rows):
         lo = np.maximum(-np.inf if i == 0 else t[i], r - w)
         hi = np.minimum(np.inf if i == n_seg - 1 else t[i + 1], r + w)
         p0, v = (x0, y0)[: len(pos)], (vx, vy)[: len(pos)]

@@ -21,6 +21,7 @@ from eatrun.errors import OutputError, ScenarioError
 from eatrun.io.output import copy_file, write_json, write_text
 from eatrun.io.rundata import load_run_data
 from eatrun.model.tracking import method_label
+from eatrun.report.animate import animate
 from eatrun.report.tables import find_runs, modelling_choices
 from eatrun.scenario.load import load_scenario
 
@@ -60,6 +61,11 @@ def experiments() -> list[Experiment]:
     return ex
 
 
+FLIGHT_EXPERIMENT = "table1_delayed_reference"
+"""The experiment whose flight the report shows as a GIF (the delayed case, Figure 4)."""
+FLIGHT_FPS, FLIGHT_WIDTH = 10, 720
+"""Frame rate and width of that GIF (about 125 KB)."""
+
 GROUPS = ("fig3", "delta", "table1", "test2", "unicycle", "c12")
 
 C12_FAMILIES = (
@@ -77,8 +83,8 @@ def c12_command(scenario: str, grid: str) -> str:
 
 def run_c12(out: Path, progress: bool = True) -> dict[str, Path]:
     """Run the C12 sweeps into ``out/runs/c12_<family>`` (each replaced when complete)."""
-    from eatrun.sweep.execute import run_sweep
-    from eatrun.sweep.spec import make_spec
+    from eatrun.sweeps.execute import run_sweep
+    from eatrun.sweeps.spec import make_spec
 
     folders = {}
     for fam, scen, grid in C12_FAMILIES:
@@ -229,6 +235,13 @@ def write_paper_report(out: Path, folders: dict[str, Path], verdicts: list[claim
                 copy_file(png, dest)
                 lines.append(f"![{e.name} {png.stem}](figures/{dest.name})")
             lines.append("")
+        if e.name == FLIGHT_EXPERIMENT:
+            gif = figdir / f"{e.name}_flight.gif"
+            info = animate(f, gif, fps=FLIGHT_FPS, width=FLIGHT_WIDTH, force=True)
+            lines += [f"![{e.name} flight](figures/{gif.name})", "",
+                      f"The flight ({info.frames} frames at {FLIGHT_FPS} per simulated second, `eatrun animate "
+                      f"{f} --out flight.gif --fps {FLIGHT_FPS} --width {FLIGHT_WIDTH}`): the vehicle with its "
+                      "roll, its trail, p_des(r) that it tracks (dot) and TT's p_des(t) (circle).", ""]
     for fam, scen, grid in C12_FAMILIES:
         f = folders.get(f"c12_{fam}")
         if f is None:

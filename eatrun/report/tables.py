@@ -78,10 +78,13 @@ def find_runs(folder: Path) -> dict[str, Path]:
     return {**{m: runs[m] for m in order}, **{m: p for m, p in runs.items() if m not in order}}
 
 
-def table_rows(metrics: dict[str, dict[str, Any]], columns: list[str] | None = None) -> tuple[list[str], list[list[Any]]]:
-    """Column names and one row per method, in the order of ``metrics`` (the method written as
-    TT, NDEAT, SDEAT, PF; peak inputs flattened to ``peak_<input>``). ``columns``: which of
-    :data:`TABLE_COLUMNS` (default all; those no run has are left out)."""
+def table_rows(metrics: dict[str, dict[str, Any]], columns: list[str] | None = None,
+               labels: bool = False) -> tuple[list[str], list[list[Any]]]:
+    """Column names and one row per method, in the order of ``metrics`` (peak inputs flattened
+    to ``peak_<input>``). ``columns``: which of :data:`TABLE_COLUMNS` (default all; those no run
+    has are left out). The method column holds the ``tracking.method`` key as ``--methods``
+    takes it (comparison.csv, the Python API), or with ``labels`` its display name TT, NDEAT,
+    SDEAT, PF (comparison.md)."""
     inputs = sorted({k for m in metrics.values() for k in m.get("peak_inputs", {})})
     wanted = TABLE_COLUMNS if columns is None else columns
     cols = [c for c in wanted if c != "peak_inputs" and any(c in m for m in metrics.values())]
@@ -89,7 +92,7 @@ def table_rows(metrics: dict[str, dict[str, Any]], columns: list[str] | None = N
         cols += [f"peak_{i}" for i in inputs]
     rows = []
     for method, m in metrics.items():
-        row: list[Any] = [method_label(method)]
+        row: list[Any] = [method_label(method) if labels else method]
         for c in cols:
             row.append(m.get("peak_inputs", {}).get(c[5:]) if c.startswith("peak_") else m.get(c))
         rows.append(row)
@@ -146,10 +149,10 @@ def comparison_markdown(metrics: dict[str, dict[str, Any]]) -> str:
     method's own reference (and the rest of the run's metrics), then the path and schedule
     errors; each starts with the run's status and t_end."""
     lines = ["Error against the reference at each method's own r (what EAT's rate law reduces):", ""]
-    lines += _markdown_table(*table_rows(metrics, [*RUN_COLUMNS, *TRACKING_COLUMNS, "peak_inputs"]))
+    lines += _markdown_table(*table_rows(metrics, [*RUN_COLUMNS, *TRACKING_COLUMNS, "peak_inputs"], labels=True))
     views = [c for c in VIEW_COLUMNS  # time_to_complete only for a path with an end
              if c != "time_to_complete" or any(m.get(c) is not None for m in metrics.values())]
-    header, rows = table_rows(metrics, [*RUN_COLUMNS, *views])
+    header, rows = table_rows(metrics, [*RUN_COLUMNS, *views], labels=True)
     if len(header) > 1 + len(RUN_COLUMNS):
         lines += ["", "Path error (distance to the path as a curve) and schedule error (distance to p_des(r(0) + t), "
                       "where the reference is at time t): the same yardstick for every method:", ""]

@@ -178,7 +178,7 @@ def test_closest_point_agrees_with_brute_force(case: str) -> None:
             w_i = w
         d, vmax = _brute(path, p, float(res.y[-1][i]), w_i)
         h = 2 * w_i / 400_000
-        assert ser.path[i] <= d + 1e-12, (case, i)
+        assert ser.path[i] <= d + 1e-9, (case, i)  # 1 nm: rounding of sqrt(D) near the path
         assert d - ser.path[i] <= vmax * h / 2 + 1e-12, (case, i, d, ser.path[i])
         # r_path is where that distance is attained
         P = path.flat(np.array([ser.r_path[i]]), 0, ARRAY)

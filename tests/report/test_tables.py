@@ -66,7 +66,7 @@ def test_rows_in_the_given_order_with_labels_status_and_t_end() -> None:
     assert "schedule_iae" in vcol and "max_abs_r_minus_t" in vcol
     csv = comparison_csv(metrics).splitlines()
     assert csv[0].split(",")[:3] == ["method", "status", "t_end"] and "time_to_complete" in csv[0].split(",")
-    assert [ln.split(",")[0] for ln in csv[1:]] == ["TT", "NDEAT", "SDEAT", "PF"]
+    assert [ln.split(",")[0] for ln in csv[1:]] == ["tt", "ndeat", "sdeat", "pf"]  # the --methods keys
 
 
 def test_time_to_complete_shown_for_a_path_with_an_end() -> None:

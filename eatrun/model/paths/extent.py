@@ -29,7 +29,7 @@ def default_path_search(path: Any) -> float:
     if isinstance(path, SinePath):
         return math.pi / path.config.omega
     if isinstance(path, (CirclePath, ArcPath)):
-        return math.pi / abs(path._w)
+        return math.pi * path.config.radius / path.config.speed  # half a lap
     if isinstance(path, LemniscatePath):
         return 0.5 * path.config.period
     if isinstance(path, LinePath):
