@@ -253,6 +253,9 @@ def _cross_checks(s: Scenario, locs: Locations, plant: Any = None) -> None:
                 exc = UnknownNameError("actuator signal", name, list(plant.actuator_names))
                 raise _err(locs, ("perturbations", "delta", name), f"{exc.message} for plant '{s.plant.type}'",
                            exc.allowed_text)
+    if s.metrics.window is not None and s.metrics.window[0] > s.simulation.duration:
+        raise _err(locs, ("metrics", "window"), f"the window starts at {s.metrics.window[0]:g} s, after the end of "
+                   f"the run ({s.simulation.duration:g} s)", "[t0, t1] with t0 <= simulation.duration")
     for key, value in s.initial.error.model_dump().items():
         if value != 0.0 and key not in spec.initial_error_keys:
             if key in ("x", "y"):

@@ -211,7 +211,7 @@ def test_run_folder_columns_and_metrics(tmp_path: Path) -> None:
     assert res.exit_code == 0, res.output
     header = (out / "timeseries.csv").read_text().splitlines()[0].split(",")
     assert header == ["t", "r", "sigma", "V", "x", "y", "theta", "u1", "u2", "u1_applied", "u2_applied",
-                      "x_des", "y_des", "e_x", "e_y"]
+                      "x_des", "y_des", "e_x", "e_y", "e_path", "r_path", "e_sched_x", "e_sched_y"]
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["status"] == "completed"
     assert set(metrics["peak_inputs"]) == {"u1", "u2"} and "max_T_d" not in metrics
@@ -267,7 +267,7 @@ def test_unicycle_figure(tmp_path: Path) -> None:
     for k, m in enumerate(("tt", "ndeat", "sdeat")):
         np.testing.assert_allclose(heading_error(runs[m]), np.exp(-(1 + k) * runs[m].columns["t"]), atol=1e-9)
     assert "e_theta(0) = 1 rad" in fig._suptitle.get_text()
-    assert list(figures_for(runs)) == ["unicycle_comparison", "inputs"]
+    assert list(figures_for(runs)) == ["unicycle_comparison", "inputs", "tradeoff"]
     assert [ax.get_ylabel() for ax in figures_for(runs)["inputs"].get_axes()] == ["u1 [m/s]", "u2 [rad/s]"]
     paths = save_figure(fig, tmp_path / "unicycle")
     assert paths[0].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

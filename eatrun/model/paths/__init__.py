@@ -18,6 +18,7 @@ import numpy as np
 
 from eatrun.errors import EatrunError
 from eatrun.model.paths.analytic import ArcPath, CirclePath, Flat, LemniscatePath, LinePath, SinePath
+from eatrun.model.paths.extent import default_path_search, path_end
 from eatrun.model.paths.piecewise import CornerPath, WaypointsPath, read_waypoints_csv
 from eatrun.util.registry import Registry
 
@@ -65,4 +66,4 @@ def path_positions(path: Any, r: np.ndarray) -> tuple[np.ndarray, np.ndarray] | 
 
 
 __all__ = ["PATHS", "path_positions", "ArcPath", "CirclePath", "CornerPath", "Flat", "LemniscatePath", "LinePath", "SinePath",
-           "WaypointsPath", "read_waypoints_csv"]
+           "WaypointsPath", "default_path_search", "path_end", "read_waypoints_csv"]
