@@ -9,7 +9,6 @@ temporary name and renamed into place.
 
 from __future__ import annotations
 
-import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
@@ -21,6 +20,7 @@ from eatrun.io.output import RunFolder, command_line, utc_stamp
 from eatrun.model.tracking import METHODS
 from eatrun.scenario.load import with_overrides
 from eatrun.scenario.sections import LoadedScenario
+from eatrun.util.progress import Progress
 from eatrun.util.registry import UnknownNameError
 
 
@@ -69,30 +69,23 @@ def compare(loaded: LoadedScenario, methods: list[str], out: Path | None = None,
     target = Path(out) if out is not None else Path("results") / "runs" / loaded.scenario.name / f"compare-{utc_stamp()}"
     command = command_line()
     metrics: dict[str, dict[str, Any]] = {}
-    with RunFolder(target, force=force) as folder:
+    with RunFolder(target, force=force) as folder, Progress("compare", len(methods), "runs", enabled=progress) as bar:
         n_jobs = jobs if jobs > 0 else min(len(methods), 2)
         tasks = [(v.text, v.source, v.overrides, str(folder.path(m)), command, mcap) for m, v in variants.items()]
+
+        def done(f: str, m: dict[str, Any], dt: float) -> None:
+            metrics[Path(f).name] = m
+            bar.advance(note=f"{Path(f).name}: {m['status']} in {dt:.2f} s")
+
         if n_jobs == 1:
-            results = [_run_one(*t) for t in tasks]
-            for i, (f, m, dt) in enumerate(results, 1):
-                _progress(progress, i, len(tasks), Path(f).name, m, dt)
-                metrics[Path(f).name] = m
+            for t in tasks:
+                done(*_run_one(*t))
         else:
             with ProcessPoolExecutor(max_workers=n_jobs) as pool:
-                futures = [pool.submit(_run_one, *t) for t in tasks]
-                if figures:
-                    pass
-                for i, fut in enumerate(as_completed(futures), 1):
-                    f, m, dt = fut.result()
-                    _progress(progress, i, len(tasks), Path(f).name, m, dt)
-                    metrics[Path(f).name] = m
+                for fut in as_completed([pool.submit(_run_one, *t) for t in tasks]):
+                    done(*fut.result())
         metrics = {m: metrics[m] for m in methods}
         write_method_order(folder.tmp, methods)
         write_report(folder.tmp, formats=formats, figures=figures, jobs=n_jobs)
         final = folder.commit()
     return CompareOutcome(final, metrics)
-
-
-def _progress(enabled: bool, i: int, n: int, method: str, m: dict[str, Any], dt: float) -> None:
-    if enabled:
-        print(f"[{i}/{n}] {method}: {m['status']} in {dt:.2f} s", file=sys.stderr, flush=True)

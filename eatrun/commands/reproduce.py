@@ -24,6 +24,7 @@ from eatrun.model.tracking import method_label
 from eatrun.report.animate import animate
 from eatrun.report.tables import find_runs, modelling_choices
 from eatrun.scenario.load import load_scenario
+from eatrun.util.progress import Progress
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 DELTAS = (-0.3, -0.1, 0.1, 0.2, 0.5)
@@ -81,8 +82,9 @@ def c12_command(scenario: str, grid: str) -> str:
     return f"eatrun sweep scenarios/{scenario} --methods tt,ndeat,sdeat --grid '{grid}'"
 
 
-def run_c12(out: Path, progress: bool = True) -> dict[str, Path]:
-    """Run the C12 sweeps into ``out/runs/c12_<family>`` (each replaced when complete)."""
+def run_c12(out: Path, progress: bool = True, bar: Progress | None = None) -> dict[str, Path]:
+    """Run the C12 sweeps into ``out/runs/c12_<family>`` (each replaced when complete); ``bar``
+    advances after each."""
     from eatrun.sweeps.execute import run_sweep
     from eatrun.sweeps.spec import make_spec
 
@@ -94,6 +96,8 @@ def run_c12(out: Path, progress: bool = True) -> dict[str, Path]:
         res = run_sweep(loaded, make_spec(["tt", "ndeat", "sdeat"], grid=[grid]), out / "runs" / f"c12_{fam}",
                         force=True)
         folders[f"c12_{fam}"] = res.folder
+        if bar is not None:
+            bar.advance(note=f"c12_{fam}")
     return folders
 
 
@@ -124,17 +128,19 @@ def run_experiments(out: Path, only: str | None, progress: bool = True) -> dict[
     if only is not None and only not in GROUPS:
         raise ScenarioError(f"unknown experiment group '{only}'", file="<--only>", allowed=", ".join(GROUPS))
     folders = {}
-    for e in experiments():
-        if only is not None and e.group != only:
-            continue
-        loaded = load_scenario(SCENARIOS / e.scenario, list(e.overrides))
-        if progress:
-            print(f"== {e.name}: {e.command()}", flush=True)
-        res = compare(loaded, list(e.methods), out / "runs" / e.name, force=True, mcap=False, figures=e.figures,
-                      progress=progress, formats=("png", "svg"))
-        folders[e.name] = res.folder
-    if only in (None, "c12"):
-        folders.update(run_c12(out, progress))
+    chosen = [e for e in experiments() if only is None or e.group == only]
+    n_c12 = len(C12_FAMILIES) if only in (None, "c12") else 0
+    with Progress("reproduce", len(chosen) + n_c12, "experiments", enabled=progress) as bar:
+        for e in chosen:
+            loaded = load_scenario(SCENARIOS / e.scenario, list(e.overrides))
+            if progress:
+                print(f"== {e.name}: {e.command()}", flush=True)
+            res = compare(loaded, list(e.methods), out / "runs" / e.name, force=True, mcap=False, figures=e.figures,
+                          progress=False, formats=("png", "svg"))
+            folders[e.name] = res.folder
+            bar.advance(note=e.name)
+        if n_c12:
+            folders.update(run_c12(out, progress, bar))
     return folders
 
 
