@@ -120,12 +120,15 @@ def test_simulate_writes_the_run_folder_contract(tmp_path: Path) -> None:
                                                     "timeseries.csv"]
     header = (out / "timeseries.csv").read_text().splitlines()[0].split(",")
     assert header == ["t", "r", "sigma", "V", "x", "x_dot", "y", "y_dot", "theta", "theta_dot", "T", "T_d", "u1", "u2",
-                      "u1_applied", "u2_applied", "T_d_applied", "x_des", "y_des", "e_x", "e_y"]
+                      "u1_applied", "u2_applied", "T_d_applied", "x_des", "y_des", "e_x", "e_y", "e_path", "r_path",
+                      "e_sched_x", "e_sched_y"]
     assert len((out / "timeseries.csv").read_text().splitlines()) == 1 + 1001
     metrics = json.loads((out / "metrics.json").read_text())
     for key in ("status", "message", "t_end", "iae", "ise", "max_error", "final_error", "convergence_time",
                 "V_initial", "V_final", "time_to_1pct_V", "final_r", "final_r_minus_t", "sigma_min", "sigma_max",
-                "saturation_time", "peak_inputs", "min_y", "max_T_d", "min_T_d"):
+                "saturation_time", "peak_inputs", "min_y", "max_T_d", "min_T_d", "settled", "path_iae", "path_rms",
+                "path_max_error", "path_final_error", "schedule_iae", "schedule_rms", "schedule_max_error",
+                "schedule_final_error", "max_abs_r_minus_t", "time_to_complete"):
         assert key in metrics
     resolved = yaml.safe_load((out / "scenario.resolved.yaml").read_text())
     assert resolved["tracking"]["method"] == "sdeat" and resolved["simulation"]["duration"] == 1.0
@@ -173,7 +176,8 @@ def test_simulate_plot_writes_the_figures_and_report(tmp_path) -> None:  # type:
     r = CliRunner().invoke(app, ["simulate", str(f), "--plot", "--format", "pdf", "--out", str(out), "--no-mcap"])
     assert r.exit_code == 0, r.output
     names = sorted(p.name for p in (out / "figures").iterdir())
-    assert names == ["inputs.pdf", "inputs.png", "pvtol_comparison.pdf", "pvtol_comparison.png"]
+    assert names == ["inputs.pdf", "inputs.png", "pvtol_comparison.pdf", "pvtol_comparison.png", "tradeoff.pdf",
+                     "tradeoff.png"]
     assert "![pvtol_comparison](figures/pvtol_comparison.png)" in (out / "report.md").read_text()
     bad = CliRunner().invoke(app, ["simulate", str(f), "--plot", "--format", "bmp", "--out", str(tmp_path / "x")])
     assert bad.exit_code == 2 and "unknown figure format 'bmp'" in bad.output

@@ -16,8 +16,11 @@ import numpy as np
 
 from eatrun.io.output import atomic_write, write_text
 
-METRIC_KEYS = ("t_end", "iae", "ise", "max_error", "final_error", "convergence_time", "V_initial", "V_final",
-               "time_to_1pct_V", "final_r", "final_r_minus_t", "sigma_min", "sigma_max", "saturation_time")
+METRIC_KEYS = ("t_end", "iae", "ise", "max_error", "final_error", "convergence_time", "settled", "V_initial",
+               "V_final", "time_to_1pct_V", "final_r", "final_r_minus_t", "sigma_min", "sigma_max", "path_iae",
+               "path_rms", "path_max_error", "path_final_error", "schedule_iae", "schedule_rms",
+               "schedule_max_error", "schedule_final_error", "max_abs_r_minus_t", "time_to_complete",
+               "saturation_time")
 """Scalar metrics of :func:`eatrun.analysis.metrics.compute_metrics`, in its order (then
 ``saturation_time_by_signal.<signal>``, ``peak_inputs.<input>``, ``min_y``, ``max_T_d``,
 ``min_T_d``, ``nfev``, ``n_steps``)."""
@@ -175,7 +178,8 @@ class Painter:
 
 
 def _success(df: Any) -> Any:
-    return (df["status"] == "completed") & df["convergence_time"].notna()
+    """Completed and settled (the error below metrics.tolerance over the last metrics.hold_time s)."""
+    return (df["status"] == "completed") & (df["settled"] == True)  # noqa: E712 (NaN in rows of older sweeps)
 
 
 def _fmt(x: Any, digits: int = 4) -> str:

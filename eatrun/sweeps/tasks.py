@@ -114,7 +114,8 @@ def run_task(task: CompiledBlock | ScipyChunk) -> TaskResult:
         Yout = np.zeros_like(task.Y0)
         C.run_batch(task.Y0, task.I, task.F, 0.0, task.dt, task.n_steps, task.sample_every, task.tol, M, Yout,
                     C.SCHEMES[task.scheme])
-        rows = [kernel_metrics(M[k], task.naming[k], task.dt, task.scheme) for k in range(n)]
+        rows = [{**kernel_metrics(M[k], task.naming[k], task.dt, task.scheme), **C.view_metrics(M[k], task.F[k])}
+                for k in range(n)]
         return TaskResult(task.indices.tolist(), rows, "compiled", time.perf_counter() - t0)
     from eatrun.scenario.load import load_scenario_text
 
@@ -131,7 +132,7 @@ def run_task(task: CompiledBlock | ScipyChunk) -> TaskResult:
             from eatrun.analysis.metrics import compute_metrics
             from eatrun.scenario.build import run
 
-            m = compute_metrics(run(loaded.scenario), loaded.scenario.metrics.tolerance)
+            m = compute_metrics(run(loaded.scenario), loaded.scenario.metrics)
         rows.append(flatten_metrics(m))
     return TaskResult([r[0] for r in task.runs], rows, "scipy", time.perf_counter() - t0)
 
@@ -283,7 +284,7 @@ def plan_tasks(runs: Sequence[RunDef], loaded: LoadedScenario, block: int = DEFA
         if g is None:
             g = groups[key] = {"I": spec.I, "dt": dt, "n_steps": n_steps, "every": every, "rows": [], "emitted": 0}
         y0 = r.y0 if r.y0 is not None else initial_state(s, loop)
-        g["rows"].append((r.index, y0, spec.F, float(s.metrics.tolerance), naming))
+        g["rows"].append((r.index, y0, C.with_metrics(spec.F, s.metrics), float(s.metrics.tolerance), naming))
         want = min(FIRST_BLOCK if g["emitted"] == 0 else block, block)
         if len(g["rows"]) >= want:
             g["emitted"] += 1

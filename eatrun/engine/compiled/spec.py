@@ -63,8 +63,16 @@ F_BOUND = 61        # divergence bound on |y|
 F_RTOL, F_ATOL = 62, 63   # DP5: relative and absolute tolerance
 F_HMAX = 64         # DP5: largest step, s (inf: none)
 F_MAXSTEPS = 65     # DP5: accepted + rejected steps after which the run ends (reason REASON_MAX_STEPS)
-N_F = 66
+F_HOLD = 66         # metrics.hold_time, s (settled)
+F_WIN0, F_WIN1 = 67, 68   # metrics.window [t0, t1], s (NaN: none)
+F_SEARCH = 69       # metrics.path_search, units of r (NaN: F_PATH_W)
+F_PATH_W = 70       # the path's default closest-point half-width (eatrun.model.paths.default_path_search)
+F_PATH_END = 71     # the path's end (duration), units of r (inf: none)
+F_END_X, F_END_Y = 72, 73  # its end point, m
+N_F = 74
 MAX_ACT = 4
+DEFAULT_HOLD_TIME = 0.5
+"""s: ``metrics.hold_time`` when not given (as :data:`eatrun.analysis.metrics.DEFAULT_HOLD_TIME`)."""
 
 
 @dataclass(frozen=True)
@@ -154,9 +162,26 @@ def kernel_spec(loop: Any, divergence_bound: float, rtol: float = 1e-8, atol: fl
         I[I_NAW] = len(w.anti_windup)
     if len(loop.sat) > 1:
         return None
+    from eatrun.model.paths.extent import default_path_search, path_end
+
+    F[F_HOLD] = DEFAULT_HOLD_TIME
+    F[F_WIN0] = F[F_WIN1] = F[F_SEARCH] = math.nan
+    F[F_PATH_W] = default_path_search(path)
+    end = path_end(path, 2)
+    F[F_PATH_END], F[F_END_X], F[F_END_Y] = (math.inf, 0.0, 0.0) if end is None else (end[0], *end[1])
     F[F_BOUND] = divergence_bound
     F[F_RTOL], F[F_ATOL] = rtol, atol
     F[F_HMAX] = math.inf if max_step is None else max_step
     F[F_MAXSTEPS] = max_steps
     return KernelSpec(I=I, F=F, n_y=len(plant.state_names) + 1, actuator_names=tuple(plant.actuator_names),
                       clipped_signals=tuple(dict.fromkeys(clipped)))
+
+
+def with_metrics(F: np.ndarray, metrics: Any) -> np.ndarray:
+    """A copy of the kernel parameters ``F`` with a scenario's ``metrics`` options (hold_time,
+    window, path_search) in their slots (:func:`kernel_spec` puts the defaults there)."""
+    F = np.array(F, dtype=np.float64)
+    F[F_HOLD] = metrics.hold_time
+    F[F_WIN0], F[F_WIN1] = metrics.window if metrics.window is not None else (math.nan, math.nan)
+    F[F_SEARCH] = math.nan if metrics.path_search is None else metrics.path_search
+    return F

@@ -1,0 +1,48 @@
+"""How much of a path there is: the natural closest-point search window and the end point.
+
+Used by the path error (:mod:`eatrun.analysis.metrics`) and by the compiled kernels that fold
+it (:mod:`eatrun.engine.compiled`), so both search the same stretch of the path.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from eatrun.model.paths.analytic import ArcPath, CirclePath, LemniscatePath, LinePath, SinePath
+from eatrun.util.xp import SCALAR
+
+OTHER_PATH_SEARCH = 5.0
+"""Half-width (units of r) for a path type with neither a period nor an end."""
+
+
+def default_path_search(path: Any) -> float:
+    """Half-width (units of r) of the closest-point search when ``metrics.path_search`` is null:
+    the whole curve.
+
+    Half a period for a periodic path (sine: pi / omega, so the window [r - w, r + w] holds a
+    whole period, i.e. the whole segment flown back and forth; circle and arc: half a lap;
+    lemniscate: period / 2), the whole mission (its ``duration``) for another path with an end
+    (corner, waypoints), and infinity for a line (the exact projection onto the whole line).
+    Any other path: :data:`OTHER_PATH_SEARCH`.
+    """
+    if isinstance(path, SinePath):
+        return math.pi / path.config.omega
+    if isinstance(path, (CirclePath, ArcPath)):
+        return math.pi * path.config.radius / path.config.speed  # half a lap
+    if isinstance(path, LemniscatePath):
+        return 0.5 * path.config.period
+    if isinstance(path, LinePath):
+        return math.inf
+    duration = getattr(path, "duration", None)
+    return float(duration) if duration is not None and duration > 0 else OTHER_PATH_SEARCH
+
+
+def path_end(path: Any, dims: int) -> tuple[float, tuple[float, ...]] | None:
+    """(duration, end point p_des(duration) over the first ``dims`` coordinates, m) of a path
+    with an end, or None."""
+    duration = getattr(path, "duration", None)
+    if duration is None:
+        return None
+    flat = path.flat(float(duration), 0, SCALAR)
+    return float(duration), tuple(float(flat[k][0]) for k in range(dims))
