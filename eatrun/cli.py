@@ -14,7 +14,7 @@ import typer
 
 from .errors import EatrunError
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False, rich_markup_mode=None,
                   help="eatrun: tracking-rate regulation experiments (TT, NDEAT, SDEAT).")
 
 EXIT_INVALID = 2
@@ -153,10 +153,12 @@ def list_() -> None:
     """Plants, controllers, paths, tracking methods, perturbations and solvers."""
     from .catalog import catalog
 
-    for section, entries in catalog().items():
+    sections = catalog()
+    width = max(len(name) for entries in sections.values() for name, _ in entries)
+    for section, entries in sections.items():
         typer.echo(f"{section}:")
         for name, doc in entries:
-            typer.echo(f"  {name:<14} {doc}")
+            typer.echo(f"  {name:<{width}}  {doc}")
 
 
 @app.command()

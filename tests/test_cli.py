@@ -109,6 +109,19 @@ def test_list_shows_every_registry() -> None:
     assert res.exit_code == 0
     for word in ("pvtol", "integrator", "flat_linear", "sine", "circle", "ndeat", "sdeat", "saturation", "LSODA"):
         assert word in res.output
+    # every description starts in one column, even after the longest name (parameter_mismatch)
+    rows = [line for line in res.output.splitlines() if line.startswith("  ")]
+    starts = {len(line) - len(line[2:].split("  ", 1)[1].lstrip()) for line in rows}
+    assert len(starts) == 1, starts
+    assert any(line.split()[0] == "parameter_mismatch" for line in rows)
+
+
+def test_help_texts_are_literal() -> None:
+    """No markup or emoji codes in help: ':b:' of KEY=a:b:n and '[dask]' are shown as written."""
+    res = runner.invoke(app, ["sweep", "--help"])
+    assert res.exit_code == 0
+    text = " ".join(res.output.split())
+    assert "KEY=a:b:n" in text and "eatrun[dask]" in text and "\U0001f171" not in ascii(text)
 
 
 def test_simulate_writes_the_run_folder_contract(tmp_path: Path) -> None:

@@ -68,6 +68,16 @@ def test_parameter_mismatch_changes_the_true_plant_only() -> None:
                            rtol=1e-12, atol=1e-10)
 
 
+@pytest.mark.parametrize("mode", ["hover", "reference"])
+def test_parameter_mismatch_initial_state_uses_the_true_plant(mode: str) -> None:
+    """The initial thrust is the true m g (README: the initial state is built with the true plant)."""
+    s = scenario(PVTOL, "perturbations.parameter_mismatch={m: 0.1, g: -0.05}", f"initial.mode={mode}",
+                 "path={type: line, start: [0, 0], velocity: [1, 0]}").scenario
+    y = initial_state(s, build_loop(s))
+    true_mg = 2.15 * 1.1 * 4.98 * 0.95
+    assert y[6] == pytest.approx(true_mg, rel=1e-14) and y[7] == pytest.approx(true_mg, rel=1e-14)
+
+
 def test_wind_adds_the_force_over_the_true_mass() -> None:
     s0 = scenario(PVTOL, "perturbations.parameter_mismatch={m: 0.1}").scenario
     s1 = scenario(PVTOL, "perturbations.parameter_mismatch={m: 0.1}",

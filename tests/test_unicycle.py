@@ -14,6 +14,7 @@ from helpers import scenario, simulate
 from typer.testing import CliRunner
 
 from eatrun.build import build_loop, initial_state
+from eatrun.build import run as simulate_scenario
 from eatrun.claims import REPRODUCED, claim_c13
 from eatrun.cli import app
 from eatrun.errors import ScenarioError
@@ -304,3 +305,19 @@ def test_c13_ndeat_converges_at_least_as_fast_as_tt(name: str) -> None:
         assert res.status == "completed", res.message
     v = claim_c13(runs, name)
     assert v.verdict == REPRODUCED, v.evidence
+
+
+def test_sdeat_v_can_rise_but_v2_never_does() -> None:
+    """Under SDEAT only V2 = V + a_rt (r - t)^2 / 2 is non-increasing; V itself rises on the figure
+    eight between t = 4.59 and 5.2 s (the README and the unicycle module say so)."""
+    from eatrun.scenario import load_scenario
+
+    s = load_scenario(SCENARIOS / "unicycle_figure8.yaml", ["tracking.method=sdeat",
+                                                              "simulation.duration=6"]).scenario
+    res = simulate_scenario(s)
+    t, V, r = res.t, np.asarray(res.signals.V), np.asarray(res.signals.r)
+    V2 = V + s.tracking.a_rt * (r - t) ** 2 / 2
+    rises = t[1:][np.diff(V) > 0]
+    assert rises.size > 100 and 4.5 < rises.min() < 4.7 and 5.1 < rises.max() < 5.3
+    assert V[np.searchsorted(t, 5.2)] - V[np.searchsorted(t, 4.58)] > 1e-5
+    assert np.max(np.diff(V2)) < 0.0  # non-increasing at every sample (to far more than the solver's error)

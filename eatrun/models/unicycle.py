@@ -31,9 +31,13 @@ The general NDEAT e_sigma = -k_sigma g = k_sigma (z1 u1d + z3 u2d (1 + z3^2) / k
 paper's printed e_sigma. Units: V in m^2 (k2 in 1/m^2), g in m^2/s, so k_sigma is in s/m^2 and
 a_rt (V2 = V + a_rt (r - t)^2 / 2) in m^2/s^2.
 
-Singularity. z3 and u1 are undefined at |phi| = pi/2. V is non-increasing under TT, NDEAT and
-SDEAT (unsaturated), so |z3| <= sqrt(2 k2 V(0)) and a run that starts away from it never reaches
-it; a run that starts there (or gets there under saturation) ends with status ``diverged``: where
+Singularity. z3 and u1 are undefined at |phi| = pi/2. Unsaturated, V is non-increasing under
+TT and NDEAT (dV/dt = dV/dt|_TT - k_sigma g^2), so |z3| <= sqrt(2 k2 V(0)). Under SDEAT V itself
+can rise (it does on ``unicycle_figure8.yaml`` between t = 4.59 and 5.2 s, while r - t shrinks);
+only V2 = V + a_rt (r - t)^2 / 2 is non-increasing (dV2/dt = dV/dt|_TT - k_sigma (g + a_rt (r - t))^2),
+so V <= V2(t) <= V2(0) = V(0) + a_rt r0^2 / 2 and |z3| <= sqrt(2 k2 V2(0)). Either way a run
+that starts away from the singularity never reaches it; a run that starts there (or gets there
+under saturation) ends with status ``diverged``: where
 |cos(phi)| < ``cos_min`` the scalar evaluation raises :class:`SingularControlError`, which the
 simulator reports as a right-hand-side failure with the message. (``singular_reason(q)`` alone
 cannot see it: the singularity depends on theta_des(r), not on the state q only.)
