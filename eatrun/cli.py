@@ -232,12 +232,19 @@ def sweep(
         _fail(exc)
         return
     except KeyboardInterrupt:
-        typer.echo(f"\ninterrupted: the finished rows are saved in {target}/.partial; run the same command with "
-                   "--resume to continue", err=True)
-        raise typer.Exit(130) from None
+        from . import interrupt
+
+        signum = interrupt.received() or interrupt.SIGINT
+        typer.echo(f"\n{interrupt.describe(signum)}: the finished rows are saved in {target}/.partial; run the "
+                   "same command with --resume to continue", err=True)
+        interrupt.mark_reported()
+        raise typer.Exit(interrupt.EXIT_CODES[signum]) from None
     finally:
         if isinstance(painter, Painter):  # idempotent; run_sweep has closed it unless it failed early
             painter.close(cancel=True)
+    if outcome.nothing_to_do:
+        typer.echo(f"{outcome.folder}: this sweep is complete ({outcome.n_runs} runs); nothing to do")
+        return
     counts = ", ".join(f"{v} {k}" for k, v in outcome.status_counts.items())
     typer.echo(f"{outcome.folder}: {outcome.n_runs} runs ({counts}) in {outcome.wall_time_s:.1f} s"
                + (f", {outcome.resumed} resumed" if outcome.resumed else ""))
@@ -316,7 +323,8 @@ def main() -> None:  # pragma: no cover - console entry point
             raise
     signum = interrupt.received()
     if signum is not None:
-        typer.echo(interrupt.describe(signum), err=True)
+        if not interrupt.reported():  # (a command that said more, such as sweep, said it once)
+            typer.echo(interrupt.describe(signum), err=True)
         interrupt.exit_now(interrupt.EXIT_CODES[signum])
     import gc
 

@@ -26,8 +26,10 @@ from .errors import Terminated
 
 EXIT_CODES = {int(signal.SIGINT): 130, int(signal.SIGTERM): 143}
 """Exit code after each signal: 128 + its number, as a shell reports it."""
+SIGINT = int(signal.SIGINT)
 _MAIN_PID: list[int] = []
 _RECEIVED: list[int] = []
+_REPORTED: list[bool] = []
 
 
 def _exception(signum: int) -> BaseException:
@@ -99,6 +101,24 @@ def exit_now(code: int) -> NoReturn:
 def received() -> int | None:
     """The first signal handled since :func:`install`, or None."""
     return _RECEIVED[0] if _RECEIVED else None
+
+
+def ignore_sigint() -> None:
+    """Initializer of a worker process: leave Ctrl-C to the main process, which stops the workers
+    itself (a terminal sends SIGINT to the whole process group, and a worker's own
+    ``KeyboardInterrupt`` would print a traceback)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def mark_reported() -> None:
+    """The command has printed its own line about the signal (:func:`describe` and what it kept);
+    :func:`eatrun.cli.main` then prints none."""
+    _REPORTED.append(True)
+
+
+def reported() -> bool:
+    """Whether :func:`mark_reported` was called."""
+    return bool(_REPORTED)
 
 
 def describe(signum: int) -> str:

@@ -35,7 +35,6 @@ block's result depends only on its arrays, so the rows are identical to a local 
 from __future__ import annotations
 
 import hashlib
-import itertools
 import json
 import math
 import multiprocessing
@@ -43,7 +42,7 @@ import os
 import re
 import shutil
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -81,6 +80,9 @@ PAINTER_RUNS = 2000
 
 SCIPY_CHUNK = 4
 """Runs per scipy task."""
+
+DASK_RESUBMIT = 3
+"""Times a Dask task whose worker died is submitted again after the scheduler gave up on it."""
 
 PARTIAL = ".partial"
 
@@ -372,12 +374,29 @@ def make_spec(methods: Sequence[str], grid: Sequence[str] = (), draws: Sequence[
     return SweepSpec(tuple(methods), axes, ds, monte_carlo, 0 if seed is None else int(seed))
 
 
-def draw_values(draws: Sequence[Draw], n: int, seed: int) -> dict[str, list[tuple[Any, str | None]]]:
-    """The Monte Carlo values of each draw, with their override text.
+def draw_arrays(draws: Sequence[Draw], n: int, seed: int) -> dict[str, np.ndarray]:
+    """The Monte Carlo draws as arrays: key -> (n,) float64 values (uniform, normal) or int64
+    indices into the draw's ``args`` (choice).
 
     Each draw has its own stream, ``Generator(PCG64(SeedSequence(seed).spawn(len(draws))[j]))``
     for the j-th ``--draw``, and takes its ``n`` values in one call, so the values depend
-    only on the seed, the order of the ``--draw`` options and ``n``.
+    only on the seed, the order of the ``--draw`` options and ``n``. 8 bytes per draw and key.
+    """
+    children = np.random.SeedSequence(seed).spawn(len(draws))
+    out: dict[str, np.ndarray] = {}
+    for d, child in zip(draws, children):
+        rng = np.random.Generator(np.random.PCG64(child))
+        if d.kind == "uniform":
+            out[d.key] = rng.uniform(d.args[0], d.args[1], n)
+        elif d.kind == "normal":
+            out[d.key] = rng.normal(d.args[0], d.args[1], n)
+        else:
+            out[d.key] = rng.integers(0, len(d.args), n)
+    return out
+
+
+def draw_values(draws: Sequence[Draw], n: int, seed: int) -> dict[str, list[tuple[Any, str | None]]]:
+    """The Monte Carlo values of each draw, with their override text (:func:`draw_arrays` as lists).
 
     Returns
     -------
@@ -385,36 +404,62 @@ def draw_values(draws: Sequence[Draw], n: int, seed: int) -> dict[str, list[tupl
         key -> ``n`` pairs (value, text); text is None for a float (its override text is
         :func:`float_text`).
     """
-    children = np.random.SeedSequence(seed).spawn(len(draws))
+    arrays = draw_arrays(draws, n, seed)
     out: dict[str, list[tuple[Any, str | None]]] = {}
-    for d, child in zip(draws, children):
-        rng = np.random.Generator(np.random.PCG64(child))
-        if d.kind == "uniform":
-            out[d.key] = [(float(v), None) for v in rng.uniform(d.args[0], d.args[1], n)]
-        elif d.kind == "normal":
-            out[d.key] = [(float(v), None) for v in rng.normal(d.args[0], d.args[1], n)]
+    for d in draws:
+        a = arrays[d.key]
+        if d.kind == "choice":
+            out[d.key] = [(d.args[i], d.texts[i]) for i in a.tolist()]
         else:
-            idx = rng.integers(0, len(d.args), n)
-            out[d.key] = [(d.args[i], d.texts[i]) for i in idx.tolist()]
+            out[d.key] = [(v, None) for v in a.tolist()]
     return out
+
+
+class PointSource:
+    """The points of a sweep by index, without a list of them (a 1,000,000-point Monte Carlo
+    sweep keeps only its draws: 8 bytes per point and key).
+
+    Point ``p`` is grid combination ``p // N`` (the last ``--grid`` varying fastest) with draw
+    ``p % N`` (``N = --monte-carlo``, 1 without draws); draw k is the same at every grid point.
+    """
+
+    def __init__(self, spec: SweepSpec) -> None:
+        self.spec = spec
+        self.grid = [list(zip(a.values, a.texts)) for a in spec.grid]
+        self.sizes = [len(g) for g in self.grid]
+        self.n_mc = spec.monte_carlo or 1
+        self.drawn = draw_arrays(spec.draws, self.n_mc, spec.seed) if spec.draws else {}
+        self.n = spec.n_points
+
+    def point(self, p: int) -> list[tuple[str, Any, str | None]]:
+        """(key, value, text) of each swept key at point ``p``; text None for a drawn float."""
+        g, k = divmod(p, self.n_mc)
+        combo = []
+        for size in reversed(self.sizes):
+            g, j = divmod(g, size)
+            combo.append(j)
+        combo.reverse()
+        out: list[tuple[str, Any, str | None]] = [(a.key, *self.grid[i][j])
+                                                  for i, (a, j) in enumerate(zip(self.spec.grid, combo))]
+        for d in self.spec.draws:
+            x = self.drawn[d.key][k]
+            if d.kind == "choice":
+                out.append((d.key, d.args[int(x)], d.texts[int(x)]))
+            else:
+                out.append((d.key, float(x), None))
+        return out
+
+    def params(self, p: int) -> dict[str, Any]:
+        """Key -> value at point ``p``."""
+        return {k: v for k, v, _ in self.point(p)}
+
+    def __iter__(self) -> Iterator[list[tuple[str, Any, str | None]]]:
+        return (self.point(p) for p in range(self.n))
 
 
 def points(spec: SweepSpec) -> list[list[tuple[str, Any, str | None]]]:
-    """Every point of the sweep, in run order: a list of (key, value, text) per point.
-
-    Grid points vary the last ``--grid`` fastest; with ``--monte-carlo N`` each grid point is
-    followed by its N draws (draw k is the same at every grid point).
-    """
-    grid = [list(zip(a.values, a.texts)) for a in spec.grid]
-    combos = list(itertools.product(*grid)) if grid else [()]
-    n = spec.monte_carlo or 1
-    drawn = draw_values(spec.draws, n, spec.seed) if spec.draws else {}
-    out = []
-    for combo in combos:
-        base = [(a.key, v, t) for a, (v, t) in zip(spec.grid, combo)]
-        for k in range(n):
-            out.append(base + [(d.key, *drawn[d.key][k]) for d in spec.draws])
-    return out
+    """Every point of the sweep, in run order (see :class:`PointSource`; a list, for small sweeps)."""
+    return list(PointSource(spec))
 
 
 # --------------------------------------------------------------------------- validation
@@ -450,8 +495,15 @@ def _option_of(key: str | None, spec: SweepSpec) -> str:
     return GRID_FILE if spec.grid else DRAW_FILE
 
 
-def validate_runs(loaded: LoadedScenario, spec: SweepSpec, skip: set[int] | None = None) -> list[RunDef]:
-    """Every run of the sweep, each validated by the scenario loader.
+def validate_runs(loaded: LoadedScenario, spec: SweepSpec, skip: Any = None) -> list[RunDef]:
+    """Every run of the sweep, validated (:func:`iter_runs` as a list, for small sweeps)."""
+    return list(iter_runs(loaded, spec, skip))
+
+
+def iter_runs(loaded: LoadedScenario, spec: SweepSpec, skip: Any = None,
+              source: PointSource | None = None) -> Iterator[RunDef]:
+    """Every run of the sweep in index order, each validated by the scenario loader as it comes
+    (nothing is kept: a sweep validates all its runs in one pass, then again as it builds them).
 
     The base text is parsed once; the first point of each method goes through the loader's
     own steps (:func:`eatrun.yamlio.apply_overrides`, :func:`eatrun.scenario.resolve`) with the
@@ -469,7 +521,10 @@ def validate_runs(loaded: LoadedScenario, spec: SweepSpec, skip: set[int] | None
     spec
         The sweep.
     skip
-        Run indices to leave out (already done, ``--resume``); they are still validated.
+        Runs to leave out (already done, ``--resume``): a (n_runs,) bool array or a set of
+        indices; they are still validated.
+    source
+        The sweep's points (built from ``spec`` if None).
 
     Raises
     ------
@@ -496,10 +551,17 @@ def validate_runs(loaded: LoadedScenario, spec: SweepSpec, skip: set[int] | None
         return cache[item]
 
     methods = [parse_override(f"tracking.method={m}") for m in spec.methods]
-    runs: list[RunDef] = []
     templates: list[tuple[LeafTemplate, str] | None] = [None] * len(spec.methods)
     n_m = len(spec.methods)
-    for p, point in enumerate(points(spec)):
+    if isinstance(skip, np.ndarray):
+        mask = skip
+
+        def skipped(i: int) -> bool:
+            return bool(mask[i])
+    else:
+        def skipped(i: int) -> bool:
+            return skip is not None and i in skip
+    for p, point in enumerate(source if source is not None else PointSource(spec)):
         pov = [override(k, v, t) for k, v, t in point]
         params = {k: v for k, v, _ in point}
         changes = [(o[0], o[1]) for o in pov]
@@ -520,12 +582,11 @@ def validate_runs(loaded: LoadedScenario, spec: SweepSpec, skip: set[int] | None
                                         key=exc.key, allowed=exc.allowed) from None
                 if tpl is None:
                     tpl = templates[mi] = (LeafTemplate(s), loop_key(s))
-            if skip is not None and index in skip:
+            if skipped(index):
                 continue
             known = fast and loop_free  # the template's loop, and the initial state variant computed
-            runs.append(RunDef(index, method, params, [o[2] for o in pov] + [methods[mi][2]], s,
-                               tpl[1] if known else None, tpl[0].initial_state if known else None))
-    return runs
+            yield RunDef(index, method, params, [o[2] for o in pov] + [methods[mi][2]], s,
+                         tpl[1] if known else None, tpl[0].initial_state if known else None)
 
 
 def _show(v: Any) -> str:
@@ -735,7 +796,7 @@ def _naming(loop: Any, spec: Any, s: Any) -> Naming:
                   "T_d" in loop.plant.state_names, float(s.simulation.output_dt), float(s.simulation.divergence_bound))
 
 
-def plan_tasks(runs: Sequence[RunDef], loaded: LoadedScenario, block: int = DEFAULT_BLOCK,
+def plan_tasks(runs: Iterable[RunDef], loaded: LoadedScenario, block: int = DEFAULT_BLOCK,
                keep_logs: Path | None = None, scheme: str = SCHEMES[0]) -> Iterator[CompiledBlock | ScipyChunk]:
     """Build every run's kernel arrays in order and yield the tasks as they fill.
 
@@ -874,6 +935,8 @@ class SweepOutcome:
     wall_time_s: float
     resumed: int = 0
     extra: dict[str, Any] = field(default_factory=dict)
+    nothing_to_do: bool = False
+    """``--resume`` of a sweep that was already complete: nothing was run or written."""
 
 
 class _Executor:
@@ -881,7 +944,15 @@ class _Executor:
     the kernel's numba threads on every core; scipy: a process pool) or on Dask.
 
     The worker thread lets the main thread build the next block and save the last block's rows
-    while a block integrates (the kernel releases the GIL), instead of leaving a core idle."""
+    while a block integrates (the kernel releases the GIL), instead of leaving a core idle.
+    :attr:`limit` tasks at most are in flight (:meth:`full`), so the tasks waiting to run never
+    hold more than a few blocks' arrays, whatever the size of the sweep.
+
+    On Dask, a task whose worker died is run again: the scheduler itself reschedules the tasks
+    of a lost worker, and one it gave up on (``KilledWorker``, after
+    ``distributed.scheduler.allowed-failures`` deaths) is submitted again, up to
+    :data:`DASK_RESUBMIT` times. A task's result depends only on its arrays, so a rerun task
+    gives the same rows."""
 
     def __init__(self, scheduler: str | None, jobs: int) -> None:
         self.jobs = jobs if jobs > 0 else (os.cpu_count() or 1)
@@ -889,8 +960,11 @@ class _Executor:
         self.pool: ProcessPoolExecutor | None = None
         self.thread: Any = None
         self.pending: set[Any] = set()
+        self.tasks: dict[Any, tuple[CompiledBlock | ScipyChunk, int]] = {}
+        """Dask future -> (its task, times resubmitted)."""
         self.error: BaseException | None = None
         self.ready: list[TaskResult] = []
+        self.limit = max(3, 2 * self.jobs)
         if scheduler is not None:
             try:
                 from dask.distributed import Client
@@ -901,10 +975,24 @@ class _Executor:
                 self.client = Client(scheduler, timeout=10)
             except (OSError, TimeoutError, ValueError) as exc:
                 raise SweepError(f"cannot connect to the Dask scheduler {scheduler}: {exc}") from None
+            try:
+                threads = sum(self.client.nthreads().values())
+            except Exception:  # noqa: BLE001 - a scheduler that cannot say: assume a few
+                threads = 4
+            self.limit = max(4, 2 * threads + 2)
+
+    def full(self) -> bool:
+        """Whether :attr:`limit` tasks are in flight (collect some before submitting more)."""
+        return len(self.pending) >= self.limit
+
+    def _dask_submit(self, task: CompiledBlock | ScipyChunk, tries: int) -> None:
+        f = self.client.submit(run_task, task, pure=False)
+        self.pending.add(f)
+        self.tasks[f] = (task, tries)
 
     def submit(self, task: CompiledBlock | ScipyChunk) -> None:
         if self.client is not None:
-            self.pending.add(self.client.submit(run_task, task, pure=False))
+            self._dask_submit(task, 0)
         elif isinstance(task, CompiledBlock):
             if self.thread is None:
                 from concurrent.futures import ThreadPoolExecutor
@@ -915,8 +1003,26 @@ class _Executor:
             self.ready.append(run_task(task))
         else:
             if self.pool is None:  # spawn: this process runs numba threads, which a fork would copy badly
-                self.pool = ProcessPoolExecutor(max_workers=self.jobs, mp_context=multiprocessing.get_context("spawn"))
+                from .interrupt import ignore_sigint
+
+                self.pool = ProcessPoolExecutor(max_workers=self.jobs, mp_context=multiprocessing.get_context("spawn"),
+                                                initializer=ignore_sigint)
             self.pending.add(self.pool.submit(run_task, task))
+
+    def _lost_worker(self, f: Any, exc: BaseException) -> bool:
+        """On Dask: ``f`` failed because its worker died; submit its task again (True) unless
+        it has been resubmitted :data:`DASK_RESUBMIT` times."""
+        if self.client is None or f not in self.tasks:
+            return False
+        try:
+            from distributed import KilledWorker
+        except ImportError:  # pragma: no cover - the client exists, so distributed does
+            return False
+        task, tries = self.tasks.pop(f)
+        if not isinstance(exc, KilledWorker) or tries >= DASK_RESUBMIT:
+            return False
+        self._dask_submit(task, tries + 1)
+        return True
 
     def collect(self, block: bool) -> list[TaskResult]:
         """Finished results; with ``block``, wait for at least one if any is pending."""
@@ -936,6 +1042,9 @@ class _Executor:
             exc = f.exception()
             if exc is None:
                 out.append(f.result())
+                self.tasks.pop(f, None)
+            elif self._lost_worker(f, exc):
+                continue
             elif error is None:
                 error = exc
         if error is not None:  # the caller saves the finished results first (see raise_error)
@@ -958,48 +1067,54 @@ class _Executor:
         return out
 
     def close(self, cancel: bool) -> None:
-        """Shut the executors down (idempotent)."""
+        """Shut the executors down (idempotent). The process pool is waited for, so that its
+        workers and semaphores are gone before the process exits (no resource-tracker warning)."""
         if self.client is not None:
             if cancel and self.pending:
                 self.client.cancel(list(self.pending))
             self.client.close()
             self.client = None
             self.pending.clear()  # Dask futures are gone with the client
+            self.tasks.clear()
         if self.pool is not None:
-            self.pool.shutdown(wait=not cancel, cancel_futures=cancel)
+            self.pool.shutdown(wait=True, cancel_futures=cancel)
             self.pool = None
         if self.thread is not None:  # a block already integrating finishes (under a second)
             self.thread.shutdown(wait=True, cancel_futures=cancel)
             self.thread = None
 
 
-def _write_rows(partial: Path, seq: int, rows: list[dict[str, Any]]) -> None:
-    import orjson
-
-    from .output import atomic_write
-
-    data = b"".join(orjson.dumps(r, option=orjson.OPT_SERIALIZE_NUMPY) + b"\n" for r in rows)
-    atomic_write(partial / f"rows-{seq:06d}.jsonl", lambda f: f.write(data), mode="wb")
-
-
 def read_partial(partial: Path) -> tuple[list[dict[str, Any]], int]:
-    """Rows saved in ``OUT/.partial`` (NaN restored from null) and the next file number."""
-    import orjson
+    """Rows saved in ``OUT/.partial`` (missing values NaN) and the next file number (for tests and
+    small sweeps; a sweep itself reads only their ``run`` column, :func:`eatrun.sweeprows.done_runs`)."""
+    from .sweeprows import next_seq, read_blocks
 
-    rows: list[dict[str, Any]] = []
-    seq = 0
-    for p in sorted(partial.glob("rows-*.jsonl")):
-        seq = max(seq, int(p.stem.split("-")[1]) + 1)
-        for line in p.read_bytes().splitlines():
-            if line.strip():
-                rows.append({k: (math.nan if v is None else v) for k, v in orjson.loads(line).items()})
-    return rows, seq
+    return read_blocks(partial), next_seq(partial)
 
 
 def _identity(loaded: LoadedScenario, spec: SweepSpec, keep_logs: bool, scheme: str) -> dict[str, Any]:
     return {"eatrun_version": __version__, "scenario_file": loaded.source,
-            "scenario_sha256": hashlib.sha256(loaded.text.encode()).hexdigest(), "overrides": list(loaded.overrides),
+            "scenario_sha256": _scenario_sha256(loaded), "overrides": list(loaded.overrides),
             "keep_logs": keep_logs, "scheme": scheme, **spec.identity()}
+
+
+def _scenario_sha256(loaded: LoadedScenario) -> str:
+    fn = getattr(loaded, "sha256", None)
+    return fn() if callable(fn) else hashlib.sha256(loaded.text.encode()).hexdigest()
+
+
+def _differences(stored: dict[str, Any], identity: dict[str, Any]) -> list[str]:
+    return sorted(k for k in set(stored) | set(identity) if stored.get(k) != identity.get(k))
+
+
+def _complete_identity(out: Path) -> dict[str, Any] | None:
+    """The identity recorded by a complete sweep in ``out`` (its manifest), or None."""
+    try:
+        man = json.loads((out / "manifest.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    ident = man.get("sweep_identity") if isinstance(man, dict) else None
+    return ident if isinstance(ident, dict) else None
 
 
 def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: bool = False, force: bool = False,
@@ -1008,6 +1123,11 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
               command: list[str] | None = None, scheme: str = SCHEMES[0],
               figure_process: Any = False) -> SweepOutcome:
     """Run a sweep and write its folder.
+
+    Memory does not grow with the number of runs: the runs are validated in one pass that keeps
+    nothing, then built, integrated and saved block by block (at most a few blocks in flight),
+    and the tables, summary and figures are made from the saved blocks
+    (:func:`eatrun.sweepreport.write_results`).
 
     Parameters
     ----------
@@ -1019,7 +1139,8 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
         The sweep folder.
     resume
         Continue an interrupted sweep in ``out``: runs saved in ``out/.partial`` are skipped.
-        The sweep must be the same (scenario file content, overrides, options).
+        The sweep must be the same (scenario file content, overrides, options). A complete
+        sweep in ``out`` is left as it is (``SweepOutcome.nothing_to_do``).
     force
         Delete an existing ``out`` first.
     keep_logs
@@ -1060,6 +1181,7 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
         Passed on after the finished rows are saved.
     """
     from .output import command_line, utc_now, write_json
+    from .sweeprows import done_runs, key_kinds, next_seq, write_block
 
     wall0, cpu0 = time.perf_counter(), time.process_time()
     started = utc_now()
@@ -1074,35 +1196,50 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
     out = Path(out)
     partial = out / PARTIAL
     identity = _identity(loaded, spec, keep_logs, scheme)
-    done_rows: list[dict[str, Any]] = []
+    total = spec.n_runs
+    done = np.zeros(total, dtype=bool)
     seq = 0
     if out.exists() and not out.is_dir():
         raise OutputError(f"{out}: exists and is not a folder")
     if out.exists() and resume:
         if not (partial / "sweep.json").is_file():
             if (out / "sweep.parquet").exists():
-                raise OutputError(f"{out}: this sweep is complete; nothing to resume (use --force to run it again)")
+                stored = _complete_identity(out)
+                diff = _differences(stored, identity) if stored is not None else ["(no sweep_identity in manifest)"]
+                if diff:
+                    raise OutputError(f"{out}: holds a different, complete sweep (differs in: {', '.join(diff)}); "
+                                      "choose another --out, or --force to replace it")
+                return SweepOutcome(out, total, {}, {}, 0.0, total, nothing_to_do=True)
             raise OutputError(f"{out}: not an interrupted sweep (no {PARTIAL}/sweep.json); choose another --out")
         stored = json.loads((partial / "sweep.json").read_text(encoding="utf-8"))
-        diff = sorted(k for k in set(stored) | set(identity) if stored.get(k) != identity.get(k))
+        diff = _differences(stored, identity)
         if diff:
             raise OutputError(f"{out}: holds a different sweep (differs in: {', '.join(diff)}); "
                               "resume with the same scenario and options, or choose another --out")
-        done_rows, seq = read_partial(partial)
+        done = done_runs(partial, total)
+        seq = next_seq(partial)
     elif out.exists() and any(out.iterdir()) and not force:
         raise OutputError(f"{out}: output folder exists; choose another --out, pass --resume to continue it, "
                           "or --force to replace it")
-    done = {int(r["run"]) for r in done_rows}
+    source = PointSource(spec)
     t_val = time.perf_counter()
-    runs = validate_runs(loaded, spec, skip=done)  # raises before anything is written
+    everything = np.ones(total, dtype=bool)
+    for _ in iter_runs(loaded, spec, skip=everything, source=source):  # raises before anything is written
+        pass
     timings = {"validate": time.perf_counter() - t_val, "build": 0.0, "tasks": 0.0, "write": 0.0}
     ex = _Executor(scheduler, jobs)  # connects to the scheduler before anything is written
     from .sweepreport import Painter
 
+    skipped = int(done.sum())
     painter = figure_process if isinstance(figure_process, Painter) else None
-    if figure_process is True and spec.n_runs - len(done) >= PAINTER_RUNS and formats:
+    if figure_process is True and total - skipped >= PAINTER_RUNS and formats:
         painter = Painter()
+    kinds = key_kinds(spec)
+    methods = spec.methods
+    n_m = len(methods)
     ok = False
+    n_done = skipped
+    engines: dict[str, int] = {}
     try:
         if out.exists() and force and not resume:
             shutil.rmtree(out)
@@ -1111,12 +1248,7 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
         except OSError as exc:
             raise OutputError(f"{out}: cannot create the sweep folder: {exc.strerror}") from None
         write_json(partial / "sweep.json", identity)
-        params_of = {r.index: (r.method, r.params) for r in runs}
-        total = spec.n_runs
-        skipped = len(done)
-        n_done = skipped
         rate_t0 = time.perf_counter()
-        engines: dict[str, int] = {}
 
         def report(final: bool = False) -> None:
             if progress is None:
@@ -1132,9 +1264,9 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
             timings["tasks"] += res.wall_s
             rows = []
             for index, m in zip(res.indices, res.metrics):
-                method, params = params_of[index]
-                rows.append({"run": index, "method": method, **params, "engine": res.engine, **m})
-            _write_rows(partial, seq, rows)
+                rows.append({"run": index, "method": methods[index % n_m], **source.params(index // n_m),
+                             "engine": res.engine, **m})
+            write_block(partial, seq, rows, kinds)
             seq += 1
             n_done += len(rows)
             engines[res.engine] = engines.get(res.engine, 0) + len(rows)
@@ -1144,7 +1276,7 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
         logs_dir = out / "runs" if keep_logs else None
         if logs_dir is not None:
             logs_dir.mkdir(exist_ok=True)
-        tasks = plan_tasks(runs, loaded, block, logs_dir, scheme)
+        tasks = plan_tasks(iter_runs(loaded, spec, skip=done, source=source), loaded, block, logs_dir, scheme)
         while True:
             t_build = time.perf_counter()
             task = next(tasks, None)
@@ -1152,7 +1284,7 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
             if task is None:
                 break
             ex.submit(task)
-            for res in ex.collect(block=False):
+            for res in ex.collect(block=ex.full()):
                 save(res)
             ex.raise_error()
         while ex.pending or ex.ready:
@@ -1170,7 +1302,6 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
         if not ok and painter is not None:
             painter.close(cancel=True)
     t_write = time.perf_counter()
-    all_rows, _ = read_partial(partial)
     from .sweepreport import write_results
 
     wall = time.perf_counter() - wall0
@@ -1188,8 +1319,8 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
         "rng": "numpy Generator(PCG64), one stream per --draw from SeedSequence(seed).spawn(n_draws)"
         if spec.draws else None,
         "n_runs": total,
-        "engine": _engine_text(all_rows, scheme),
-        "engine_runs": _count(all_rows, "engine"),
+        "engine": "",
+        "engine_runs": {},
         "scheme": scheme,
         "scheme_text": ("Dormand-Prince 5(4), error control at simulation.rtol / atol, samples from its dense output"
                         if scheme == "dp5" else f"classical RK4, fixed step of at most {MAX_RK4_DT:g} s"),
@@ -1201,9 +1332,14 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
         "started_utc": started,
         "wall_time_s": wall,
         "timings_s": timings,
+        "sweep_identity": identity,
     }
     try:
-        write_results(out, all_rows, spec, info, formats, painter)
+        from .sweeprows import engine_counts
+
+        counts = engine_counts(partial)
+        info["engine"], info["engine_runs"] = _engine_text(counts, scheme), counts
+        stats = write_results(out, partial, spec, info, formats, painter)
     finally:
         if painter is not None:
             painter.close(cancel=False)
@@ -1213,19 +1349,11 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
     write_json(out / "manifest.json", info)
     shutil.rmtree(partial, ignore_errors=True)
     report(final=True)
-    return SweepOutcome(out, total, _count(all_rows, "status"), _count(all_rows, "engine"), info["wall_time_s"],
+    return SweepOutcome(out, total, stats.status_counts, dict(sorted(stats.engines.items())), info["wall_time_s"],
                         skipped, {"timings_s": timings})
 
 
-def _count(rows: list[dict[str, Any]], key: str) -> dict[str, int]:
-    out: dict[str, int] = {}
-    for r in rows:
-        out[str(r.get(key))] = out.get(str(r.get(key)), 0) + 1
-    return dict(sorted(out.items()))
-
-
-def _engine_text(rows: list[dict[str, Any]], scheme: str) -> str:
-    engines = _count(rows, "engine")
+def _engine_text(engines: dict[str, int], scheme: str) -> str:
     if set(engines) == {"compiled"}:
         return "compiled (numba, " + ("Dormand-Prince 5(4) with error control)" if scheme == "dp5"
                                       else "fixed-step RK4)")
@@ -1245,7 +1373,10 @@ __all__ = [
     "SweepProgress",
     "SweepSpec",
     "TaskResult",
+    "PointSource",
+    "draw_arrays",
     "draw_values",
+    "iter_runs",
     "flatten_metrics",
     "float_text",
     "kernel_metrics",

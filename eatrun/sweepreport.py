@@ -1,8 +1,10 @@
 """The files of a finished sweep: ``sweep.parquet``, ``sweep.csv``, ``summary.md`` and ``figures/``.
 
-Pure functions of the rows (one dict per run, as :mod:`eatrun.sweep` saves them); nothing here
-simulates. "Success" is a run that completed and converged (its position error stays below
-``metrics.tolerance`` until the end: ``convergence_time`` is not NaN).
+The tables are merged from the saved blocks in run order (:mod:`eatrun.sweeprows`); the summary
+and the figures are drawn from exact statistics read back from ``sweep.parquet`` one column at a
+time (:mod:`eatrun.sweepstats`), so no step holds every row. Nothing here simulates. "Success"
+is a run that completed and converged (its position error stays below ``metrics.tolerance``
+until the end: ``convergence_time`` is not NaN).
 """
 
 from __future__ import annotations
@@ -14,58 +16,21 @@ from typing import Any
 
 import numpy as np
 
-from .output import atomic_write, write_text
-
-FIXED_HEAD = ("run", "method")
+from .output import write_text
+from .sweeprows import merge_blocks
+from .sweepstats import SweepStats, sweep_stats, values_numeric
 
 ECDF_POINTS = 2000
 """Most order statistics an ECDF curve of the Monte Carlo figure is drawn through (evenly
 spaced, first and last included): consecutive drawn points are at most ceil((N - 1) / 1999)
 runs apart (6 of 10,000: 0.06 % of the fraction axis), every drawn point is on the exact
-curve, and a 10,000-run figure draws in a fraction of the time (the table has every value)."""
-STATUS_COLS = ("engine", "status", "message", "t_event")
-
-
-def columns(rows: Sequence[dict[str, Any]], keys: Sequence[str]) -> list[str]:
-    """Column order: run, method, the swept keys, engine, status, message, t_event, then the
-    metrics in :func:`eatrun.metrics.compute_metrics` order (nested ones dotted)."""
-    from .sweep import METRIC_KEYS, TAIL_KEYS
-
-    seen: dict[str, None] = {}
-    for r in rows:
-        for k in r:
-            seen.setdefault(k, None)
-    head = [*FIXED_HEAD, *keys, *STATUS_COLS, *METRIC_KEYS]
-    sat = [k for k in seen if k.startswith("saturation_time_by_signal.")]
-    peak = [k for k in seen if k.startswith("peak_inputs.")]
-    tail = [k for k in TAIL_KEYS if k in seen]
-    cols = head + sat + peak + tail
-    return cols + [k for k in seen if k not in cols]
-
-
-def frame(rows: Sequence[dict[str, Any]], keys: Sequence[str], cols: Sequence[str] | None = None) -> Any:
-    """The rows as a pandas DataFrame sorted by run index (missing values NaN); ``cols``:
-    :func:`columns` of the rows, if known."""
-    import pandas as pd
-
-    cols = list(cols) if cols is not None else columns(rows, keys)
-    df = pd.DataFrame(list(rows), columns=cols)
-    df = df.sort_values("run", kind="stable").reset_index(drop=True)
-    for k in keys:  # a swept column mixing text and numbers (choice(sine, 1)) is stored as text
-        vals = df[k].tolist()
-        if not (_numeric(vals) or all(isinstance(v, str) for v in vals) or all(isinstance(v, bool) for v in vals)):
-            df[k] = [v if isinstance(v, str) else _yaml_text(v) for v in vals]
-    df["run"] = df["run"].astype("int64")
-    for c in ("nfev", "n_steps"):
-        if c in df and not df[c].isna().any():
-            df[c] = df[c].astype("int64")
-    return df
+curve, and a figure of any number of runs draws in a fraction of a second (the table has every
+value)."""
 
 
 def csv_text(df: Any) -> str:
     """``df.to_csv(index=False, lineterminator="\\n")``, byte for byte (tested), through the csv
-    module: 0.36 s instead of 0.47 s for 10,000 rows. NaN and None are empty fields, floats
-    their shortest repr, text quoted where it must be."""
+    module. NaN and None are empty fields, floats their shortest repr, text quoted where it must be."""
     import csv
     import io
 
@@ -77,22 +42,17 @@ def csv_text(df: Any) -> str:
     return buf.getvalue()
 
 
-def _yaml_text(v: Any) -> str:
-    import json
-
-    return json.dumps(v) if isinstance(v, (dict, list, bool)) or v is None else str(v)
-
-
-def write_results(out: Path, rows: Sequence[dict[str, Any]], spec: Any, info: dict[str, Any],
-                  formats: Sequence[str] = ("png", "svg"), painter: Painter | None = None) -> Any:
-    """Write ``sweep.parquet``, ``sweep.csv``, ``summary.md`` and the figures into ``out``.
+def write_results(out: Path, partial: Path, spec: Any, info: dict[str, Any],
+                  formats: Sequence[str] = ("png", "svg"), painter: Painter | None = None) -> SweepStats:
+    """Write ``sweep.parquet``, ``sweep.csv``, ``summary.md`` and the figures into ``out`` from
+    the block files in ``partial``.
 
     Parameters
     ----------
     out
         The sweep folder.
-    rows
-        One dict per run.
+    partial
+        The folder of the saved blocks (``OUT/.partial``).
     spec
         The :class:`eatrun.sweep.SweepSpec`.
     info
@@ -104,42 +64,37 @@ def write_results(out: Path, rows: Sequence[dict[str, Any]], spec: Any, info: di
 
     Returns
     -------
-    pandas.DataFrame
-        The table written.
+    SweepStats
+        The statistics of the summary.
     """
-    # the painter builds its own table from the rows: it starts drawing while this process
-    # imports pandas (0.35 s) and writes the tables
-    drawing = painter.submit(out / "figures", rows, spec, formats) if painter is not None else None
-    df = frame(rows, spec.keys)
-    atomic_write(out / "sweep.parquet", lambda f: df.to_parquet(f, index=False, engine="pyarrow"), mode="wb")
-    write_text(out / "sweep.csv", csv_text(df))
-    figures = drawing.result() if drawing is not None else write_figures(out / "figures", df, spec, formats)
-    write_text(out / "summary.md", summary(df, spec, info, figures))
-    return df
+    merge_blocks(partial, out / "sweep.parquet", out / "sweep.csv", spec.keys)
+    stats = sweep_stats(out / "sweep.parquet", spec, ECDF_POINTS)
+    if painter is not None:
+        figures = painter.draw(out / "figures", stats, spec, formats)
+    else:
+        figures = write_figures(out / "figures", stats, spec, formats)
+    write_text(out / "summary.md", summary(stats, spec, info, figures))
+    return stats
 
 
 def _painter_imports() -> None:
-    """What drawing needs: matplotlib, and pandas to build the table."""
+    """What drawing needs: matplotlib and the plot styles."""
     import gc
 
     import matplotlib.figure  # noqa: F401
-    import pandas  # noqa: F401
 
     from . import plots  # noqa: F401
+    from .interrupt import ignore_sigint
 
+    ignore_sigint()
     gc.freeze()  # the modules' objects need no collection: neither while drawing nor at exit
 
 
-def _draw_rows(folder: Path, rows: Sequence[dict[str, Any]], spec: Any, formats: Sequence[str]) -> list[Path]:
-    """In the painter: :func:`write_figures` of the rows' table."""
-    return write_figures(folder, frame(rows, spec.keys, spec.cols), spec, formats)
-
-
 class Painter:
-    """A spawned process that imports matplotlib and pandas as soon as it starts (about 1 s,
-    while the sweep validates and integrates) and later draws the figures (:func:`write_figures`) while
-    this process writes the tables. Worth it for large sweeps only; :func:`eatrun.sweep.run_sweep`
-    starts one from :data:`eatrun.sweep.PAINTER_RUNS` runs."""
+    """A spawned process that imports matplotlib as soon as it starts (about 1 s, while the sweep
+    validates and integrates) and later draws the figures (:func:`write_figures`) from the
+    statistics. Worth it for large sweeps only; :func:`eatrun.sweep.run_sweep` starts one from
+    :data:`eatrun.sweep.PAINTER_RUNS` runs."""
 
     def __init__(self) -> None:
         import multiprocessing
@@ -149,27 +104,23 @@ class Painter:
                                         initializer=_painter_imports)
         self.pool.submit(int)  # start the process (and its import) now
 
-    def submit(self, folder: Path, rows: Sequence[dict[str, Any]], spec: Any, formats: Sequence[str]) -> Any:
+    def draw(self, folder: Path, stats: SweepStats, spec: Any, formats: Sequence[str]) -> list[Path]:
+        """:func:`write_figures` in the painter's process; returns its result."""
         from types import SimpleNamespace as NS
 
-        # what write_figures reads of the SweepSpec, and the column order, as plain objects:
-        # unpickling the spec itself (or calling columns() there) would import eatrun.sweep and
-        # the scenario models there (0.3 s)
+        # what write_figures reads of the SweepSpec, as plain objects: unpickling the spec itself
+        # would import eatrun.sweep and the scenario models there (0.3 s)
         light = NS(keys=tuple(spec.keys), monte_carlo=spec.monte_carlo, grid=[NS(key=a.key) for a in spec.grid],
-                   draws=[NS(key=d.key, spec=d.spec) for d in spec.draws], cols=columns(rows, spec.keys))
-        return self.pool.submit(_draw_rows, folder, rows, light, tuple(formats))
+                   draws=[NS(key=d.key, spec=d.spec) for d in spec.draws])
+        return self.pool.submit(write_figures, folder, stats, light, tuple(formats)).result()
 
     def close(self, cancel: bool) -> None:
-        """Stop the process (idempotent). Not waited for: once the figures are written it only has
-        to exit, which the interpreter's exit joins."""
-        self.pool.shutdown(wait=False, cancel_futures=cancel)
+        """Stop the process (idempotent) and wait for it to exit (so that no semaphore of its pool
+        is left for the resource tracker to warn about)."""
+        self.pool.shutdown(wait=True, cancel_futures=cancel)
 
 
 # --------------------------------------------------------------------------- tables
-
-
-def _success(df: Any) -> Any:
-    return (df["status"] == "completed") & df["convergence_time"].notna()
 
 
 def _fmt(x: Any, digits: int = 4) -> str:
@@ -184,47 +135,14 @@ def _fmt(x: Any, digits: int = 4) -> str:
     return f"{xf:.{digits}g}"
 
 
-def method_table(df: Any) -> list[dict[str, Any]]:
-    """Per method: runs, completed, converged, success rate, median and 95th percentile of the
-    convergence time (over converged runs), median and max saturation time, lowest min_y."""
-    out = []
-    for method, g in df.groupby("method", sort=False):
-        ok = _success(g)
-        conv = g.loc[ok, "convergence_time"].to_numpy(float)
-        row = {
-            "method": method,
-            "runs": len(g),
-            "completed": int((g["status"] == "completed").sum()),
-            "converged": int(ok.sum()),
-            "success_rate": float(ok.mean()) if len(g) else math.nan,
-            "conv_median": float(np.median(conv)) if conv.size else math.nan,
-            "conv_p95": float(np.percentile(conv, 95)) if conv.size else math.nan,
-            "sat_median": float(g["saturation_time"].median()),
-            "sat_max": float(g["saturation_time"].max()),
-            "iae_median": float(g["iae"].median()),
-            "min_y": float(g["min_y"].min()) if "min_y" in g and g["min_y"].notna().any() else math.nan,
-        }
-        out.append(row)
-    return out
-
-
 def _md_table(head: list[str], body: list[list[str]]) -> str:
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     lines += ["| " + " | ".join(r) + " |" for r in body]
     return "\n".join(lines) + "\n"
 
 
-def _axis_values(df: Any, key: str) -> list[Any]:
-    vals = list(dict.fromkeys(df[key].tolist()))
-    try:
-        return sorted(vals)
-    except TypeError:
-        return vals
-
-
-def summary(df: Any, spec: Any, info: dict[str, Any], figures: Sequence[Path] = ()) -> str:
+def summary(stats: SweepStats, spec: Any, info: dict[str, Any], figures: Sequence[Path] = ()) -> str:
     """The text of ``summary.md``."""
-    n = len(df)
     lines = [f"# Sweep of {info.get('scenario_file', '')}", ""]
     what = []
     for a in spec.grid:
@@ -232,11 +150,12 @@ def summary(df: Any, spec: Any, info: dict[str, Any], figures: Sequence[Path] = 
     if spec.monte_carlo:
         what.append(f"`--monte-carlo {spec.monte_carlo}` (seed {spec.seed}) of "
                     + ", ".join(f"`{d.key}={d.spec}`" for d in spec.draws))
-    lines.append(f"{n} runs: methods {', '.join(spec.methods)}" + (" over " + "; ".join(what) if what else "") + ".")
+    lines.append(f"{stats.n} runs: methods {', '.join(spec.methods)}" + (" over " + "; ".join(what) if what else "")
+                 + ".")
     if info.get("overrides"):
         lines.append("Base overrides: " + ", ".join(f"`{o}`" for o in info["overrides"]) + ".")
     lines.append("")
-    engines = df["engine"].value_counts().to_dict()
+    engines = stats.engines
     lines.append(f"Engine: {info.get('engine', '')}. Wall time {info.get('wall_time_s', math.nan):.1f} s"
                  + (f" ({info['resumed_rows']} rows from an interrupted run, resumed)" if info.get("resumed_rows") else "")
                  + ".")
@@ -257,23 +176,24 @@ def summary(df: Any, spec: Any, info: dict[str, Any], figures: Sequence[Path] = 
         lines.append(f"{engines['compiled']} runs used the compiled engine (numba): {how}. Metrics are computed on "
                      "the fly from the samples at simulation.output_dt, as eatrun.metrics.compute_metrics does.")
     lines += ["", ("Success = the run completed and its position error stays below `metrics.tolerance` until the "
-                   "end (a convergence time exists). Convergence-time statistics are over the successful runs."), ""]
+                   "end (a convergence time exists). Convergence-time statistics are over the successful runs; "
+                   "every count, median and percentile is exact (over every run)."), ""]
     lines.append("## Per method")
     lines.append("")
     head = ["method", "runs", "completed", "converged", "success rate", "median conv. time (s)",
             "p95 conv. time (s)", "median saturation time (s)", "max saturation time (s)", "median iae (m s)",
             "lowest min_y (m)"]
-    body = [[r["method"], str(r["runs"]), str(r["completed"]), str(r["converged"]), f"{100 * r['success_rate']:.1f} %",
-             _fmt(r["conv_median"]), _fmt(r["conv_p95"]), _fmt(r["sat_median"]), _fmt(r["sat_max"]),
-             _fmt(r["iae_median"]), _fmt(r["min_y"])] for r in method_table(df)]
+    body = [[r.method, str(r.runs), str(r.completed), str(r.converged), f"{100 * r.success_rate:.1f} %",
+             _fmt(r.conv_median), _fmt(r.conv_p95), _fmt(r.sat_median), _fmt(r.sat_max),
+             _fmt(r.iae_median), _fmt(r.min_y)] for r in stats.method_rows]
     lines.append(_md_table(head, body))
-    diverged = df[df["status"] != "completed"]
-    if len(diverged):
-        lines.append(f"{len(diverged)} runs did not complete (status and message in the table), e.g. run "
-                     f"{int(diverged['run'].iloc[0])}: {diverged['message'].iloc[0]}.")
+    if stats.incomplete and stats.first_incomplete is not None:
+        run, message = stats.first_incomplete
+        lines.append(f"{stats.incomplete} runs did not complete (status and message in the table), e.g. run "
+                     f"{run}: {message}.")
         lines.append("")
-    methods = list(dict.fromkeys(df["method"]))
-    for a in spec.grid:
+    methods = stats.methods
+    for a, ax in zip(spec.grid, stats.axes):
         lines.append(f"## Against `{a.key}`")
         lines.append("")
         others = [k for k in spec.keys if k != a.key]
@@ -285,16 +205,15 @@ def summary(df: Any, spec: Any, info: dict[str, Any], figures: Sequence[Path] = 
         lines.append("")
         head = [a.key] + [f"{m} success" for m in methods] + [f"{m} conv. time" for m in methods]
         body = []
-        for v in _axis_values(df, a.key):
-            sel = df[df[a.key] == v]
+        for j, v in enumerate(ax.values):
             row = [_fmt(v, 6)]
             conv = []
-            for m in methods:
-                g = sel[sel["method"] == m]
-                ok = _success(g)
-                row.append(f"{100 * ok.mean():.0f} %" if len(g) else "-")
-                c = g.loc[ok, "convergence_time"]
-                conv.append(_fmt(c.median()) if len(c) else "-")
+            for k in range(len(methods)):
+                runs = ax.runs[j][k]
+                rate = ax.panels["success"][k][j]
+                row.append(f"{100 * rate:.0f} %" if runs else "-")
+                c = ax.panels["convergence_time"][k][j]
+                conv.append(_fmt(c) if runs and not math.isnan(c) else "-")
             body.append(row + conv)
         lines.append(_md_table(head, body))
     if figures:
@@ -321,11 +240,7 @@ GRID_MARGINS = {"left": 0.075, "right": 0.965, "bottom": 0.08, "top": 0.93, "wsp
 MC_MARGINS = {"left": 0.055, "right": 0.975, "bottom": 0.075, "top": 0.93, "wspace": 0.2, "hspace": 0.28}
 
 
-def _numeric(values: list[Any]) -> bool:
-    return all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
-
-
-def write_figures(folder: Path, df: Any, spec: Any, formats: Sequence[str]) -> list[Path]:
+def write_figures(folder: Path, stats: SweepStats, spec: Any, formats: Sequence[str]) -> list[Path]:
     """Grids: per swept key, metrics against it per method (medians over the other keys).
     Monte Carlo: empirical CDFs of the metrics per method. Returns the first file of each."""
     from matplotlib.figure import Figure
@@ -333,27 +248,20 @@ def write_figures(folder: Path, df: Any, spec: Any, formats: Sequence[str]) -> l
     from .plots import method_styles, save_figure
 
     written: list[Path] = []
-    methods = list(dict.fromkeys(df["method"]))
+    methods = stats.methods
     styles = method_styles(methods)
     ordered = [m for m in styles if m in methods]
-    for a in spec.grid:
-        xs = _axis_values(df, a.key)
+    for a, st in zip(spec.grid, stats.axes):
+        xs = st.values
         if len(xs) < 2:
             continue
-        numeric = _numeric(xs)
+        numeric = values_numeric(xs)
         fig = Figure(figsize=(10, 6.5))
         fig.subplots_adjust(**GRID_MARGINS)
         axes = fig.subplots(2, 2, sharex=True).ravel()
         for ax, (metric, label) in zip(axes, GRID_PANELS):
             for m in ordered:
-                ys = []
-                for v in xs:
-                    g = df[(df["method"] == m) & (df[a.key] == v)]
-                    if metric == "success":
-                        ys.append(float(_success(g).mean()) if len(g) else math.nan)
-                    else:
-                        col = g.loc[_success(g), metric] if metric == "convergence_time" else g[metric]
-                        ys.append(float(col.median()) if col.notna().any() else math.nan)
+                ys = st.panels[metric][methods.index(m)]
                 pos = xs if numeric else list(range(len(xs)))
                 ax.plot(pos, ys, marker="o", markersize=3, **styles[m].kw())
             ax.set_ylabel(label)
@@ -368,19 +276,19 @@ def write_figures(folder: Path, df: Any, spec: Any, formats: Sequence[str]) -> l
                      fontsize=10)
         written.append(save_figure(fig, folder / f"vs_{_safe(a.key)}", formats)[0])
     if spec.monte_carlo:
-        panels = [(k, lab) for k, lab in MC_PANELS if k in df and df[k].notna().any()]
+        panels = [(k, lab) for k, lab in MC_PANELS if k in stats.ecdfs]
         fig = Figure(figsize=(11, 6.5))
         fig.subplots_adjust(**MC_MARGINS)
         ncols = 3
-        nrows = math.ceil(len(panels) / ncols)
+        nrows = max(math.ceil(len(panels) / ncols), 1)
         axes = np.atleast_1d(fig.subplots(nrows, ncols)).ravel()
+        most = 0
         for ax, (metric, label) in zip(axes, panels):
             for m in ordered:
-                g = df[df["method"] == m]
-                col = g.loc[_success(g), metric] if metric == "convergence_time" else g[metric]
-                v, y = ecdf_points(col.dropna().to_numpy(float), len(g))
+                v, y, _ = stats.ecdfs[metric][m]
                 if v.size == 0:
                     continue
+                most = max(most, v.size)
                 ax.step(v, y, where="post", **styles[m].kw())
             ax.set_xlabel(label)
             ax.set_ylabel("fraction of runs")
@@ -390,8 +298,10 @@ def write_figures(folder: Path, df: Any, spec: Any, formats: Sequence[str]) -> l
             ax.set_visible(False)
         if panels:
             axes[0].legend(loc="lower right", fontsize=8)
+        thinned = f"; each curve through at most {ECDF_POINTS} of its exact order statistics" \
+            if most >= ECDF_POINTS else ""
         fig.suptitle(f"empirical CDFs over {spec.monte_carlo} draws per method ("
-                     + ", ".join(f"{d.key}={d.spec}" for d in spec.draws) + ")", fontsize=10)
+                     + ", ".join(f"{d.key}={d.spec}" for d in spec.draws) + f"){thinned}", fontsize=10)
         written.append(save_figure(fig, folder / "distributions", formats)[0])
     return written
 

@@ -30,6 +30,7 @@ import yaml
 from typer.testing import CliRunner
 
 from eatrun.cli import app
+from eatrun.sweep import read_partial
 
 ROOT = Path(__file__).resolve().parents[1]
 SCEN = ROOT / "scenarios"
@@ -350,15 +351,20 @@ def test_a_failed_run_removes_the_parent_folders_it_made(tmp_path: Path, monkeyp
 def test_signal_during_sweep_keeps_the_finished_rows_and_resume_completes(tmp_path: Path, sig: int) -> None:
     # PF is not in the compiled kernels: the runs go to the scipy engine, block by block
     args = ["sweep", str(SCEN / "integrator_fig3.yaml"), "--methods", "pf", "--monte-carlo", "60", "--seed", "3",
-            "--draw", "initial.error.x=uniform(-2,2)", "--out", "sw", "--jobs", "1", "--set", "tracking.form=lyapunov"]
+            "--draw", "initial.error.x=uniform(-2,2)", "--out", "sw", "--jobs", "2", "--set", "tracking.form=lyapunov"]
     proc = _start(args, tmp_path)
     partial = tmp_path / "sw" / ".partial"
-    _wait_for(lambda: partial.exists() and any(partial.glob("rows-*.jsonl")), proc, timeout=120)
-    proc.send_signal(sig)
+    _wait_for(lambda: partial.exists() and any(partial.glob("rows-*.parquet")), proc, timeout=120)
+    if sig == signal.SIGINT:  # as Ctrl-C in a terminal: to the whole process group (the pool's workers too)
+        os.killpg(proc.pid, sig)
+    else:
+        proc.send_signal(sig)
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == {signal.SIGINT: 130, signal.SIGTERM: 143}[sig], (proc.returncode, err[-500:])
     assert "Traceback" not in out + err
-    saved = sum(len(p.read_text().splitlines()) for p in partial.glob("rows-*.jsonl"))
+    assert err.count("interrupted") + err.count("terminated") == 1, err  # one line, not two
+    assert "resource_tracker" not in err and "leaked" not in err, err
+    saved = len(read_partial(partial)[0])
     assert 0 < saved < 60
     assert not (tmp_path / "sw" / "sweep.csv").exists()
     done = subprocess.run([sys.executable, "-c", ENTRY, *args, "--resume"], cwd=tmp_path, capture_output=True,

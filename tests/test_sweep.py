@@ -367,9 +367,15 @@ def test_interrupt_then_resume_skips_saved_rows(tmp_path: Path, monkeypatch: pyt
     fresh = tmp_path / "fresh"
     assert _sweep(*args[:-1], str(fresh))[0] == 0
     pd.testing.assert_frame_equal(df, pd.read_parquet(fresh / "sweep.parquet"))
+    # resuming the complete sweep: nothing to do, exit 0, nothing touched
+    before = {p: p.stat().st_mtime_ns for p in out.rglob("*")}
+    code, stdout, stderr = _sweep(*args, "--resume")
+    assert code == 0 and "this sweep is complete (12 runs); nothing to do" in stdout, stderr
+    assert {p: p.stat().st_mtime_ns for p in out.rglob("*")} == before
     # a different sweep cannot resume this folder
-    code, _, stderr = _sweep(*args[:-4], "--out", str(out), "--resume")
-    assert code == 2 and "complete" in stderr
+    other = [a if a != "tt,ndeat,sdeat" else "tt,ndeat" for a in args]
+    code, _, stderr = _sweep(*other, "--resume")
+    assert code == 2 and "holds a different, complete sweep (differs in: methods)" in stderr
 
 
 @needs_numba

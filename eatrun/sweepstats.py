@@ -1,0 +1,275 @@
+"""Exact statistics of a finished sweep, read back from ``sweep.parquet`` one column at a time.
+
+Nothing here holds a row: each statistic reads the columns it needs (a float column is 8 bytes
+per run, a text column its dictionary codes, 4 bytes per run), so the summary and the figures
+of a 1,000,000-run sweep need tens of MiB, not the table. Counts, medians and percentiles are
+exact (numpy's, over every run); an ECDF curve is drawn through at most
+:data:`eatrun.sweepreport.ECDF_POINTS` exact order statistics of its values.
+
+"Success" is a run that completed and converged (``convergence_time`` is not NaN).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+class Columns:
+    """Columns of a parquet table, read whole, one at a time.
+
+    Parameters
+    ----------
+    path
+        The table (``sweep.parquet``).
+    """
+
+    def __init__(self, path: Path) -> None:
+        import pyarrow.parquet as pq
+
+        self.path = Path(path)
+        self.file = pq.ParquetFile(self.path)
+        self.schema = self.file.schema_arrow
+        self.names = list(self.schema.names)
+        self.n = self.file.metadata.num_rows
+
+    def __contains__(self, name: str) -> bool:
+        return name in self.names
+
+    def _read(self, name: str, dictionary: bool = False) -> Any:
+        import pyarrow.parquet as pq
+
+        return pq.read_table(self.path, columns=[name], read_dictionary=[name] if dictionary else None)
+
+    def floats(self, name: str) -> np.ndarray:
+        """A numeric column as float64 (null as NaN)."""
+        col = self._read(name)[name]
+        return np.asarray(col.to_numpy(zero_copy_only=False), dtype=float) if col.null_count == 0 else \
+            np.asarray(col.fill_null(math.nan).to_numpy(zero_copy_only=False), dtype=float)
+
+    def codes(self, name: str) -> tuple[np.ndarray, list[Any]]:
+        """A column as (codes, labels): labels[codes[i]] is row i's value. Text columns in the
+        order of their first row, other columns sorted (numbers, booleans)."""
+        import pyarrow as pa
+
+        t = self.schema.field(name).type
+        if pa.types.is_string(t) or pa.types.is_large_string(t):
+            col = self._read(name, dictionary=True).unify_dictionaries()[name]
+            if col.num_chunks == 0:
+                return np.zeros(0, dtype=np.int64), []
+            labels = col.chunks[0].dictionary.to_pylist()
+            codes = np.concatenate([c.indices.fill_null(len(labels)).to_numpy(zero_copy_only=False)
+                                    for c in col.chunks]).astype(np.int64)
+            if col.null_count:
+                labels = [*labels, None]
+            present, first = np.unique(codes, return_index=True)
+            order = present[np.argsort(first)]
+            remap = np.full(len(labels), -1, dtype=np.int64)
+            remap[order] = np.arange(order.size)
+            return remap[codes], [labels[i] for i in order]
+        values = self._read(name)[name].to_numpy(zero_copy_only=False)
+        labels_arr, codes = np.unique(values, return_inverse=True)
+        return codes.astype(np.int64), labels_arr.tolist()
+
+    def value(self, name: str, row: int) -> Any:
+        """Row ``row``'s value of a column (reads only the row group holding it)."""
+        md = self.file.metadata
+        start = 0
+        for g in range(md.num_row_groups):
+            k = md.row_group(g).num_rows
+            if row < start + k:
+                return self.file.read_row_group(g, columns=[name])[name][row - start].as_py()
+            start += k
+        raise IndexError(row)
+
+
+def _segments(group: np.ndarray, n_groups: int) -> tuple[np.ndarray, np.ndarray]:
+    """(order, bounds): rows of group g are order[bounds[g]:bounds[g + 1]], in row order."""
+    order = np.argsort(group, kind="stable")
+    bounds = np.searchsorted(group[order], np.arange(n_groups + 1))
+    return order, bounds
+
+
+def grouped(group: np.ndarray, n_groups: int, values: np.ndarray, fn: Callable[[np.ndarray], float],
+            where: np.ndarray | None = None) -> list[float]:
+    """``fn`` of the non-NaN ``values`` of each group (rows with ``where`` only); NaN for a group
+    with none."""
+    keep = ~np.isnan(values) if where is None else (~np.isnan(values) & where)
+    g = np.where(keep, group, n_groups)
+    order, bounds = _segments(g, n_groups + 1)
+    out = []
+    for k in range(n_groups):
+        seg = values[order[bounds[k]:bounds[k + 1]]]
+        out.append(float(fn(seg)) if seg.size else math.nan)
+    return out
+
+
+def _median(v: np.ndarray) -> float:
+    return float(np.median(v))
+
+
+@dataclass
+class MethodRow:
+    method: str
+    runs: int
+    completed: int
+    converged: int
+    success_rate: float
+    conv_median: float
+    conv_p95: float
+    sat_median: float
+    sat_max: float
+    iae_median: float
+    min_y: float
+
+
+@dataclass
+class AxisStats:
+    """Per value of one ``--grid`` key (sorted) and method: runs, success rate, and the medians
+    drawn in its figure."""
+
+    key: str
+    values: list[Any]
+    runs: list[list[int]]
+    """[value][method]"""
+    panels: dict[str, list[list[float]]] = field(default_factory=dict)
+    """metric (``success``, ``convergence_time``, ...) -> [method][value]"""
+
+
+@dataclass
+class SweepStats:
+    n: int
+    methods: list[str]
+    method_rows: list[MethodRow]
+    engines: dict[str, int]
+    status_counts: dict[str, int]
+    incomplete: int
+    first_incomplete: tuple[int, str] | None
+    axes: list[AxisStats]
+    ecdfs: dict[str, dict[str, tuple[np.ndarray, np.ndarray, int]]]
+    """metric -> method -> (x, y, runs) of its thinned ECDF (Monte Carlo sweeps)."""
+
+
+GRID_METRICS = ("success", "convergence_time", "saturation_time", "iae")
+MC_METRICS = ("convergence_time", "iae", "max_error", "min_y", "saturation_time")
+
+
+def _counts(codes: np.ndarray, labels: list[Any]) -> dict[str, int]:
+    c = np.bincount(codes, minlength=len(labels))
+    return {str(labels[i]): int(c[i]) for i in range(len(labels))}
+
+
+def sweep_stats(path: Path, spec: Any, ecdf_points: int = 2000) -> SweepStats:
+    """Every statistic the summary and the figures show, from the table at ``path``.
+
+    Parameters
+    ----------
+    path
+        ``sweep.parquet``.
+    spec
+        The :class:`eatrun.sweep.SweepSpec` (its grid keys and whether it is a Monte Carlo sweep).
+    ecdf_points
+        Most points of an ECDF curve.
+    """
+    from .sweepreport import ecdf_points as thin
+
+    cols = Columns(path)
+    n = cols.n
+    mcode, methods = cols.codes("method")
+    methods = [str(m) for m in methods]
+    M = len(methods)
+    scode, statuses = cols.codes("status")
+    completed = scode == statuses.index("completed") if "completed" in statuses else np.zeros(n, dtype=bool)
+    conv = cols.floats("convergence_time")
+    ok = completed & ~np.isnan(conv)
+    runs_per = np.bincount(mcode, minlength=M)
+    n_completed = np.bincount(mcode, weights=completed, minlength=M)
+    n_ok = np.bincount(mcode, weights=ok, minlength=M)
+    conv_median = grouped(mcode, M, conv, _median, ok)
+    conv_p95 = grouped(mcode, M, conv, lambda v: float(np.percentile(v, 95)), ok)
+    del conv
+    sat = cols.floats("saturation_time")
+    sat_median = grouped(mcode, M, sat, _median)
+    sat_max = grouped(mcode, M, sat, np.max)
+    del sat
+    iae_median = grouped(mcode, M, cols.floats("iae"), _median)
+    min_y = grouped(mcode, M, cols.floats("min_y"), np.min) if "min_y" in cols else [math.nan] * M
+    rows = [MethodRow(methods[k], int(runs_per[k]), int(n_completed[k]), int(n_ok[k]),
+                      float(n_ok[k] / runs_per[k]) if runs_per[k] else math.nan, conv_median[k], conv_p95[k],
+                      sat_median[k], sat_max[k], iae_median[k], min_y[k]) for k in range(M)]
+    ecode, engines = cols.codes("engine")
+    engine_counts = dict(sorted(_counts(ecode, engines).items(), key=lambda kv: -kv[1]))
+    del ecode
+    status_counts = dict(sorted(_counts(scode, statuses).items()))
+    bad = np.flatnonzero(~completed)
+    first = None
+    if bad.size:
+        i = int(bad[0])
+        first = (int(cols.value("run", i)), str(cols.value("message", i)))
+    axes = []
+    metric_cols = {m: m for m in GRID_METRICS if m != "success"}
+    for a in spec.grid:
+        vcode, values = cols.codes(a.key)
+        order = sorted(range(len(values)), key=lambda i: _sort_key(values[i]))
+        remap = np.empty(len(values), dtype=np.int64)
+        remap[order] = np.arange(len(values))
+        vcode = remap[vcode]
+        values = [_py(values[i]) for i in order]
+        V = len(values)
+        group = mcode * V + vcode  # [method][value]
+        count = np.bincount(group, minlength=M * V).reshape(M, V)
+        ax = AxisStats(a.key, values, [[int(count[m, v]) for m in range(M)] for v in range(V)])
+        succ = np.bincount(group, weights=ok, minlength=M * V).reshape(M, V)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            rate = np.where(count > 0, succ / np.maximum(count, 1), math.nan)
+        ax.panels["success"] = rate.tolist()
+        for metric, name in metric_cols.items():
+            if name not in cols:
+                ax.panels[metric] = [[math.nan] * V for _ in range(M)]
+                continue
+            vals = cols.floats(name)
+            med = grouped(group, M * V, vals, _median, ok if metric == "convergence_time" else None)
+            ax.panels[metric] = [med[m * V:(m + 1) * V] for m in range(M)]
+        axes.append(ax)
+    ecdfs: dict[str, dict[str, tuple[np.ndarray, np.ndarray, int]]] = {}
+    if spec.monte_carlo:
+        for metric in MC_METRICS:
+            if metric not in cols:
+                continue
+            vals = cols.floats(metric)
+            if not np.any(~np.isnan(vals)):
+                continue
+            per: dict[str, tuple[np.ndarray, np.ndarray, int]] = {}
+            keep = ~np.isnan(vals) & (ok if metric == "convergence_time" else True)
+            g = np.where(keep, mcode, M)
+            order, bounds = _segments(g, M + 1)
+            for k in range(M):
+                seg = vals[order[bounds[k]:bounds[k + 1]]]
+                x, y = thin(seg, int(runs_per[k]), ecdf_points)
+                per[methods[k]] = (x, y, int(runs_per[k]))
+            ecdfs[metric] = per
+    return SweepStats(n, methods, rows, engine_counts, status_counts, int(bad.size), first, axes, ecdfs)
+
+
+def _py(v: Any) -> Any:
+    return v.item() if isinstance(v, np.generic) else v
+
+
+def _sort_key(v: Any) -> tuple[int, Any]:
+    if v is None:
+        return (2, "")
+    if isinstance(v, (bool, int, float, np.number)):
+        return (0, float(v))
+    return (1, str(v))
+
+
+def values_numeric(values: Sequence[Any]) -> bool:
+    return all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
+
+
+__all__ = ["AxisStats", "Columns", "MethodRow", "SweepStats", "grouped", "sweep_stats", "values_numeric"]
