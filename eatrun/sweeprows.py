@@ -30,8 +30,11 @@ import numpy as np
 from .output import atomic_write
 
 BLOCK_GLOB = "rows-*.parquet"
-WINDOW = 65_536
+WINDOW = 32_768
 """Runs per row group of ``sweep.parquet`` (and per merge window)."""
+
+CSV_SLICE = 4096
+"""Rows turned into CSV text at a time (each value a Python object meanwhile)."""
 
 FIXED_HEAD = ("run", "method")
 STATUS_COLS = ("engine", "status", "message", "t_event")
@@ -318,7 +321,8 @@ def merge_blocks(partial: Path, parquet_path: Path, csv_path: Path, keys: Sequen
             with pq.ParquetWriter(fp, schema) as writer:
                 for t in tables:
                     writer.write_table(t, row_group_size=max(t.num_rows, 1))
-                    fc.write(csv_rows(t))
+                    for start in range(0, t.num_rows, CSV_SLICE):  # Python objects for a slice at a time
+                        fc.write(csv_rows(t.slice(start, CSV_SLICE)))
                     count[0] += t.num_rows
 
         atomic_write(csv_path, rows_csv)

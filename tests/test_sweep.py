@@ -436,6 +436,45 @@ def test_dask_cluster_gives_the_local_rows(tmp_path: Path) -> None:
     assert json.loads((remote.folder / "manifest.json").read_text())["scheduler"] == cl.scheduler_address
 
 
+@needs_numba
+@pytest.mark.parametrize("allowed_failures", [3, 0], ids=["rescheduled", "resubmitted"])
+def test_dask_worker_killed_mid_sweep_costs_nothing(tmp_path: Path, allowed_failures: int) -> None:
+    """A worker process killed (SIGKILL) while it holds tasks: the sweep completes, rows as local.
+    With allowed-failures 3 (Dask's default) the scheduler reruns the lost tasks; with 0 it gives
+    up on them at once (KilledWorker) and the sweep submits them again."""
+    import os
+    import signal
+
+    distributed = pytest.importorskip("distributed")
+    dask = pytest.importorskip("dask")
+    loaded = scenario(PVTOL, "simulation.duration=2")
+    spec = S.make_spec(["ndeat", "sdeat"], [], ["initial.error.x=uniform(-2,2)"], 40, 5)
+    local = S.run_sweep(loaded, spec, tmp_path / "local", block=4, formats=("png",))
+    killed: list[tuple[str, int]] = []
+    with dask.config.set({"distributed.scheduler.allowed-failures": allowed_failures}), \
+            distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                                     silence_logs=50) as cl, distributed.Client(cl) as client:
+        pids = client.run(os.getpid)
+
+        def kill_one(p: S.SweepProgress) -> None:
+            if killed or p.done == 0:
+                return
+            busy = {w: len(keys) for w, keys in client.processing().items() if keys}
+            if busy:
+                w = max(busy, key=lambda k: busy[k])
+                os.kill(pids[w], signal.SIGKILL)
+                killed.append((w, busy[w]))
+
+        remote = S.run_sweep(loaded, spec, tmp_path / "dask", block=4, scheduler=cl.scheduler_address,
+                             formats=("png",), progress=kill_one)
+    assert killed and killed[0][1] >= 1, killed  # a worker died holding at least one task
+    a = pd.read_parquet(local.folder / "sweep.parquet")
+    b = pd.read_parquet(remote.folder / "sweep.parquet")
+    assert len(b) == 80
+    pd.testing.assert_frame_equal(a, b)
+    assert (local.folder / "sweep.csv").read_bytes() == (remote.folder / "sweep.csv").read_bytes()
+
+
 def test_rk4_grid() -> None:
     assert S.rk4_grid(7.5, 1e-3) == (1e-3, 7500, 1)
     dt, n, k = S.rk4_grid(2.0, 0.01)
