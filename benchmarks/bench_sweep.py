@@ -197,7 +197,7 @@ def run_sweep_cli(n: int, out: Path, watch_first: bool = False) -> tuple[float, 
     first = None
     partial = out / ".partial"
     while proc.poll() is None:
-        if watch_first and first is None and partial.is_dir() and any(partial.glob("rows-*.jsonl")):
+        if watch_first and first is None and partial.is_dir() and any(partial.glob("rows-*.parquet")):
             first = time.perf_counter() - t0
         time.sleep(0.005)
     wall = time.perf_counter() - t0

@@ -47,6 +47,9 @@ def simulate(
     try:
         formats = ("png", _vector(fmt)) if plot else None
         loaded, provenance = load_run_input(scenario, set_ or [], rerun=rerun)
+        for used in (provenance or {}).get("rerun_of", {}).get("embedded_inputs", []):
+            typer.echo(f"rerun: {used['key']} from the embedded copy {used['from']} (sha256 {used['sha256'][:12]}...), "
+                       f"not from {used['path']}", err=True)
         outcome = simulate_to_folder(loaded, out, force=force, mcap=False if no_mcap else None,
                                      provenance=provenance, plot_formats=formats)
     except EatrunError as exc:

@@ -46,12 +46,13 @@ def parse_methods(text: str) -> list[str]:
 
 
 def _run_one(text: str, source: str, overrides: list[str], folder: str, command: list[str],
-             mcap: bool | None) -> tuple[str, dict[str, Any], float]:
+             mcap: bool | None, inputs: dict[str, Any] | None = None,
+             base_dir: str | None = None) -> tuple[str, dict[str, Any], float]:
     from .runs import simulate_to_folder
     from .scenario import load_scenario_text
 
     t0 = time.perf_counter()
-    loaded = load_scenario_text(text, source, overrides)
+    loaded = load_scenario_text(text, source, overrides, inputs=inputs, base_dir=base_dir)  # the files as read
     out = simulate_to_folder(loaded, Path(folder), command=command, mcap=mcap)
     return folder, out.metrics, time.perf_counter() - t0
 
@@ -69,7 +70,8 @@ def compare(loaded: LoadedScenario, methods: list[str], out: Path | None = None,
     metrics: dict[str, dict[str, Any]] = {}
     with RunFolder(target, force=force) as folder:
         n_jobs = jobs if jobs > 0 else min(len(methods), 2)
-        tasks = [(v.text, v.source, v.overrides, str(folder.path(m)), command, mcap) for m, v in variants.items()]
+        tasks = [(v.text, v.source, v.overrides, str(folder.path(m)), command, mcap, v.inputs, v.base_dir)
+                 for m, v in variants.items()]
         if n_jobs == 1:
             results = [_run_one(*t) for t in tasks]
             for i, (f, m, dt) in enumerate(results, 1):

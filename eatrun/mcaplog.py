@@ -16,7 +16,9 @@ A value that is not finite is written as ``null`` and named in the message's ``n
 member (``{"u1": "Infinity"}``), so :func:`read_mcap_columns` rebuilds the CSV exactly. A
 metadata record ``eatrun`` holds the provenance and the CSV column order; the resolved scenario
 and the scenario as written are attachments ``scenario.resolved.yaml`` and
-``scenario.source.yaml``.
+``scenario.source.yaml``, and every file the scenario read (:mod:`eatrun.inputs`) an attachment
+``inputs/<key>/<file name>`` of its bytes, listed (key, path, SHA-256) in the metadata's
+``inputs``, so that ``--rerun`` needs none of them.
 
 Speed: a 7.5 s run at 1 ms is ~37,500 per-sample messages. Going through
 ``mcap.writer.Writer.add_message`` costs ~10 us a message (~0.4 s), so the file is assembled
@@ -80,6 +82,9 @@ METADATA_NAME = "eatrun"
 RESOLVED_ATTACHMENT = "scenario.resolved.yaml"
 SOURCE_ATTACHMENT = "scenario.source.yaml"
 YAML_MEDIA_TYPE = "application/yaml"
+INPUT_MEDIA_TYPE = "application/octet-stream"
+"""Media type of the attachments of input files (their bytes as read; a waypoint CSV is text/csv
+in spirit, but any file a scenario reads is stored as it was)."""
 SAMPLE_TOPICS = ("/state", "/reference", "/input", "/error", "/tracking")
 CHUNK_SIZE = 1024 * 1024
 """mcap.writer.Writer's default chunk size (uncompressed bytes)."""
@@ -157,6 +162,8 @@ class _Run:
     message: str
     t_event: float | None
     metrics: dict[str, Any]
+    inputs: list[Any] = field(default_factory=list)
+    """The :class:`eatrun.inputs.InputFile` s the scenario read (attachments ``inputs/<key>/<name>``)."""
 
 
 def _plant(s: Any) -> Any:
@@ -429,6 +436,10 @@ def _build_log(run: _Run) -> _Log:
     log.attachments.append((RESOLVED_ATTACHMENT, YAML_MEDIA_TYPE, run.resolved_yaml.encode()))
     if run.source_text is not None:
         log.attachments.append((SOURCE_ATTACHMENT, YAML_MEDIA_TYPE, run.source_text.encode()))
+    for f in run.inputs:  # every file the scenario read, so that --rerun needs none of them
+        log.attachments.append((f.copy_name, INPUT_MEDIA_TYPE, f.data))
+    if run.inputs:
+        meta["inputs"] = json.dumps([f.record() for f in run.inputs])
 
     msgs = _sample_messages(topics)
     times = np.rint(np.asarray(t, float) * 1e9)  # = round(t * 1e9): both round half to even
@@ -691,7 +702,8 @@ def _run_from_result(loaded: Any, res: Any, cols: dict[str, np.ndarray], metrics
         scenario=s, resolved_yaml=loaded.resolved_yaml(), source_text=loaded.text,
         meta=meta, cols=cols,
         extra=_extras(s, res.loop.plant, cols, res.signals.ref), clipped=clipped_mask(res), status=res.status,
-        message=res.message, t_event=res.t_event, metrics=metrics)
+        message=res.message, t_event=res.t_event, metrics=metrics,
+        inputs=[f for _, f in sorted(getattr(loaded, "inputs", {}).items())])
 
 
 def write_mcap_from_folder(run_dir: Path, out: Path | None = None) -> Path:
@@ -715,14 +727,6 @@ def write_mcap_from_folder(run_dir: Path, out: Path | None = None) -> Path:
     from .yamlio import read_scenario_text
 
     resolved = read_scenario_text(paths["scenario.resolved.yaml"])  # ScenarioError if not UTF-8 text
-    loaded = load_scenario_text(resolved, file=str(paths["scenario.resolved.yaml"]))
-    try:
-        cols = read_csv(paths["timeseries.csv"])
-        metrics = json.loads(paths["metrics.json"].read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:
-        raise McapLogError(f"{run_dir}: cannot read the run folder: {exc}") from None
-    if not isinstance(metrics, dict):
-        raise McapLogError(f"{paths['metrics.json']}: holds {type(metrics).__name__}, not a mapping")
     manifest: dict[str, Any] = {}
     if (run_dir / "manifest.json").is_file():
         try:
@@ -731,6 +735,20 @@ def write_mcap_from_folder(run_dir: Path, out: Path | None = None) -> Path:
             manifest = {}
         if not isinstance(manifest, dict):
             manifest = {}
+    from .inputs import folder_copies, scenario_sha256
+
+    try:  # the files the run read, from their copies in the folder (not from where they were)
+        copies = folder_copies(run_dir, manifest.get("inputs"))
+    except ValueError as exc:
+        raise McapLogError(str(exc)) from None
+    loaded = load_scenario_text(resolved, file=str(paths["scenario.resolved.yaml"]), provided=copies)
+    try:
+        cols = read_csv(paths["timeseries.csv"])
+        metrics = json.loads(paths["metrics.json"].read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise McapLogError(f"{run_dir}: cannot read the run folder: {exc}") from None
+    if not isinstance(metrics, dict):
+        raise McapLogError(f"{paths['metrics.json']}: holds {type(metrics).__name__}, not a mapping")
     source_text = None
     src = manifest.get("scenario_file")
     if isinstance(src, str) and Path(src).is_file():  # the original file, if it is still the same
@@ -738,7 +756,9 @@ def write_mcap_from_folder(run_dir: Path, out: Path | None = None) -> Path:
             text = Path(src).read_text(encoding="utf-8")
         except (OSError, UnicodeDecodeError):
             text = None
-        if text is not None and hashlib.sha256(text.encode()).hexdigest() == manifest.get("scenario_sha256"):
+        recorded = {r["key"]: r["sha256"] for r in manifest.get("inputs") or [] if isinstance(r, dict)
+                    and "key" in r and "sha256" in r}
+        if text is not None and scenario_sha256(text, recorded) == manifest.get("scenario_sha256"):
             source_text = text
     s = loaded.scenario
     plant = _plant(s)
@@ -763,7 +783,7 @@ def write_mcap_from_folder(run_dir: Path, out: Path | None = None) -> Path:
     run = _Run(
         scenario=s, resolved_yaml=resolved, source_text=source_text, meta=meta, cols=cols,
         extra=_extras(s, plant, cols), clipped=clipped, status=status, message=str(metrics.get("message", "")),
-        t_event=metrics.get("t_event"), metrics=metrics)
+        t_event=metrics.get("t_event"), metrics=metrics, inputs=[f for _, f in sorted(loaded.inputs.items())])
     target = Path(out) if out is not None else run_dir / "log.mcap"
     _write(target, run)
     return target
@@ -1013,6 +1033,40 @@ def mcap_attachment(path: Path, name: str) -> bytes:
     raise McapLogError(f"{path}: no attachment named {name}")
 
 
+def mcap_inputs(path: Path) -> tuple[list[dict[str, Any]], dict[str, tuple[bytes, str | None]]]:
+    """The files a logged run read: its records (key, path, SHA-256, attachment name) and
+    ``provided`` for :class:`eatrun.inputs.InputReader` (absolute path -> (bytes, where)).
+
+    Raises
+    ------
+    McapLogError
+        An attachment a record names is missing, or differs from its recorded SHA-256.
+    """
+    from .inputs import check_copy
+
+    meta = mcap_eatrun_metadata(path)
+    try:
+        records = json.loads(meta.get("inputs", "[]"))
+    except ValueError:
+        raise McapLogError(f"{path}: the '{METADATA_NAME}' metadata's inputs are not JSON") from None
+    if not records:
+        return [], {}
+    with _Reader(path) as reader:
+        data = {a.name: bytes(a.data) for a in reader.iter_attachments() if a.name.startswith("inputs/")}
+    provided: dict[str, tuple[bytes, str | None]] = {}
+    for rec in records:
+        name = rec.get("copy")
+        if name not in data:
+            raise McapLogError(f"{path}: the run read {rec.get('key')} ({rec.get('path')}), but the log has no "
+                               f"attachment {name}")
+        try:
+            check_copy(rec, data[name], f"{path}#{name}")
+        except ValueError as exc:
+            raise McapLogError(str(exc)) from None
+        provided[rec["path"]] = (data[name], f"{path}#{name}")
+    return records, provided
+
+
 def mcap_scenario_text(path: Path) -> str:
     """The resolved scenario YAML stored in a log (attachment ``scenario.resolved.yaml``)."""
     return mcap_attachment(path, RESOLVED_ATTACHMENT).decode("utf-8")
@@ -1027,5 +1081,5 @@ def iter_mcap_json(path: Path, topics: Iterable[str] | None = None) -> Iterable[
 
 
 __all__ = ["McapLogError", "write_mcap", "write_mcap_from_folder", "read_mcap_columns", "inspect_mcap",
-           "mcap_scenario_text", "mcap_attachment", "mcap_eatrun_metadata", "iter_mcap_json", "is_mcap_file",
+           "mcap_scenario_text", "mcap_attachment", "mcap_inputs", "mcap_eatrun_metadata", "iter_mcap_json", "is_mcap_file",
            "export_run", "EXPORT_FORMATS", "format_inspection", "SAMPLE_TOPICS"]

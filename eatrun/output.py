@@ -208,13 +208,18 @@ def environment() -> dict[str, str]:
 
 
 def manifest(command: list[str], source: str, text: str, overrides: list[str], started: str,
-             wall_time: float, extra: dict[str, Any] | None = None) -> dict[str, Any]:
+             wall_time: float, extra: dict[str, Any] | None = None, scenario_sha256: str | None = None,
+             inputs: list[dict[str, Any]] | None = None) -> dict[str, Any]:
+    """The ``manifest.json`` of a run: versions, command, scenario file and hash (of its text
+    and of every file it read, ``scenario_sha256``; default the text's SHA-256), the files it
+    read (``inputs``: key, path, SHA-256, size, copy in the folder), overrides, times, ``extra``."""
     return {
         "eatrun_version": __version__,
         "versions": environment(),
         "command": command,
         "scenario_file": source,
-        "scenario_sha256": hashlib.sha256(text.encode()).hexdigest(),
+        "scenario_sha256": scenario_sha256 or hashlib.sha256(text.encode()).hexdigest(),
+        **({"inputs": inputs} if inputs else {}),
         "overrides": overrides,
         "started_utc": started,
         "wall_time_s": wall_time,

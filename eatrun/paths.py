@@ -22,6 +22,7 @@ Adding a path: write a class with a pydantic ``Config`` and ``flat``, and regist
 from __future__ import annotations
 
 import csv
+import io
 import math
 import os
 from bisect import bisect_right
@@ -30,7 +31,7 @@ from itertools import pairwise
 from typing import Any, ClassVar, Literal
 
 import numpy as np
-from pydantic import Field, field_validator, model_validator
+from pydantic import Field, PrivateAttr, ValidationInfo, field_validator, model_validator
 
 from .errors import ScenarioError
 from .registry import Registry
@@ -419,7 +420,29 @@ class CornerPath:
 
 
 def read_waypoints_csv(file: str | os.PathLike[str]) -> tuple[tuple[float, float], ...]:
-    """Read waypoints (m) from a CSV file.
+    """Read waypoints (m) from a CSV file (see :func:`parse_waypoints_csv`).
+
+    Parameters
+    ----------
+    file
+        Path of the file (a relative one from the current directory).
+
+    Raises
+    ------
+    ValueError
+        The file cannot be read or parsed; the message says which and where.
+    """
+    from .inputs import InputReader
+
+    try:
+        data = InputReader().read("path.file", os.path.abspath(os.fspath(file)))
+    except ValueError as exc:
+        raise ValueError(f"waypoint {exc}") from None
+    return parse_waypoints_csv(data, os.fspath(file))
+
+
+def parse_waypoints_csv(data: bytes, file: str) -> tuple[tuple[float, float], ...]:
+    """Waypoints (m) from the bytes of a CSV file.
 
     The file is either headed (a first row naming the columns, of which ``x`` and ``y`` are
     used, case-insensitively; other columns are ignored) or bare (every row numeric, the first
@@ -427,8 +450,10 @@ def read_waypoints_csv(file: str | os.PathLike[str]) -> tuple[tuple[float, float
 
     Parameters
     ----------
+    data
+        The file's bytes (UTF-8 text).
     file
-        Path of the file, absolute or relative to the current directory.
+        Its name, for the messages.
 
     Returns
     -------
@@ -438,17 +463,14 @@ def read_waypoints_csv(file: str | os.PathLike[str]) -> tuple[tuple[float, float
     Raises
     ------
     ValueError
-        The file cannot be read or parsed; the message says which and where.
+        The text cannot be parsed; the message says which and where.
     """
     try:
-        with open(file, encoding="utf-8", newline="") as fh:
-            rows = [(n, row) for n, row in enumerate(csv.reader(fh), start=1)
-                    if row and any(f.strip() for f in row) and not row[0].lstrip().startswith("#")]
-    except FileNotFoundError:
-        raise ValueError(f"waypoint file '{file}' not found (a relative path is taken from the "
-                         f"current directory, {os.getcwd()})") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ValueError(f"cannot read waypoint file '{file}': {exc}") from None
+        text = data.decode("utf-8-sig")
+        rows = [(n, row) for n, row in enumerate(csv.reader(io.StringIO(text, newline="")), start=1)
+                if row and any(f.strip() for f in row) and not row[0].lstrip().startswith("#")]
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"cannot read waypoint file '{file}': not UTF-8 text ({exc.reason})") from None
     except csv.Error as exc:
         raise ValueError(f"waypoint file '{file}' is not valid CSV: {exc}") from None
     if not rows:
@@ -524,8 +546,9 @@ class WaypointsPath:
         points: tuple[tuple[float, float], ...] | None = Field(
             None, description="waypoints [[x, y], ...], m, at least 2; give either points or file")
         file: str | None = Field(
-            None, description="CSV file of waypoints (columns x, y, m): an absolute path or a path "
-                              "relative to the current directory (stored resolved to an absolute path)")
+            None, description="CSV file of waypoints (columns x, y, m): an absolute path, or a path relative "
+                              "to the scenario file's folder (given with --set: to the current directory); "
+                              "stored resolved to an absolute path, its content embedded in the run")
         speed: float = Field(1.0, gt=0, description="cruise speed, m/s: each leg lasts its length / speed, "
                                                     "the first/last leg longer to start/stop at rest")
         start_velocity: tuple[float, float] = Field((0.0, 0.0), description="velocity at the first waypoint, m/s")
@@ -536,21 +559,34 @@ class WaypointsPath:
         def _points(cls, v: tuple[tuple[float, float], ...] | None) -> tuple[tuple[float, float], ...] | None:
             return None if v is None else _check_points(v)
 
+        _file_points: tuple[tuple[float, float], ...] | None = PrivateAttr(None)
+        """The waypoints read from ``file`` when the model was validated (see :mod:`eatrun.inputs`)."""
+
         @field_validator("file")
         @classmethod
-        def _file(cls, v: str | None) -> str | None:
+        def _file(cls, v: str | None, info: ValidationInfo) -> str | None:
             if v is None:
                 return None
+            from .inputs import InputReader
+
             absolute = os.path.abspath(os.path.expanduser(v))
-            read_waypoints_csv(absolute)
+            reader = (info.context or {}).get("inputs") or InputReader()
+            try:
+                data = reader.read("path.file", absolute)
+            except ValueError as exc:
+                raise ValueError(f"waypoint {exc}") from None
+            reader.parsed[("path.file", absolute)] = parse_waypoints_csv(data, absolute)
             return absolute
 
         @model_validator(mode="after")
-        def _one_source(self) -> WaypointsPath.Config:
+        def _one_source(self, info: ValidationInfo) -> WaypointsPath.Config:
             if (self.points is None) == (self.file is None):
                 raise ValueError("give the waypoints either inline (points: [[x, y], ...]) or as a CSV file "
                                  "(file: name.csv); " + ("both are" if self.points is not None else "neither is")
                                  + " given")
+            reader = (info.context or {}).get("inputs")
+            if self.file is not None and reader is not None:
+                self._file_points = reader.parsed.get(("path.file", self.file))
             return self
 
     config: Config
@@ -561,6 +597,8 @@ class WaypointsPath:
         c = self.config
         if c.points is not None:
             pts = c.points
+        elif c._file_points is not None:  # the bytes the loader read (and embeds in the run)
+            pts = c._file_points
         else:
             try:
                 pts = read_waypoints_csv(c.file or "")

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import hashlib
 import json
 import time
 from dataclasses import dataclass
@@ -12,7 +11,7 @@ from typing import Any
 from .build import run
 from .errors import OutputError, ScenarioError
 from .metrics import compute_metrics
-from .output import RunFolder, command_line, manifest, utc_now, utc_stamp, write_csv, write_json, write_text
+from .output import RunFolder, atomic_write, command_line, manifest, utc_now, utc_stamp, write_csv, write_json, write_text
 from .scenario import LoadedScenario, load_scenario, load_scenario_text
 from .simulate import SimulationResult
 from .timeseries import columns
@@ -61,6 +60,10 @@ def write_run(folder: RunFolder, loaded: LoadedScenario, res: SimulationResult, 
     cols = columns(res)
     if s.outputs.csv:
         write_csv(folder.path("timeseries.csv"), cols)
+    for f in loaded.inputs.values():  # every file the scenario read, as it was read
+        target = folder.path(f.copy_name)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write(target, lambda fh, data=f.data: fh.write(data), mode="wb")
     write_json(folder.path("metrics.json"), metrics)
     write_text(folder.path("scenario.resolved.yaml"), loaded.resolved_yaml())
     want_mcap = s.outputs.mcap if mcap is None else mcap
@@ -74,7 +77,8 @@ def write_run(folder: RunFolder, loaded: LoadedScenario, res: SimulationResult, 
         time.perf_counter() - wall0,
         {"solver": {"method": s.simulation.solver, "rtol": s.simulation.rtol, "atol": s.simulation.atol,
                     "nfev": res.nfev, "n_steps": res.n_steps, "simulation_wall_time_s": res.wall_time},
-         **(provenance or {})}))
+         **(provenance or {})}, scenario_sha256=loaded.sha256(),
+        inputs=[f.record() for _, f in sorted(loaded.inputs.items())]))
 
 
 def simulate_to_folder(loaded: LoadedScenario, out: Path | None = None, force: bool = False,
@@ -143,9 +147,11 @@ def load_for_rerun(path: Path, overrides: list[str] | None = None) -> tuple[Load
     -------
     tuple
         The loaded scenario, and the provenance ``{"rerun_of": {"path", "kind",
-        "scenario_sha256", "original"}}`` to record in the new run's manifest and log;
-        ``original`` is what the earlier run recorded of its own source (scenario file,
-        overrides, command, version), from its manifest or its log's metadata.
+        "scenario_sha256", "original", "embedded_inputs"}}`` to record in the new run's manifest
+        and log; ``original`` is what the earlier run recorded of its own source (scenario file,
+        overrides, command, version, input files), from its manifest or its log's metadata;
+        ``embedded_inputs`` the files taken from the run's copies (its folder's ``inputs/`` or
+        the log's attachments) instead of their paths, which are not read.
 
     Raises
     ------
@@ -156,10 +162,12 @@ def load_for_rerun(path: Path, overrides: list[str] | None = None) -> tuple[Load
     ScenarioError
         The embedded scenario (with the overrides) is invalid.
     """
-    from .mcaplog import RESOLVED_ATTACHMENT, is_mcap_file, mcap_eatrun_metadata, mcap_scenario_text
+    from .inputs import folder_copies, scenario_sha256
+    from .mcaplog import RESOLVED_ATTACHMENT, is_mcap_file, mcap_eatrun_metadata, mcap_inputs, mcap_scenario_text
 
     path = Path(path)
     original: dict[str, Any] = {}
+    provided: dict[str, tuple[bytes, str | None]] = {}
     if path.is_dir():
         resolved = path / "scenario.resolved.yaml"
         if resolved.is_file():
@@ -172,6 +180,15 @@ def load_for_rerun(path: Path, overrides: list[str] | None = None) -> tuple[Load
             original = {k: m[k] for k in _ORIGINAL_KEYS if k in m}
             if "rerun_of" in m:
                 original["rerun_of"] = m["rerun_of"]
+            records = m.get("inputs") if isinstance(m.get("inputs"), list) else []
+            try:
+                provided = folder_copies(path, records)
+            except ValueError as exc:
+                raise OutputError(str(exc)) from None
+            missing = [r for r in records if isinstance(r, dict) and r.get("path") not in provided]
+            if missing and (path / "log.mcap").is_file():  # a copy removed from the folder: the log's
+                provided = {**mcap_inputs(path / "log.mcap")[1], **provided}
+            original["inputs"] = records
         elif (path / "log.mcap").is_file():
             path = path / "log.mcap"
         else:
@@ -185,15 +202,19 @@ def load_for_rerun(path: Path, overrides: list[str] | None = None) -> tuple[Load
         text = mcap_scenario_text(path)
         source, kind = f"{path}#{RESOLVED_ATTACHMENT}", "log.mcap"
         meta = mcap_eatrun_metadata(path)
-        for key in _ORIGINAL_KEYS + ("rerun_of",):
+        for key in _ORIGINAL_KEYS + ("rerun_of", "inputs"):
             if key in meta:
                 try:
-                    original[key] = json.loads(meta[key]) if key in ("overrides", "command", "rerun_of") else meta[key]
+                    original[key] = json.loads(meta[key]) if key in ("overrides", "command", "rerun_of", "inputs") \
+                        else meta[key]
                 except ValueError:
                     original[key] = meta[key]
-    loaded = load_scenario_text(text, file=source, overrides=list(overrides or []))
-    rerun_of = {"path": str(path), "kind": kind, "scenario_sha256": hashlib.sha256(text.encode()).hexdigest(),
-                "original": original}
+        provided = mcap_inputs(path)[1]
+    loaded = load_scenario_text(text, file=source, overrides=list(overrides or []), provided=provided)
+    used = [{"key": f.key, "path": f.path, "sha256": f.sha256, "from": f.embedded}
+            for _, f in sorted(loaded.inputs.items()) if f.embedded is not None]
+    rerun_of = {"path": str(path), "kind": kind, "scenario_sha256": scenario_sha256(text, loaded.inputs),
+                "original": original, **({"embedded_inputs": used} if used else {})}
     return loaded, {"rerun_of": rerun_of}
 
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 import copy
 import difflib
 import json
+import os
 from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union, cast
@@ -24,6 +25,7 @@ import yaml
 from pydantic import Field, ValidationError, field_validator, model_validator
 
 from .errors import ScenarioError
+from .inputs import InputFile, InputReader, provided_from, resolve_paths, scenario_sha256
 from .models import PLANTS
 from .paths import PATHS
 from .registry import UnknownNameError
@@ -255,16 +257,42 @@ def deep_merge(base: Any, over: Any) -> Any:
 
 
 class LoadedScenario:
-    """A validated scenario with where it came from (for provenance and error messages)."""
+    """A validated scenario with where it came from (for provenance and error messages).
 
-    def __init__(self, scenario: Scenario, source: str, text: str, overrides: list[str]) -> None:
+    Attributes
+    ----------
+    scenario
+        The resolved scenario.
+    source
+        The scenario file (or a name such as ``<string>``).
+    text
+        Its text, as read.
+    overrides
+        The ``--set`` overrides applied.
+    inputs
+        Key -> :class:`eatrun.inputs.InputFile` of every file the scenario read (``path.file``),
+        with its bytes: runs copy and embed them, and reloads (``with_overrides``, workers) reuse
+        them instead of the disk.
+    base_dir
+        The folder relative file names of the text are taken from (the scenario file's), or None
+        (the current directory).
+    """
+
+    def __init__(self, scenario: Scenario, source: str, text: str, overrides: list[str],
+                 inputs: dict[str, InputFile] | None = None, base_dir: str | None = None) -> None:
         self.scenario = scenario
         self.source = source
         self.text = text
         self.overrides = overrides
+        self.inputs = dict(inputs or {})
+        self.base_dir = base_dir
 
     def resolved_yaml(self) -> str:
         return dump_scenario(self.scenario)
+
+    def sha256(self) -> str:
+        """The scenario hash: of the text and of every file it read (:func:`eatrun.inputs.scenario_sha256`)."""
+        return scenario_sha256(self.text, self.inputs)
 
 
 def dump_scenario(s: Scenario) -> str:
@@ -287,8 +315,18 @@ def _check_name(locs: Locations, path: tuple[str, ...], name: Any, allowed: list
         raise _err(locs, path, exc.message, exc.allowed_text)
 
 
-def resolve(data: Any, locs: Locations) -> Scenario:
-    """Fill defaults, check names and validate. Raises ScenarioError."""
+def resolve(data: Any, locs: Locations, reader: InputReader | None = None, base_dir: str | None = None) -> Scenario:
+    """Fill defaults, check names and validate. Raises ScenarioError.
+
+    Parameters
+    ----------
+    data, locs
+        The loaded (and overridden) data and its locations.
+    reader
+        Reads the files the scenario names (and remembers them); default: a fresh one (disk).
+    base_dir
+        The folder relative file names from the text are taken from (None: the current directory).
+    """
     if data is None:
         raise _err(locs, (), "the scenario is empty", "a mapping with at least 'name' and 'plant'")
     if not isinstance(data, dict):
@@ -326,10 +364,12 @@ def resolve(data: Any, locs: Locations) -> Scenario:
     _check_name(locs, ("tracking", "method"), method, METHODS.names(), "tracking method")
     solver = merged["simulation"].get("solver", "LSODA")
     _check_name(locs, ("simulation", "solver"), solver, list(SOLVERS), "solver")
+    resolve_paths(merged, locs, base_dir)
     try:
         # strict, in JSON mode: a YAML number, string, boolean, list or mapping is taken only where
         # the schema has that JSON type (no '1.5' -> 1.5, yes -> true, true -> 1), and lists fill tuples
-        scenario = Scenario.model_validate_json(json.dumps(merged, allow_nan=True), strict=True)
+        scenario = Scenario.model_validate_json(json.dumps(merged, allow_nan=True), strict=True,
+                                                context={"inputs": reader if reader is not None else InputReader()})
     except ValidationError as exc:
         raise _pydantic_error(exc, merged, locs) from None
     _cross_checks(scenario, locs)
@@ -365,10 +405,11 @@ class LeafTemplate:
     with its file and line.
     """
 
-    def __init__(self, scenario: Scenario) -> None:
+    def __init__(self, scenario: Scenario, inputs: dict[str, InputFile] | None = None) -> None:
         from .build import build_loop
 
         self.scenario = scenario
+        self.provided = provided_from(inputs or {})
         self.dump = scenario.model_dump(mode="json")
         self.loop = build_loop(scenario)
         self.plant = PLANTS.get(scenario.plant.type).plant(scenario.plant)
@@ -402,7 +443,8 @@ class LeafTemplate:
             node[path[-1]] = value
         try:
             update = {name: type(getattr(self.scenario, name)).model_validate_json(
-                json.dumps(data, allow_nan=True), strict=True) for name, data in sections.items()}
+                json.dumps(data, allow_nan=True), strict=True, context={"inputs": InputReader(self.provided)})
+                for name, data in sections.items()}
         except (ValidationError, ValueError):
             return None
         s = self.scenario.model_copy(update=update)
@@ -634,10 +676,44 @@ def _json_kind(value: Any) -> str:
 _SET_FILE = "<--set>"
 
 
-def load_scenario(path: str | Path, overrides: list[str] | None = None) -> LoadedScenario:
-    """Load, override, resolve and validate a scenario file."""
+def load_scenario(path: str | Path, overrides: list[str] | None = None,
+                  inputs: dict[str, InputFile] | None = None) -> LoadedScenario:
+    """Load, override, resolve and validate a scenario file.
+
+    Parameters
+    ----------
+    path
+        The scenario file; relative file names in it are taken from its folder.
+    overrides
+        ``--set KEY=VALUE`` items (relative file names in them: from the current directory).
+    inputs
+        Files to use instead of reading them again (key -> :class:`eatrun.inputs.InputFile`).
+    """
     text = read_scenario_text(path)  # read once: the file may be a pipe
-    data, locs = load_yaml_text(text, str(path))
+    base_dir = os.path.dirname(os.path.abspath(os.fspath(path)))
+    return load_scenario_text(text, str(path), overrides, inputs=inputs, base_dir=base_dir)
+
+
+def load_scenario_text(text: str, file: str = "<string>", overrides: list[str] | None = None,
+                       inputs: dict[str, InputFile] | None = None, base_dir: str | None = None,
+                       provided: dict[str, tuple[bytes, str | None]] | None = None) -> LoadedScenario:
+    """As :func:`load_scenario`, from text (for tests, reloads and the MCAP ``--rerun``).
+
+    Parameters
+    ----------
+    text, file
+        The YAML text and the name its errors carry.
+    overrides
+        ``--set`` items.
+    inputs
+        Files an earlier load read, to use again (the same bytes).
+    base_dir
+        The folder relative file names of ``text`` are taken from (None: the current directory).
+    provided
+        Absolute path -> (bytes, origin) of embedded copies to use instead of those files
+        (``--rerun``).
+    """
+    data, locs = load_yaml_text(text, file)
     overrides = list(overrides or [])
     if overrides:
         parsed = [parse_override(o) for o in overrides]
@@ -646,21 +722,16 @@ def load_scenario(path: str | Path, overrides: list[str] | None = None) -> Loade
         if not isinstance(data, dict):
             raise _err(locs, (), "the scenario must be a mapping", "a mapping")
         data = apply_overrides(data, locs, parsed)
-    return LoadedScenario(resolve(data, locs), str(path), text, overrides)
-
-
-def load_scenario_text(text: str, file: str = "<string>", overrides: list[str] | None = None) -> LoadedScenario:
-    """As :func:`load_scenario`, from text (for tests and the MCAP ``--rerun``)."""
-    data, locs = load_yaml_text(text, file)
-    overrides = list(overrides or [])
-    if overrides:
-        data = apply_overrides(data if isinstance(data, dict) else {}, locs, [parse_override(o) for o in overrides])
-    return LoadedScenario(resolve(data, locs), file, text, overrides)
+    reader = InputReader({**provided_from(inputs or {}), **(provided or {})})
+    scenario = resolve(data, locs, reader, base_dir)
+    return LoadedScenario(scenario, file, text, overrides, reader.inputs(), base_dir)
 
 
 def with_overrides(loaded: LoadedScenario, overrides: list[str]) -> LoadedScenario:
-    """The same source with more overrides (used by ``compare`` to set the method)."""
-    return load_scenario_text(loaded.text, loaded.source, loaded.overrides + overrides)
+    """The same source with more overrides (used by ``compare`` to set the method); the files it
+    read are used again, not read from disk."""
+    return load_scenario_text(loaded.text, loaded.source, loaded.overrides + overrides, inputs=loaded.inputs,
+                              base_dir=loaded.base_dir)
 
 
 __all__ = ["Scenario", "LoadedScenario", "load_scenario", "load_scenario_text", "resolve", "dump_scenario",

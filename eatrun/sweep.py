@@ -11,10 +11,12 @@ Pipeline (no printing here; progress goes through a callback):
    Monte Carlo values in this process with a seeded :class:`numpy.random.Generator`
    (one PCG64 stream per ``--draw``, from ``SeedSequence(seed).spawn``), so the same seed
    gives the same draws whatever runs the blocks.
-2. :func:`validate_runs` puts every run's overrides through the scenario loader (the same
+2. :func:`iter_runs` puts every run's overrides through the scenario loader (the same
    steps as :func:`eatrun.scenario.load_scenario_text`, with the base file parsed once); an
    invalid combination raises :class:`~eatrun.errors.ScenarioError` naming ``<--grid>`` or
-   ``<--draw>`` and the key, before anything is written.
+   ``<--draw>`` and the key, before anything is written. The points come by index
+   (:class:`PointSource`) and nothing is kept: the runs are validated in a first pass, and
+   again as step 3 builds them.
 3. Runs are built (:func:`eatrun.build.build_loop`, :func:`eatrun.compiled.kernel_spec`) in
    order and grouped by kernel structure (same ``I``, RK4 step and number of steps); each
    group is cut into blocks (:class:`CompiledBlock`) that :func:`run_task` integrates with
@@ -23,10 +25,13 @@ Pipeline (no printing here; progress goes through a callback):
    dp5``; ``--scheme rk4``: fixed-step RK4 of at most :data:`MAX_RK4_DT`).
    A run the kernels do not cover (or every run, with ``--keep-logs``) goes to the scipy engine
    in a :class:`ScipyChunk`, in a process pool.
-4. Each finished block's rows are saved at once (``OUT/.partial/rows-NNNNNN.jsonl``), so an
-   interruption keeps them and ``--resume`` skips them; at the end ``sweep.parquet``,
-   ``sweep.csv``, ``summary.md``, ``figures/`` and ``manifest.json`` are written
-   (:mod:`eatrun.sweepreport`) and ``.partial`` is removed.
+4. Each finished block's rows are saved at once (``OUT/.partial/rows-NNNNNN.parquet``,
+   :mod:`eatrun.sweeprows`), so an interruption keeps them and ``--resume`` skips them; at
+   most a few tasks are in flight. At the end ``sweep.parquet`` and ``sweep.csv`` are merged
+   from the blocks in run order, ``summary.md`` and ``figures/`` made from statistics read back
+   one column at a time (:mod:`eatrun.sweepreport`, :mod:`eatrun.sweepstats`), ``manifest.json``
+   written and ``.partial`` removed. No step holds every run, so memory does not grow with the
+   size of the sweep (``benchmarks/bench_sweep_memory.py``).
 
 With ``scheduler`` (a Dask address) the same tasks run on a ``dask.distributed`` cluster; a
 block's result depends only on its arrays, so the rows are identical to a local run.
@@ -532,8 +537,11 @@ def iter_runs(loaded: LoadedScenario, spec: SweepSpec, skip: Any = None,
         The first invalid run: ``file`` is ``<--grid>`` or ``<--draw>`` (whichever swept the
         key at fault), ``key`` the dotted key, and the message names the run's values.
     """
+    from .inputs import InputReader, provided_from
     from .scenario import LOOP_FREE_SECTIONS, LeafTemplate, loop_key, resolve
     from .yamlio import apply_overrides, load_yaml_text, parse_override
+
+    provided = provided_from(loaded.inputs)  # the base's files as it read them, not read again
 
     data, locs = load_yaml_text(loaded.text, loaded.source)
     if not isinstance(data, dict):
@@ -573,7 +581,8 @@ def iter_runs(loaded: LoadedScenario, spec: SweepSpec, skip: Any = None,
             fast = s is not None
             if not fast:
                 try:
-                    s = resolve(apply_overrides(data, locs, [*base, *pov, methods[mi]]), locs)
+                    s = resolve(apply_overrides(data, locs, [*base, *pov, methods[mi]]), locs,
+                                InputReader(provided), loaded.base_dir)
                 except ScenarioError as exc:
                     option = _option_of(exc.key, spec)
                     where = ", ".join(f"{k}={_show(v)}" for k, v in params.items())
@@ -581,7 +590,7 @@ def iter_runs(loaded: LoadedScenario, spec: SweepSpec, skip: Any = None,
                     raise ScenarioError(f"{msg} (run {index}: {where}, method {method})", file=option,
                                         key=exc.key, allowed=exc.allowed) from None
                 if tpl is None:
-                    tpl = templates[mi] = (LeafTemplate(s), loop_key(s))
+                    tpl = templates[mi] = (LeafTemplate(s, loaded.inputs), loop_key(s))
             if skipped(index):
                 continue
             known = fast and loop_free  # the template's loop, and the initial state variant computed
@@ -644,6 +653,11 @@ class ScipyChunk:
     """(run index, scenario text, source name, overrides) per run."""
     folders: list[str | None]
     """Run folder per run (``--keep-logs``), or None."""
+    inputs: dict[str, Any] = field(default_factory=dict)
+    """The files the base scenario read (:attr:`eatrun.scenario.LoadedScenario.inputs`), used
+    instead of reading them again."""
+    base_dir: str | None = None
+    """The folder relative file names of the text are taken from."""
 
 
 @dataclass
@@ -692,7 +706,7 @@ def run_task(task: CompiledBlock | ScipyChunk) -> TaskResult:
 
     rows = []
     for (index, text, source, overrides), folder in zip(task.runs, task.folders):
-        loaded = load_scenario_text(text, source, overrides)
+        loaded = load_scenario_text(text, source, overrides, inputs=task.inputs, base_dir=task.base_dir)
         if folder is not None:
             from .runs import simulate_to_folder
 
@@ -823,7 +837,7 @@ def plan_tasks(runs: Iterable[RunDef], loaded: LoadedScenario, block: int = DEFA
     def scipy_chunk(rs: list[RunDef]) -> ScipyChunk:
         return ScipyChunk([(r.index, loaded.text, loaded.source, [*loaded.overrides, *r.overrides]) for r in rs],
                           [str(keep_logs / f"{r.index:06d}-{r.method}") if keep_logs is not None else None
-                           for r in rs])
+                           for r in rs], loaded.inputs, loaded.base_dir)
 
     from .scenario import loop_key
 
@@ -1333,7 +1347,13 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
         "wall_time_s": wall,
         "timings_s": timings,
         "sweep_identity": identity,
+        **({"inputs": [f.record() for _, f in sorted(loaded.inputs.items())]} if loaded.inputs else {}),
     }
+    from .output import atomic_write
+
+    for f in loaded.inputs.values():  # the files the base scenario read, as read (OUT/inputs/<key>/<name>)
+        (out / f.copy_name).parent.mkdir(parents=True, exist_ok=True)
+        atomic_write(out / f.copy_name, lambda fh, data=f.data: fh.write(data), mode="wb")
     try:
         from .sweeprows import engine_counts
 

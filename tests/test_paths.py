@@ -167,7 +167,8 @@ def test_waypoints_from_csv_file_headed_or_bare(tmp_path: Path, monkeypatch: pyt
 
 
 @pytest.mark.parametrize("content,expected", [
-    (None, "path.file: waypoint file '{f}' not found (a relative path is taken from the current directory"),
+    (None, "path.file: waypoint file '{f}' not found (a relative path in a scenario file is taken from that "
+           "file's folder, one given with --set from the current directory)"),
     ("x,y\n1,2\n", "path.file: waypoint file '{f}': 1 point(s) given; at least 2 are needed"),
     ("x,y\n1,2\n1,zz\n", "path.file: waypoint file '{f}', line 3: '1,zz' has no numeric x, y"),
     ("a,b\n1,2\n3,4\n", "path.file: waypoint file '{f}': the header ['a', 'b'] has no 'x' and 'y' columns"),
@@ -209,13 +210,26 @@ def test_bad_path_sections(tmp_path: Path, path_yaml: str, at: str, expected: st
     assert res.stderr.startswith(f"error: {f}:3:{col}: {expected}"), res.stderr
 
 
-def test_path_file_that_vanishes_after_validation_is_a_scenario_error(tmp_path: Path) -> None:
+def test_path_file_is_read_once_by_the_loader(tmp_path: Path) -> None:
+    """The loaded scenario's path is built from the bytes the loader read (and embeds in the
+    run), whatever happens to the file afterwards; a config made without the loader reads the
+    file when the path is built, and its disappearance is then a ScenarioError at path.file."""
     csv_file = tmp_path / "w.csv"
-    csv_file.write_text("0,0\n1,1\n")
-    cfg = scenario(PVTOL + f"path: {{type: waypoints, file: '{csv_file}'}}\n").scenario.path
+    csv_file.write_text("0,0\n1,1\n2,0\n")
+    loaded = scenario(PVTOL + f"path: {{type: waypoints, file: '{csv_file}'}}\n")
+    assert loaded.inputs["path.file"].data == b"0,0\n1,1\n2,0\n" and loaded.inputs["path.file"].path == str(csv_file)
+    before = PATHS.get("waypoints")(loaded.scenario.path).flat(np.linspace(0, 5, 11), 4, ARRAY)
+    csv_file.write_text("0,0\n5,5\n")
+    after = PATHS.get("waypoints")(loaded.scenario.path).flat(np.linspace(0, 5, 11), 4, ARRAY)
     csv_file.unlink()
+    gone = PATHS.get("waypoints")(loaded.scenario.path).flat(np.linspace(0, 5, 11), 4, ARRAY)
+    for k in range(5):
+        assert np.array_equal(before[0][k], after[0][k]) and np.array_equal(before[0][k], gone[0][k])
+    bare = PATHS.get("waypoints").Config(file=str(tmp_path / "other.csv"), points=None) \
+        if (tmp_path / "other.csv").write_text("0,0\n1,1\n") else None
+    (tmp_path / "other.csv").unlink()
     with pytest.raises(ScenarioError, match="not found") as info:
-        PATHS.get("waypoints")(cfg)
+        PATHS.get("waypoints")(bare)
     assert info.value.key == "path.file"
 
 
