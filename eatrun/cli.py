@@ -13,7 +13,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from eatrun.errors import EatrunError
+from eatrun.errors import EatrunError, ScenarioErrors
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False, rich_markup_mode=None,
                   help="eatrun: tracking-rate regulation experiments (TT, NDEAT, SDEAT).")
@@ -24,8 +24,14 @@ EXIT_INCOMPLETE = 3
 SetOpt = Annotated[Optional[list[str]], typer.Option("--set", help="Override KEY=VALUE (VALUE is YAML); repeatable.")]  # noqa: UP045
 
 
+def _error_lines(exc: Exception) -> str:
+    """``error: ...`` once per error (a file's several scenario errors each on its own line)."""
+    lines = exc.lines() if isinstance(exc, ScenarioErrors) else [str(exc)]
+    return "\n".join(f"error: {line}" for line in lines)
+
+
 def _fail(exc: Exception) -> None:
-    typer.echo(f"error: {exc}", err=True)
+    typer.echo(_error_lines(exc), err=True)
     raise typer.Exit(EXIT_INVALID)
 
 
@@ -128,7 +134,7 @@ def validate(
     scenarios: Annotated[list[Path], typer.Argument(help="Scenario YAML files.")],
     set_: SetOpt = None,
 ) -> None:
-    """Load and check scenarios without simulating."""
+    """Load and check scenarios without simulating: every error of a file (up to 20), each at file:line:col."""
     from eatrun.scenario.load import load_scenario
 
     bad = 0
@@ -136,7 +142,7 @@ def validate(
         try:
             loaded = load_scenario(path, set_ or [])
         except EatrunError as exc:
-            typer.echo(f"error: {exc}", err=True)
+            typer.echo(_error_lines(exc), err=True)
             bad += 1
             continue
         s = loaded.scenario

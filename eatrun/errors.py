@@ -54,6 +54,37 @@ class ScenarioError(EatrunError):
         return f"{where}{key}{self.message}{allowed}"
 
 
+class ScenarioErrors(ScenarioError):
+    """Several errors of one scenario, reported together (``eatrun validate`` prints each).
+
+    The fields (``message``, ``file``, ``line``, ...) are those of the first error, so that code
+    handling one :class:`ScenarioError` sees the first; ``errors`` holds them all.
+
+    Parameters
+    ----------
+    errors
+        The errors, at least one, in the order to report them.
+    more
+        How many more were found and left out (past the most reported).
+    """
+
+    def __init__(self, errors: list[ScenarioError], more: int = 0) -> None:
+        first = errors[0]
+        self.errors = list(errors)
+        self.more = more
+        super().__init__(first.message, first.file, first.line, first.col, first.key, first.allowed)
+
+    def lines(self) -> list[str]:
+        """One line per error (and a last one counting those left out)."""
+        out = [ScenarioError.__str__(e) for e in self.errors]
+        if self.more:
+            out.append(f"... and {self.more} more error{'s' if self.more > 1 else ''} in this file")
+        return out
+
+    def __str__(self) -> str:
+        return "\n".join(self.lines())
+
+
 class OutputError(EatrunError):
     """An output location cannot be used (exists without --force, unwritable, ...)."""
 

@@ -18,6 +18,7 @@ from eatrun.errors import ScenarioError
 from eatrun.model.paths import PATHS
 from eatrun.model.plants import PLANTS
 from eatrun.model.tracking import METHODS
+from eatrun.scenario.messages import Collector, _json_kind, pydantic_errors
 from eatrun.scenario.sections import GENERIC_DEFAULTS, TOP_KEYS, LoadedScenario, Scenario, _copy, deep_merge
 from eatrun.scenario.yamlio import Locations, apply_overrides, load_yaml_text, parse_override, read_scenario_text
 from eatrun.util.inputs import InputFile, InputReader, provided_from, resolve_paths
@@ -40,7 +41,15 @@ def _check_name(locs: Locations, path: tuple[str, ...], name: Any, allowed: list
 
 
 def resolve(data: Any, locs: Locations, reader: InputReader | None = None, base_dir: str | None = None) -> Scenario:
-    """Fill defaults, check names and validate. Raises ScenarioError.
+    """Fill defaults, check names and validate.
+
+    Every independent mistake is found before anything is raised: unknown top-level keys,
+    sections that are not mappings, unknown names, every field error of the sections, then every
+    cross-section and closed-loop check; they are raised together as a
+    :class:`~eatrun.errors.ScenarioErrors` (a :class:`ScenarioError` whose fields are the first
+    error's), at most :data:`eatrun.scenario.messages.MAX_ERRORS`. Only a missing or unknown
+    ``plant.type`` (which decides every default) and a failed field validation (the checks need
+    the validated scenario) stop the search early.
 
     Parameters
     ----------
@@ -56,22 +65,29 @@ def resolve(data: Any, locs: Locations, reader: InputReader | None = None, base_
     if not isinstance(data, dict):
         raise _err(locs, (), f"the scenario must be a mapping, not a {type(data).__name__}",
                    "a mapping with at least 'name' and 'plant'")
-    for key in data:
+    found = Collector()
+    data = dict(data)
+    for key in list(data):
         if key not in TOP_KEYS:
             close = difflib.get_close_matches(str(key), TOP_KEYS, n=1)
             hint = f" (did you mean '{close[0]}'?)" if close else ""
-            raise _err(locs, (key,), f"unknown key{hint}", "top-level keys: " + ", ".join(TOP_KEYS))
+            found.add(_err(locs, (key,), f"unknown key{hint}", "top-level keys: " + ", ".join(TOP_KEYS)))
+            del data[key]
     for sec in ("plant", "controller", "path", "tracking", "initial", "perturbations", "simulation",
                 "metrics", "outputs"):
         if sec in data and not isinstance(data[sec], dict):
-            raise _err(locs, (sec,), f"must be a mapping, not {_json_kind(data[sec])}",
-                       f"a mapping of {sec} settings")
+            found.add(_err(locs, (sec,), f"must be a mapping, not {_json_kind(data[sec])}",
+                           f"a mapping of {sec} settings"))
+            del data[sec]
     if "name" not in data:
-        raise _err(locs, (), "required key 'name' is missing", "a scenario name")
+        found.add(_err(locs, (), "required key 'name' is missing", "a scenario name"))
     if "plant" not in data or "type" not in data["plant"]:
-        raise _err(locs, ("plant",), "required key 'plant.type' is missing", "one of: " + ", ".join(PLANTS))
+        found.raise_if_any(_err(locs, ("plant",), "required key 'plant.type' is missing",
+                                "one of: " + ", ".join(PLANTS)))
     plant_type = data["plant"]["type"]
-    _check_name(locs, ("plant", "type"), plant_type, PLANTS.names(), "plant type")
+    found.check(_check_name, locs, ("plant", "type"), plant_type, PLANTS.names(), "plant type")
+    if plant_type not in PLANTS.names():  # every default depends on it
+        found.raise_if_any()
     spec = PLANTS.get(plant_type)
     defaults = deep_merge(GENERIC_DEFAULTS, spec.defaults)
     defaults["plant"] = {"type": plant_type}
@@ -81,13 +97,21 @@ def resolve(data: Any, locs: Locations, reader: InputReader | None = None, base_
             defaults[sec] = {"type": user_type}
     controllers = list(spec.controllers)
     merged = deep_merge(defaults, data)
-    _check_name(locs, ("controller", "type"), merged["controller"]["type"], controllers,
-                f"controller type (plant '{plant_type}')")
-    _check_name(locs, ("path", "type"), merged["path"]["type"], PATHS.names(), "path type")
-    method = merged["tracking"].get("method")
-    _check_name(locs, ("tracking", "method"), method, METHODS.names(), "tracking method")
-    solver = merged["simulation"].get("solver", "LSODA")
-    _check_name(locs, ("simulation", "solver"), solver, list(SOLVERS), "solver")
+    for sec, names, kind in (("controller", controllers, f"controller type (plant '{plant_type}')"),
+                             ("path", PATHS.names(), "path type")):
+        n_before = len(found.errors)
+        found.check(_check_name, locs, (sec, "type"), merged[sec]["type"], names, kind)
+        if len(found.errors) > n_before:  # validate the rest with the plant's default section
+            merged[sec] = _copy(spec.defaults[sec])
+            data.pop(sec, None)
+    found.check(_check_name, locs, ("tracking", "method"), merged["tracking"].get("method"), METHODS.names(),
+                "tracking method")
+    found.check(_check_name, locs, ("simulation", "solver"), merged["simulation"].get("solver", "LSODA"),
+                list(SOLVERS), "solver")
+    if found.has_key("tracking.method"):
+        merged["tracking"]["method"] = "tt"
+    if found.has_key("simulation.solver"):
+        merged["simulation"]["solver"] = "LSODA"
     resolve_paths(merged, locs, base_dir)
     try:
         # strict, in JSON mode: a YAML number, string, boolean, list or mapping is taken only where
@@ -95,14 +119,38 @@ def resolve(data: Any, locs: Locations, reader: InputReader | None = None, base_
         scenario = Scenario.model_validate_json(json.dumps(merged, allow_nan=True), strict=True,
                                                 context={"inputs": reader if reader is not None else InputReader()})
     except ValidationError as exc:
-        raise _pydantic_error(exc, merged, locs) from None
-    _cross_checks(scenario, locs)
-    from eatrun.model.perturbations import check_perturbations
-    check_perturbations(scenario, locs, PLANTS.get(scenario.plant.type).plant(scenario.plant))
-    from eatrun.scenario.feasibility import refuse_infeasible_path
-    _numerically(locs, ("path",), lambda: refuse_infeasible_path(scenario, locs))
+        for e in pydantic_errors(exc, merged, locs):
+            found.add(e)
+        found.raise_if_any()
+    found.raise_if_any()
+    check_scenario(scenario, locs, found)
+    found.raise_if_any()
     _check_buildable(scenario, locs)
     return scenario
+
+
+def check_scenario(s: Scenario, locs: Locations, found: Collector, plant: Any = None) -> None:
+    """Every cross-section and closed-loop check of a validated scenario, each error kept in ``found``.
+
+    Parameters
+    ----------
+    s
+        The validated scenario.
+    locs
+        Its locations.
+    found
+        Collects the errors.
+    plant
+        The plant model of ``s.plant``, if already built.
+    """
+    from eatrun.model.perturbations import check_perturbations
+    from eatrun.scenario.feasibility import check_reference, refuse_infeasible_path
+
+    plant = plant if plant is not None else PLANTS.get(s.plant.type).plant(s.plant)
+    found.check(_cross_checks, s, locs, plant, found)
+    found.check(check_perturbations, s, locs, plant)
+    found.check(_numerically, locs, ("path",), lambda: refuse_infeasible_path(s, locs))
+    found.check(_numerically, locs, ("path",), lambda: check_reference(s, locs, found))
 
 
 LOOP_FREE_SECTIONS = frozenset({"name", "description", "initial", "metrics", "outputs"})
@@ -174,18 +222,20 @@ class LeafTemplate:
         s = self.scenario.model_copy(update=update)
         locs = Locations("<template>")
         self.initial_state = None
+        found = Collector()
+        loop_free = set(sections) <= LOOP_FREE_SECTIONS
+        plant = None if "plant" in sections else self.plant
         try:
-            _cross_checks(s, locs, None if "plant" in sections else self.plant)
-            if set(sections) <= LOOP_FREE_SECTIONS:
+            if loop_free and s.initial.r0 == self.scenario.initial.r0:  # the template's loop and reference
+                found.check(_cross_checks, s, locs, plant, found)
+            else:
+                check_scenario(s, locs, found, plant)
+            found.raise_if_any()
+            if loop_free:
                 from eatrun.scenario.build import initial_state
 
                 self.initial_state = _numerically(locs, ("initial",), lambda: initial_state(s, self.loop))
             else:
-                from eatrun.model.perturbations import check_perturbations
-                from eatrun.scenario.feasibility import refuse_infeasible_path
-
-                check_perturbations(s, locs, PLANTS.get(s.plant.type).plant(s.plant))
-                _numerically(locs, ("path",), lambda: refuse_infeasible_path(s, locs))
                 _check_buildable(s, locs)
         except ScenarioError:
             return None
@@ -241,160 +291,42 @@ def _check_buildable(s: Scenario, locs: Locations) -> None:
     _numerically(locs, ("initial",), lambda: initial_state(s, loop))
 
 
-def _cross_checks(s: Scenario, locs: Locations, plant: Any = None) -> None:
-    """Checks across sections; ``plant``: the plant model of ``s.plant`` if already built."""
+def _cross_checks(s: Scenario, locs: Locations, plant: Any = None, found: Collector | None = None) -> None:
+    """Checks across sections; ``plant``: the plant model of ``s.plant`` if already built.
+    Each error goes to ``found`` (all of them), or is raised (the first) without one."""
     spec = PLANTS.get(s.plant.type)
     if plant is None:
         plant = spec.plant(s.plant)
+    errors: list[ScenarioError] = []
     if s.tracking.form == "section1" and not spec.section1_methods:
-        raise _err(locs, ("tracking", "form"), f"the section1 form exists only for the integrator, "
-                   f"not for plant '{s.plant.type}'", "lyapunov")
+        errors.append(_err(locs, ("tracking", "form"), f"the section1 form exists only for the integrator, "
+                           f"not for plant '{s.plant.type}'", "lyapunov"))
     for name in s.perturbations.saturation.limits:
         if name not in plant.actuator_names:
             exc = UnknownNameError("actuator signal", name, list(plant.actuator_names))
-            raise _err(locs, ("perturbations", "saturation", "limits", name),
-                       f"{exc.message} for plant '{s.plant.type}'", exc.allowed_text)
+            errors.append(_err(locs, ("perturbations", "saturation", "limits", name),
+                               f"{exc.message} for plant '{s.plant.type}'", exc.allowed_text))
     if isinstance(s.perturbations.delta, dict):
         for name in s.perturbations.delta:
             if name not in plant.actuator_names:
                 exc = UnknownNameError("actuator signal", name, list(plant.actuator_names))
-                raise _err(locs, ("perturbations", "delta", name), f"{exc.message} for plant '{s.plant.type}'",
-                           exc.allowed_text)
+                errors.append(_err(locs, ("perturbations", "delta", name),
+                                   f"{exc.message} for plant '{s.plant.type}'", exc.allowed_text))
     for key, value in s.initial.error.model_dump().items():
         if value != 0.0 and key not in spec.initial_error_keys:
             if key in ("x", "y"):
-                raise _err(locs, ("initial", "error", key), f"plant '{s.plant.type}' has no {key} coordinate",
-                           "0 or omit")
-            raise _err(locs, ("initial", "error", key), f"plant '{s.plant.type}' takes no initial {key} error "
-                       "(its initial state follows initial.mode)",
-                       f"0 or omit; initial.error keys of this plant: {', '.join(spec.initial_error_keys)}")
-
-
-def _walk_model(model: Any, data: Any, loc: tuple[Any, ...]) -> tuple[tuple[Any, ...], Any]:
-    """Strip pydantic's union-tag entries from ``loc`` and find the model owning its last key."""
-    clean: list[Any] = []
-    cur_data = data
-    cur_model = model
-    for part in loc:
-        if isinstance(cur_data, dict) and part not in cur_data and cur_data.get("type") == part:
-            continue  # a discriminated-union tag
-        if isinstance(part, str) and (not isinstance(cur_data, (dict, list)) or isinstance(cur_data, list)
-                                      or (cur_model is None and part not in cur_data)):
-            continue  # a plain union's member name ('float', 'dict[str,float]'): no key of the data
-        clean.append(part)
-        next_model = None
-        if cur_model is not None and hasattr(cur_model, "model_fields") and part in cur_model.model_fields:
-            ann = cur_model.model_fields[part].annotation
-            cands = [a for a in getattr(ann, "__args__", (ann,)) if hasattr(a, "model_fields")]
-            sub = cur_data.get(part) if isinstance(cur_data, dict) else None
-            for c in cands:
-                lit = c.model_fields.get("type")
-                if lit is None or (isinstance(sub, dict) and sub.get("type") == lit.default):
-                    next_model = c
-            if next_model is None and cands:
-                next_model = cands[0]
-        cur_model = next_model
-        cur_data = cur_data.get(part) if isinstance(cur_data, dict) else (
-            cur_data[part] if isinstance(cur_data, list) and isinstance(part, int) and part < len(cur_data)
-            else None)
-    return tuple(clean), cur_model
-
-
-def _first_error(exc: ValidationError) -> Any:
-    """The error to report: the first one; if it is about one member of a plain union (the
-    ``float`` of ``float | dict``), the deepest error under that union, which is usually the
-    member the input was meant for (``{T_d: x}``: the mapping's entry, not "not a number")."""
-    errors = exc.errors()
-    first = errors[0]
-    loc = tuple(first["loc"])
-    tags = [i for i, part in enumerate(loc) if isinstance(part, str) and ("[" in part or part in _UNION_MEMBERS)]
-    if not tags:
-        return first
-    prefix = loc[: tags[0]]
-    same = [e for e in errors if tuple(e["loc"])[: len(prefix)] == prefix]
-    return max(same, key=lambda e: len(e["loc"]))
-
-
-_UNION_MEMBERS = {"float", "int", "str", "bool", "none"}
-
-
-def _pydantic_error(exc: ValidationError, data: dict[str, Any], locs: Locations) -> ScenarioError:
-    err = _first_error(exc)
-    path, _ = _walk_model(Scenario, data, tuple(err["loc"]))
-    ctx = err.get("ctx") or {}
-    kind = err["type"]
-    allowed = None
-    message = err["msg"]
-    if kind == "extra_forbidden":
-        _, owner = _walk_model(Scenario, data, tuple(err["loc"])[:-1])
-        keys = [k for k in (owner.model_fields if owner is not None else {})]
-        close = difflib.get_close_matches(str(path[-1]), keys, n=1)
-        message = "unknown key" + (f" (did you mean '{close[0]}'?)" if close else "")
-        allowed = "keys here: " + ", ".join(keys) if keys else None
-    elif kind == "missing" and path and isinstance(path[-1], int):
-        path = path[:-1]
-        message = "has too few elements"
-        allowed = "a list of two numbers" if path and path[-1] in ("offset", "center", "start", "velocity") \
-            else "a list of the right length"
-    elif kind == "missing":
-        message = "required key is missing"
-    elif kind in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
-        op = {"greater_than": ">", "greater_than_equal": ">=", "less_than": "<", "less_than_equal": "<="}[kind]
-        bound = f"{next(iter(ctx.values())):g}"
-        message = f"{_show(err['input'])} is out of range"
-        allowed = f"a number {op} {bound}"
-    elif kind == "finite_number":
-        message = "must be a finite number (not NaN or inf)"
-        allowed = "a finite number"
-    elif kind in ("float_parsing", "float_type", "int_parsing", "int_type", "int_from_float"):
-        message = f"{_show(err['input'])} is not a {'whole ' if 'int' in kind else ''}number"
-        allowed = "an integer" if "int" in kind else "a number"
-    elif kind == "literal_error":
-        message = f"{_show(err['input'])} is not allowed"
-        allowed = "one of: " + str(ctx.get("expected", "")).replace("'", "").replace(" or ", ", ")
-    elif kind in ("bool_parsing", "bool_type"):
-        message = f"{_show(err['input'])} is not true or false"
-        allowed = "true or false"
-    elif kind == "value_error":
-        message = str(ctx.get("error", message))
-    elif kind == "string_pattern_mismatch":
-        message = f"{_show(err['input'])} is not a valid name"
-        allowed = "letters, digits, '_', '-', '.' (starting with a letter or digit)"
-    elif kind in ("tuple_type", "too_short", "too_long", "list_type"):
-        message = f"{_show(err['input'])} has the wrong shape"
-        allowed = "a list of " + ("two numbers [lo, hi]" if "limits" in path or "offset" in path
-                                  or "center" in path else "the right length")
-    elif kind in ("dict_type", "model_type", "model_attributes_type"):
-        message = f"must be a mapping, not {_json_kind(err['input'])}"
-    elif kind in ("string_type", "string_sub_type"):
-        message = f"{_show(err['input'])} is not text"
-        allowed = "a string (quote it: \"...\")"
-    elif kind == "none_required":
-        message = f"{_show(err['input'])} is not allowed"
-        allowed = "null"
-    return _err(locs, path, message, allowed)
-
-
-def _show(value: Any) -> str:
-    """A loaded value as in messages: Python's repr, but YAML's ``true``, ``false`` and ``null``."""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    return "null" if value is None else repr(value)
-
-
-def _json_kind(value: Any) -> str:
-    """The YAML kind of a loaded value, for messages."""
-    if isinstance(value, bool):
-        return "a boolean"
-    if isinstance(value, (int, float)):
-        return "a number"
-    if isinstance(value, str):
-        return "text"
-    if isinstance(value, list):
-        return "a list"
-    if isinstance(value, dict):
-        return "a mapping"
-    return "null" if value is None else type(value).__name__
+                errors.append(_err(locs, ("initial", "error", key), f"plant '{s.plant.type}' has no {key} "
+                                   "coordinate", "0 or omit"))
+            else:
+                errors.append(_err(locs, ("initial", "error", key), f"plant '{s.plant.type}' takes no initial "
+                                   f"{key} error (its initial state follows initial.mode)",
+                                   f"0 or omit; initial.error keys of this plant: "
+                                   f"{', '.join(spec.initial_error_keys)}"))
+    if found is not None:
+        for e in errors:
+            found.add(e)
+    elif errors:
+        raise errors[0]
 
 
 _SET_FILE = "<--set>"

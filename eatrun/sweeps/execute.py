@@ -10,6 +10,7 @@ import math
 import multiprocessing
 import os
 import shutil
+import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -124,14 +125,16 @@ class _Executor:
         self.error: BaseException | None = None
         self.ready: list[TaskResult] = []
         self.limit = max(3, 2 * self.jobs)
+        self.finished = threading.Condition()
+        """Notified when a Dask future finishes."""
         if scheduler is not None:
             try:
                 from dask.distributed import Client
             except ImportError:
                 raise SweepError("--scheduler needs dask.distributed; install it with pip install 'eatrun[dask]'") \
                     from None
-            try:
-                self.client = Client(scheduler, timeout=10)
+            try:  # not the default client: a caller's own client keeps that role
+                self.client = Client(scheduler, timeout=10, set_as_default=False)
             except (OSError, TimeoutError, ValueError) as exc:
                 raise SweepError(f"cannot connect to the Dask scheduler {scheduler}: {exc}") from None
             try:
@@ -148,6 +151,11 @@ class _Executor:
         f = self.client.submit(run_task, task, pure=False)
         self.pending.add(f)
         self.tasks[f] = (task, tries)
+        f.add_done_callback(self._notify)  # (run on this client's loop: no other client's loop touches f)
+
+    def _notify(self, _: Any) -> None:
+        with self.finished:
+            self.finished.notify_all()
 
     def submit(self, task: CompiledBlock | ScipyChunk) -> None:
         if self.client is not None:
@@ -187,10 +195,11 @@ class _Executor:
         """Finished results; with ``block``, wait for at least one if any is pending."""
         out, self.ready = self.ready, []
         if self.pending and (block and not out):
-            if self.client is not None:
-                from dask.distributed import wait as dask_wait
-
-                done, _ = dask_wait(list(self.pending), return_when="FIRST_COMPLETED")
+            if self.client is not None:  # not distributed.wait: it runs on the default client's loop
+                with self.finished:
+                    while not any(f.done() for f in self.pending):
+                        self.finished.wait(timeout=1.0)
+                done = {f for f in self.pending if f.done()}
             else:
                 done, _ = wait(self.pending, return_when=FIRST_COMPLETED)
         else:

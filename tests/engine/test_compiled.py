@@ -23,7 +23,7 @@ COVERED = [
     (PVTOL, ("tracking.method=sdeat", "path.type=circle", "initial.mode=hover", "initial.error.x=1.5")),
     (PVTOL, ("tracking.method=ndeat", "path.type=line", "path.velocity=[1.0, 0.5]",
              "perturbations.delta={T_d: 0.1}")),
-    (PVTOL, ("path.type=sine", "path.axis=y", "path.offset=[0.5, -0.2]")),
+    (PVTOL, ("path.type=sine", "path.axis=y", "path.offset=[0.5, -0.2]", "path.amplitude=1")),  # (feasible)
     (INTEGRATOR, ("tracking.method=ndeat", "perturbations.delta=0.2")),
     (INTEGRATOR, ("tracking.method=sdeat", "path.type=sine")),
 ]

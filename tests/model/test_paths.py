@@ -307,8 +307,8 @@ def test_feasibility_refusal_through_the_cli_exit_2_at_speed(tmp_path: Path) -> 
     ok = runner.invoke(app, ["validate", str(f), "--set", f"path.speed={m.group(1)}"])
     assert ok.exit_code == 0, ok.output
     assert runner.invoke(app, ["validate", str(f), "--set", "perturbations.saturation.enabled=false"]).exit_code == 0
-    res = runner.invoke(app, ["validate", str(f), "--set", "path.speed=0.5", "--set",
-                              "perturbations.saturation.limits={T_d: [0, 16], u2: [-0.01, 0.01]}"])
+    res = runner.invoke(app, ["validate", str(f), "--set", "path.speed=0.5", "--set", "simulation.duration=40",
+                              "--set", "perturbations.saturation.limits={T_d: [0, 16], u2: [-0.01, 0.01]}"])
     assert res.exit_code == 2 and "path.speed: the path needs a peak stabilator input u2 of " in res.stderr, res.stderr
     res = runner.invoke(app, ["validate", str(f), "--set", "path.speed=2.5", "--set",
                               "perturbations.saturation.limits={T_d: [0, 100]}"])

@@ -189,8 +189,15 @@ def test_heading_driven_into_the_singularity_mid_run_ends_diverged() -> None:
     assert not np.any(np.asarray(res.signals.singular)[:-1])
 
 
-def test_a_path_that_stops_ends_the_run_diverged() -> None:
-    res = simulate(UNICYCLE + "path: {type: line, velocity: [0, 0]}\n")
+def test_a_path_that_stops_is_refused_and_a_loop_built_anyway_ends_diverged() -> None:
+    with pytest.raises(ScenarioError) as info:
+        scenario(UNICYCLE + "path: {type: line, velocity: [0, 0]}\n")
+    assert info.value.key == "path.velocity" and "the reference stops" in info.value.message
+    assert info.value.allowed == "a non-zero velocity [vx, vy]"
+    # the run-time guard stays: a scenario built past the loader's checks ends diverged, not in a crash
+    s = scenario(UNICYCLE + "path: {type: line, velocity: [1, 0]}\n").scenario
+    stopped = s.model_copy(update={"path": s.path.model_copy(update={"velocity": (0.0, 0.0)})})
+    res = simulate_scenario(stopped)
     assert res.status == "diverged" and "reference speed u1d = 0" in res.message
 
 
