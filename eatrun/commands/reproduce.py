@@ -69,9 +69,14 @@ C12_FAMILIES = (
 )
 """Claim C12's sweeps: (family, scenario, --grid) under tt, ndeat and sdeat."""
 
+C12_SETS = {"thrust_limit": ["perturbations.saturation.require_feasible=false"]}
+"""``--set`` of a C12 family: the thrust limits of 12 and 14 N are below the 14.9 N the nominal
+Table 1 reference needs, which is the point of that family, so the check is off for it."""
 
-def c12_command(scenario: str, grid: str) -> str:
-    return f"eatrun sweep scenarios/{scenario} --methods tt,ndeat,sdeat --grid '{grid}'"
+
+def c12_command(scenario: str, grid: str, sets: list[str] | None = None) -> str:
+    extra = "".join(f" --set {s}" for s in sets or [])
+    return f"eatrun sweep scenarios/{scenario} --methods tt,ndeat,sdeat --grid '{grid}'{extra}"
 
 
 def run_c12(out: Path, progress: bool = True) -> dict[str, Path]:
@@ -82,8 +87,8 @@ def run_c12(out: Path, progress: bool = True) -> dict[str, Path]:
     folders = {}
     for fam, scen, grid in C12_FAMILIES:
         if progress:
-            print(f"== c12_{fam}: {c12_command(scen, grid)}", flush=True)
-        loaded = load_scenario(SCENARIOS / scen, [])
+            print(f"== c12_{fam}: {c12_command(scen, grid, C12_SETS.get(fam))}", flush=True)
+        loaded = load_scenario(SCENARIOS / scen, list(C12_SETS.get(fam, [])))
         res = run_sweep(loaded, make_spec(["tt", "ndeat", "sdeat"], grid=[grid]), out / "runs" / f"c12_{fam}",
                         force=True)
         folders[f"c12_{fam}"] = res.folder
@@ -200,7 +205,7 @@ def write_paper_report(out: Path, folders: dict[str, Path], verdicts: list[claim
         f = folders.get(f"c12_{fam}")
         if f is None:
             continue
-        lines += [f"### c12_{fam}", "", f"`{c12_command(scen, grid)}`", ""]
+        lines += [f"### c12_{fam}", "", f"`{c12_command(scen, grid, C12_SETS.get(fam))}`", ""]
         lines.append((f / "summary.md").read_text())
         for png in sorted((f / "figures").glob("*.png")) if (f / "figures").exists() else []:
             dest = figdir / f"c12_{fam}_{png.name}"

@@ -252,9 +252,9 @@ def refuse_infeasible_path(s: Scenario, locs: Locations) -> None:
 def _refuse_infeasible_path(s: Scenario, locs: Any) -> None:
     """Refuse a PVTOL scenario whose path needs nominal inputs beyond the saturation limits.
 
-    Checks every saturated actuator signal (``perturbations.saturation.limits``, when enabled)
-    against the path's nominal signals over the run's horizon (:func:`horizon`), for every path
-    type; other plants are not checked.
+    Checks every saturated actuator signal (``perturbations.saturation.limits``, when enabled and
+    ``require_feasible``) against the path's nominal signals over the run's horizon
+    (:func:`horizon`), for every path type; other plants are not checked.
 
     Raises
     ------
@@ -264,7 +264,7 @@ def _refuse_infeasible_path(s: Scenario, locs: Any) -> None:
         largest speed (smallest period) that keeps every signal inside.
     """
     sat = s.perturbations.saturation
-    if s.plant.type != "pvtol" or not sat.enabled or not sat.limits:
+    if s.plant.type != "pvtol" or not sat.enabled or not sat.limits or not sat.require_feasible:
         return
     path = PATHS.get(s.path.type)(s.path)
     r0, r1 = horizon(s)
@@ -299,6 +299,7 @@ def _refuse_infeasible_path(s: Scenario, locs: Any) -> None:
         allowed = f"{word} {pace}: {bound} about {best:.3g} {unit_p} (now {now:g})"
     else:
         allowed = f"a path at most {0.98 * lam:.3g} times as fast"
+    allowed += " (or perturbations.saturation.require_feasible: false, to study a reference beyond the limits)"
     raise locs.error(key, message, allowed)
 
 

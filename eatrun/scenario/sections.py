@@ -71,6 +71,9 @@ class SaturationConfig(Strict):
     limits: dict[str, tuple[float, float]] = Field(default_factory=dict,
                                                    description="actuator signal -> [lo, hi]")
     anti_windup: bool = Field(False, description="stop an integrating input at its clipped signal")
+    require_feasible: bool = Field(
+        True, description="refuse a scenario whose nominal reference needs inputs beyond these limits (PVTOL); "
+                          "false for a deliberate study of a reference the limits cannot fly")
 
     @field_validator("limits")
     @classmethod

@@ -300,7 +300,7 @@ def test_feasibility_refusal_through_the_cli_exit_2_at_speed(tmp_path: Path) -> 
     msg = res.stderr.strip()
     assert msg.startswith(f"error: {f}:6:10: path.speed: the path needs a peak thrust command T_d of "), msg
     assert "above its saturation limit 16 N (perturbations.saturation.limits.T_d: [0, 16])" in msg
-    m = re.search(r"allowed: a lower speed: at most about ([0-9.]+) m/s \(now 2.5\)$", msg)
+    m = re.search(r"allowed: a lower speed: at most about ([0-9.]+) m/s \(now 2.5\) \(or perturbations", msg)
     assert m, msg
     assert not out.exists() and "Traceback" not in res.output
     # the suggested speed is accepted, and a disabled saturation or a periodic path is not checked

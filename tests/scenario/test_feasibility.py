@@ -17,6 +17,7 @@ from eatrun.scenario.feasibility import MIN_REFERENCE_SPEED, closed_period, hori
 
 runner = CliRunner()
 UNICYCLE = "name: u\nplant: {type: unicycle}\n"
+OPT_OUT = " (or perturbations.saturation.require_feasible: false, to study a reference beyond the limits)"
 
 
 def _refusal(text: str, *overrides: str) -> ScenarioError:
@@ -36,7 +37,7 @@ def test_pvtol_infeasible_path_of_every_type_is_refused_at_its_pace_key(path: st
     at path.speed with the largest feasible speed, about 1.04 m/s; that value is then accepted."""
     err = _refusal(PVTOL + f"path: {path}\n")
     assert err.key == key and "above its saturation limit 16 N" in err.message
-    m = re.fullmatch(bound, err.allowed or "")
+    m = re.fullmatch(bound + re.escape(OPT_OUT), err.allowed or "")
     assert m, err.allowed
     if path.startswith("{type: circle"):
         assert m.group(1) == "1.04"
@@ -49,6 +50,8 @@ def test_feasibility_is_over_the_run_horizon_and_the_nominal_only() -> None:
     # the same fast circle with saturation off, or run for no time at all past its start, is fine
     fast = PVTOL + "path: {type: circle, radius: 0.5, speed: 4}\n"
     assert scenario(fast, "perturbations.saturation.enabled=false").scenario.path.speed == 4
+    # a deliberate study of a reference beyond the limits (C12's thrust limits below m g + ...)
+    assert scenario(fast, "perturbations.saturation.require_feasible=false").scenario.path.speed == 4
     s = scenario(PVTOL, "initial.r0=2", "simulation.duration=3").scenario
     assert horizon(s) == (2.0, 5.0)
     # TT on Table 1 saturates in its transient (the paper's TT case): the nominal path is feasible
@@ -123,4 +126,4 @@ def test_the_cli_refuses_with_exit_2_and_writes_nothing(tmp_path: Path) -> None:
     res = runner.invoke(app, ["simulate", str(f), "--out", str(tmp_path / "run")])
     assert res.exit_code == 2 and not (tmp_path / "run").exists()
     assert res.stderr.startswith(f"error: {f}:3:42: path.speed: the path needs a peak thrust command T_d of ")
-    assert res.stderr.rstrip().endswith("allowed: a lower speed: at most about 1.04 m/s (now 4)")
+    assert res.stderr.rstrip().endswith("allowed: a lower speed: at most about 1.04 m/s (now 4)" + OPT_OUT)
