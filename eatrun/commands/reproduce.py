@@ -20,8 +20,11 @@ from eatrun.commands.compare import compare
 from eatrun.errors import OutputError, ScenarioError
 from eatrun.io.output import copy_file, write_json, write_text
 from eatrun.io.rundata import load_run_data
+from eatrun.model.tracking import method_label
+from eatrun.report.animate import animate
 from eatrun.report.tables import find_runs, modelling_choices
 from eatrun.scenario.load import load_scenario
+from eatrun.util.progress import Progress
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 DELTAS = (-0.3, -0.1, 0.1, 0.2, 0.5)
@@ -59,6 +62,11 @@ def experiments() -> list[Experiment]:
     return ex
 
 
+FLIGHT_EXPERIMENT = "table1_delayed_reference"
+"""The experiment whose flight the report shows as a GIF (the delayed case, Figure 4)."""
+FLIGHT_FPS, FLIGHT_WIDTH = 10, 720
+"""Frame rate and width of that GIF (about 125 KB)."""
+
 GROUPS = ("fig3", "delta", "table1", "test2", "unicycle", "c12")
 
 C12_FAMILIES = (
@@ -79,8 +87,9 @@ def c12_command(scenario: str, grid: str, sets: list[str] | None = None) -> str:
     return f"eatrun sweep scenarios/{scenario} --methods tt,ndeat,sdeat --grid '{grid}'{extra}"
 
 
-def run_c12(out: Path, progress: bool = True) -> dict[str, Path]:
-    """Run the C12 sweeps into ``out/runs/c12_<family>`` (each replaced when complete)."""
+def run_c12(out: Path, progress: bool = True, bar: Progress | None = None) -> dict[str, Path]:
+    """Run the C12 sweeps into ``out/runs/c12_<family>`` (each replaced when complete); ``bar``
+    advances after each."""
     from eatrun.sweeps.execute import run_sweep
     from eatrun.sweeps.spec import make_spec
 
@@ -92,11 +101,14 @@ def run_c12(out: Path, progress: bool = True) -> dict[str, Path]:
         res = run_sweep(loaded, make_spec(["tt", "ndeat", "sdeat"], grid=[grid]), out / "runs" / f"c12_{fam}",
                         force=True)
         folders[f"c12_{fam}"] = res.folder
+        if bar is not None:
+            bar.advance(note=f"c12_{fam}")
     return folders
 
 
 def c12_rows(folder: Path) -> list[dict[str, Any]]:
-    """The rows of a C12 sweep (``sweep.csv``) with NaN as None."""
+    """The rows of a C12 sweep (``sweep.csv``): the numbers C12 reads (and shows) as floats with NaN
+    as None, ``settled`` as a bool (None when the sweep has no such column)."""
     import csv
     import math
 
@@ -104,13 +116,15 @@ def c12_rows(folder: Path) -> list[dict[str, Any]]:
     with open(folder / "sweep.csv", newline="", encoding="utf-8") as f:
         for r in csv.DictReader(f):
             row: dict[str, Any] = dict(r)
-            for k in ("convergence_time", "iae"):
+            for k in ("convergence_time", "iae", "path_iae", "schedule_iae", "max_abs_r_minus_t"):
                 v = row.get(k)
                 try:
                     x = float(v) if v not in (None, "") else math.nan
                 except ValueError:
                     x = math.nan
                 row[k] = None if math.isnan(x) else x
+            settled = row.get("settled")
+            row["settled"] = {"True": True, "False": False}.get(settled) if settled is not None else None
             rows.append(row)
     return rows
 
@@ -119,17 +133,19 @@ def run_experiments(out: Path, only: str | None, progress: bool = True) -> dict[
     if only is not None and only not in GROUPS:
         raise ScenarioError(f"unknown experiment group '{only}'", file="<--only>", allowed=", ".join(GROUPS))
     folders = {}
-    for e in experiments():
-        if only is not None and e.group != only:
-            continue
-        loaded = load_scenario(SCENARIOS / e.scenario, list(e.overrides))
-        if progress:
-            print(f"== {e.name}: {e.command()}", flush=True)
-        res = compare(loaded, list(e.methods), out / "runs" / e.name, force=True, mcap=False, figures=e.figures,
-                      progress=progress, formats=("png", "svg"))
-        folders[e.name] = res.folder
-    if only in (None, "c12"):
-        folders.update(run_c12(out, progress))
+    chosen = [e for e in experiments() if only is None or e.group == only]
+    n_c12 = len(C12_FAMILIES) if only in (None, "c12") else 0
+    with Progress("reproduce", len(chosen) + n_c12, "experiments", enabled=progress) as bar:
+        for e in chosen:
+            loaded = load_scenario(SCENARIOS / e.scenario, list(e.overrides))
+            if progress:
+                print(f"== {e.name}: {e.command()}", flush=True)
+            res = compare(loaded, list(e.methods), out / "runs" / e.name, force=True, mcap=False, figures=e.figures,
+                          progress=False, formats=("png", "svg"))
+            folders[e.name] = res.folder
+            bar.advance(note=e.name)
+        if n_c12:
+            folders.update(run_c12(out, progress, bar))
     return folders
 
 
@@ -166,6 +182,34 @@ def verdict_map(verdicts: list[claims.Verdict]) -> dict[str, str]:
     return {f"{v.claim} [{v.variant}]": v.verdict for v in verdicts}
 
 
+VIEW_KEYS = (("iae", "IAE at own r"), ("path_iae", "path IAE"), ("schedule_iae", "schedule IAE"),
+             ("max_abs_r_minus_t", "max abs(r - t)"))
+
+
+def two_views(folders: dict[str, Path]) -> list[str]:
+    """A section of the report: for every Table 1 case and initial mode (and the equidistant
+    path), each method's error at its own r, path error and schedule error (IAE, m s) and max
+    |r - t| (s), from the runs' metrics."""
+    rows = []
+    names = [f"table1_{c}_{m}" for m in MODES for c in CASES] + ["test2_equidistant"]
+    for name in names:
+        if name not in folders:
+            continue
+        for method, path in find_runs(folders[name]).items():
+            m = load_run_data(path).metrics
+            cells = ["-" if m.get(k) is None else format(float(m[k]), ".4g") for k, _ in VIEW_KEYS]
+            rows.append(f"| {name} | {method_label(method)} | {m.get('status')} | " + " | ".join(cells) + " |")
+    if not rows:
+        return []
+    return ["## Two views: path error and schedule error", "",
+            "The claims judge the error against each method's own reference p_des(r). Beside it: the path "
+            "error (distance to the path as a curve, the closest point near r) and the schedule error "
+            "(distance to p_des(r(0) + t), where trajectory tracking has the reference). IAE in m s, |r - t| in s; "
+            "see `DISCUSSION.md`.", "",
+            "| experiment | method | status | " + " | ".join(t for _, t in VIEW_KEYS) + " |",
+            "|---|---|---|" + "---|" * len(VIEW_KEYS), *rows, ""]
+
+
 def write_paper_report(out: Path, folders: dict[str, Path], verdicts: list[claims.Verdict]) -> None:
     figdir = out / "figures"
     _make_folder(figdir)
@@ -184,8 +228,9 @@ def write_paper_report(out: Path, folders: dict[str, Path], verdicts: list[claim
         lines.append("None.")
     for v in dev:
         lines.append(f"- **{v.claim} [{v.variant}]**: " + "; ".join(v.evidence))
-    lines += ["", "See `DISCUSSION.md` beside this report for what each deviation depends on.", "",
-              "## Experiments", ""]
+    lines += ["", "See `DISCUSSION.md` beside this report for what each deviation depends on.", ""]
+    lines += two_views(folders)
+    lines += ["## Experiments", ""]
     for e in experiments():
         if e.name not in folders:
             continue
@@ -201,6 +246,13 @@ def write_paper_report(out: Path, folders: dict[str, Path], verdicts: list[claim
                 copy_file(png, dest)
                 lines.append(f"![{e.name} {png.stem}](figures/{dest.name})")
             lines.append("")
+        if e.name == FLIGHT_EXPERIMENT:
+            gif = figdir / f"{e.name}_flight.gif"
+            info = animate(f, gif, fps=FLIGHT_FPS, width=FLIGHT_WIDTH, force=True)
+            lines += [f"![{e.name} flight](figures/{gif.name})", "",
+                      f"The flight ({info.frames} frames at {FLIGHT_FPS} per simulated second, `eatrun animate "
+                      f"{f} --out flight.gif --fps {FLIGHT_FPS} --width {FLIGHT_WIDTH}`): the vehicle with its "
+                      "roll, its trail, p_des(r) that it tracks (dot) and TT's p_des(t) (circle).", ""]
     for fam, scen, grid in C12_FAMILIES:
         f = folders.get(f"c12_{fam}")
         if f is None:

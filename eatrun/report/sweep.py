@@ -3,8 +3,8 @@
 The tables are merged from the saved blocks in run order (:mod:`eatrun.report.sweep_rows`); the summary
 and the figures are drawn from exact statistics read back from ``sweep.parquet`` one column at a
 time (:mod:`eatrun.report.sweep_stats`), so no step holds every row. Nothing here simulates. "Success"
-is a run that completed and converged (its position error stays below ``metrics.tolerance``
-until the end: ``convergence_time`` is not NaN).
+is a run that completed and settled (``settled``: its position error stays below
+``metrics.tolerance`` over at least the last ``metrics.hold_time`` s).
 """
 
 from __future__ import annotations
@@ -17,11 +17,42 @@ from typing import Any
 import numpy as np
 
 from eatrun.io.output import write_text
-from eatrun.report.sweep_rows import FIXED_HEAD, METRIC_KEYS, STATUS_COLS, TAIL_KEYS, merge_blocks
+from eatrun.report.sweep_rows import merge_blocks
 from eatrun.report.sweep_stats import ECDF_POINTS, SweepStats, ecdf_points, sweep_stats, values_numeric
 
-__all__ = ["ECDF_POINTS", "FIXED_HEAD", "METRIC_KEYS", "STATUS_COLS", "TAIL_KEYS", "Painter", "csv_text", "ecdf_points",
-           "summary", "write_figures", "write_results"]
+__all__ = ["ECDF_POINTS", "FIXED_HEAD", "METRIC_KEYS", "STATUS_COLS", "TAIL_KEYS", "Painter", "columns", "csv_text",
+           "ecdf_points", "summary", "write_figures", "write_results"]
+
+METRIC_KEYS = ("t_end", "iae", "ise", "max_error", "final_error", "convergence_time", "settled", "V_initial",
+               "V_final", "time_to_1pct_V", "final_r", "final_r_minus_t", "sigma_min", "sigma_max", "path_iae",
+               "path_rms", "path_max_error", "path_final_error", "schedule_iae", "schedule_rms",
+               "schedule_max_error", "schedule_final_error", "max_abs_r_minus_t", "time_to_complete",
+               "saturation_time")
+"""Scalar metrics of :func:`eatrun.analysis.metrics.compute_metrics`, in its order (then
+``saturation_time_by_signal.<signal>``, ``peak_inputs.<input>``, ``min_y``, ``max_T_d``,
+``min_T_d``, ``nfev``, ``n_steps``)."""
+
+TAIL_KEYS = ("min_y", "max_T_d", "min_T_d", "nfev", "n_steps")
+
+FIXED_HEAD = ("run", "method")
+
+STATUS_COLS = ("engine", "status", "message", "t_event")
+
+
+def columns(names: Any, keys: Sequence[str]) -> list[str]:
+    """Column order: run, method, the swept keys, engine, status, message, t_event, then the
+    metrics in :func:`eatrun.analysis.metrics.compute_metrics` order (nested ones dotted), then
+    any other. ``names``: the column names seen (or rows, whose keys are)."""
+    seen: dict[str, None] = {}
+    for n in names:
+        for k in (n if isinstance(n, dict) else (n,)):
+            seen.setdefault(k, None)
+    head = [*FIXED_HEAD, *keys, *STATUS_COLS, *METRIC_KEYS]
+    sat = [k for k in seen if k.startswith("saturation_time_by_signal.")]
+    peak = [k for k in seen if k.startswith("peak_inputs.")]
+    tail = [k for k in TAIL_KEYS if k in seen]
+    cols = head + sat + peak + tail
+    return cols + [k for k in seen if k not in cols]
 
 def csv_text(df: Any) -> str:
     """``df.to_csv(index=False, lineterminator="\\n")``, byte for byte (tested), through the csv
@@ -62,7 +93,8 @@ def write_results(out: Path, partial: Path, spec: Any, info: dict[str, Any],
     SweepStats
         The statistics of the summary.
     """
-    merge_blocks(partial, out / "sweep.parquet", out / "sweep.csv", spec.keys)
+    keys = tuple(spec.keys)
+    merge_blocks(partial, out / "sweep.parquet", out / "sweep.csv", lambda names: columns(names, keys))
     stats = sweep_stats(out / "sweep.parquet", spec, ECDF_POINTS)
     if painter is not None:
         figures = painter.draw(out / "figures", stats, spec, formats)
@@ -170,9 +202,9 @@ def summary(stats: SweepStats, spec: Any, info: dict[str, Any], figures: Sequenc
                    "taken from its dense output; a divergence is timed to one output sample")
         lines.append(f"{engines['compiled']} runs used the compiled engine (numba): {how}. Metrics are computed on "
                      "the fly from the samples at simulation.output_dt, as eatrun.analysis.metrics.compute_metrics does.")
-    lines += ["", ("Success = the run completed and its position error stays below `metrics.tolerance` until the "
-                   "end (a convergence time exists). Convergence-time statistics are over the successful runs; "
-                   "every count, median and percentile is exact (over every run)."), ""]
+    lines += ["", ("Success = the run completed and settled: its position error stays below `metrics.tolerance` "
+                   "over at least the last `metrics.hold_time` s (`settled`). Convergence-time statistics are over "
+                   "the successful runs; every count, median and percentile is exact (over every run)."), ""]
     lines.append("## Per method")
     lines.append("")
     head = ["method", "runs", "completed", "converged", "success rate", "median conv. time (s)",

@@ -20,7 +20,7 @@ import csv
 import io
 import json
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -35,15 +35,6 @@ WINDOW = 32_768
 
 CSV_SLICE = 4096
 """Rows turned into CSV text at a time (each value a Python object meanwhile)."""
-
-FIXED_HEAD = ("run", "method")
-STATUS_COLS = ("engine", "status", "message", "t_event")
-METRIC_KEYS = ("t_end", "iae", "ise", "max_error", "final_error", "convergence_time", "V_initial", "V_final",
-               "time_to_1pct_V", "final_r", "final_r_minus_t", "sigma_min", "sigma_max", "saturation_time")
-"""Scalar metrics of :func:`eatrun.analysis.metrics.compute_metrics`, in its order (then
-``saturation_time_by_signal.<signal>``, ``peak_inputs.<input>``, ``min_y``, ``max_T_d``,
-``min_T_d``, ``nfev``, ``n_steps``)."""
-TAIL_KEYS = ("min_y", "max_T_d", "min_T_d", "nfev", "n_steps")
 
 KINDS = ("int", "float", "bool", "str", "text")
 
@@ -119,8 +110,8 @@ def block_table(rows: Sequence[dict[str, Any]], kinds: dict[str, str]) -> Any:
     for name in names:
         values = [r.get(name) for r in rows]
         kind = kinds.get(name) or value_kind(v for v in values if v is not None)
-        if kind in ("int", "bool") and any(v is None for v in values):
-            kind = "float" if kind == "int" else "text"
+        if kind == "int" and any(v is None for v in values):
+            kind = "float"
         if kind == "str" and any(v is not None and not isinstance(v, str) for v in values):
             kind = "text"
         cols[name] = _convert(values, kind)
@@ -193,21 +184,15 @@ def _block_info(p: Path) -> BlockInfo:
     return BlockInfo(p, int(lo if lo is not None else 0), int(hi if hi is not None else -1), md.num_rows)
 
 
-def ordered_columns(names: Iterable[str], keys: Sequence[str]) -> list[str]:
-    """Column order: run, method, the swept keys, engine, status, message, t_event, then the
-    metrics in :func:`eatrun.analysis.metrics.compute_metrics` order (nested ones dotted), then any other."""
-    seen = list(dict.fromkeys(names))
-    head = [*FIXED_HEAD, *keys, *STATUS_COLS, *METRIC_KEYS]
-    sat = [k for k in seen if k.startswith("saturation_time_by_signal.")]
-    peak = [k for k in seen if k.startswith("peak_inputs.")]
-    tail = [k for k in TAIL_KEYS if k in seen]
-    cols = head + sat + peak + tail
-    return cols + [k for k in seen if k not in cols]
+Order = Callable[[Iterable[str]], list[str]]
+"""Column names seen (in block order) -> the table's column order (:func:`eatrun.report.sweep.columns`)."""
+TEXT_COLUMNS = ("run", "method", "engine", "status", "message")
+"""Columns that are text when no block has them (the run index aside, which every block has)."""
 
 
-def unified_schema(blocks: Sequence[BlockInfo], keys: Sequence[str]) -> Any:
-    """The schema of the merged table: every column of any block, in :func:`ordered_columns`
-    order; int64 only where every block has the column as int64, text where blocks disagree."""
+def unified_schema(blocks: Sequence[BlockInfo], order: Order) -> Any:
+    """The schema of the merged table: every column of any block, in ``order``; int64 only
+    where every block has the column as int64, text where blocks disagree."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
@@ -218,9 +203,9 @@ def unified_schema(blocks: Sequence[BlockInfo], keys: Sequence[str]) -> Any:
             types.setdefault(f.name, set()).add(f.type)
             present[f.name] = present.get(f.name, 0) + 1
     fields = []
-    for name in ordered_columns(types, keys):
+    for name in order(types):
         if name not in types:
-            t = pa.float64() if name not in FIXED_HEAD and name not in STATUS_COLS[:3] else pa.string()
+            t = pa.string() if name in TEXT_COLUMNS else pa.float64()
         else:
             ts = types[name]
             if ts == {pa.int64()}:
@@ -266,7 +251,7 @@ def csv_rows(table: Any) -> str:
     return buf.getvalue()
 
 
-def iter_merged(partial: Path, keys: Sequence[str], window: int = WINDOW) -> tuple[Any, Iterable[Any]]:
+def iter_merged(partial: Path, order: Order, window: int = WINDOW) -> tuple[Any, Iterable[Any]]:
     """(schema, tables): the saved rows in run order, one table per window of ``window`` runs.
 
     A run saved twice (it cannot be, but a block file copied by hand could) keeps its first row.
@@ -276,7 +261,7 @@ def iter_merged(partial: Path, keys: Sequence[str], window: int = WINDOW) -> tup
     import pyarrow.parquet as pq
 
     blocks = sorted((_block_info(p) for p in block_files(partial)), key=lambda b: (b.first, b.path.name))
-    schema = unified_schema(blocks, keys)
+    schema = unified_schema(blocks, order)
 
     def tables() -> Iterable[Any]:
         pending: list[Any] = []
@@ -309,13 +294,12 @@ def iter_merged(partial: Path, keys: Sequence[str], window: int = WINDOW) -> tup
     return schema, tables()
 
 
-def merge_blocks(partial: Path, parquet_path: Path, csv_path: Path, keys: Sequence[str],
-                 window: int = WINDOW) -> int:
+def merge_blocks(partial: Path, parquet_path: Path, csv_path: Path, order: Order, window: int = WINDOW) -> int:
     """Write ``sweep.parquet`` (a row group per window) and ``sweep.csv`` from the block files,
-    in run order, both atomically; returns the number of rows."""
+    in run order, columns in ``order``, both atomically; returns the number of rows."""
     import pyarrow.parquet as pq
 
-    schema, tables = iter_merged(partial, keys, window)
+    schema, tables = iter_merged(partial, order, window)
     count = [0]
 
     def both(fp: Any) -> None:
@@ -335,8 +319,8 @@ def merge_blocks(partial: Path, parquet_path: Path, csv_path: Path, keys: Sequen
     return count[0]
 
 
-__all__ = ["BLOCK_GLOB", "FIXED_HEAD", "METRIC_KEYS", "STATUS_COLS", "TAIL_KEYS", "WINDOW", "engine_counts", "block_files", "block_table", "csv_rows", "done_runs", "iter_merged", "key_kinds",
-           "merge_blocks", "next_seq", "ordered_columns", "read_blocks", "unified_schema", "value_kind", "write_block",
+__all__ = ["BLOCK_GLOB", "TEXT_COLUMNS", "WINDOW", "engine_counts", "block_files", "block_table", "csv_rows", "done_runs", "iter_merged", "key_kinds",
+           "merge_blocks", "next_seq", "read_blocks", "unified_schema", "value_kind", "write_block",
            "yaml_text"]
 
 

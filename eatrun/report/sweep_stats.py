@@ -6,7 +6,8 @@ of a 1,000,000-run sweep need tens of MiB, not the table. Counts, medians and pe
 exact (numpy's, over every run); an ECDF curve is drawn through at most
 :data:`ECDF_POINTS` exact order statistics of its values (:func:`ecdf_points`).
 
-"Success" is a run that completed and converged (``convergence_time`` is not NaN).
+"Success" is a run that completed and settled (``settled``: its error stays below
+``metrics.tolerance`` over at least the last ``metrics.hold_time`` s).
 """
 
 from __future__ import annotations
@@ -71,6 +72,13 @@ class Columns:
         col = self._read(name)[name]
         return np.asarray(col.to_numpy(zero_copy_only=False), dtype=float) if col.null_count == 0 else \
             np.asarray(col.fill_null(math.nan).to_numpy(zero_copy_only=False), dtype=float)
+
+    def bools(self, name: str) -> np.ndarray:
+        """A boolean column as a numpy bool array (null as False); all False if there is no such column."""
+        if name not in self.names:
+            return np.zeros(self.n, dtype=bool)
+        col = self._read(name)[name]
+        return np.asarray(col.fill_null(False).to_numpy(zero_copy_only=False), dtype=bool)
 
     def codes(self, name: str) -> tuple[np.ndarray, list[Any]]:
         """A column as (codes, labels): labels[codes[i]] is row i's value. Text columns in the
@@ -204,7 +212,7 @@ def sweep_stats(path: Path, spec: Any, most: int = ECDF_POINTS) -> SweepStats:
     scode, statuses = cols.codes("status")
     completed = scode == statuses.index("completed") if "completed" in statuses else np.zeros(n, dtype=bool)
     conv = cols.floats("convergence_time")
-    ok = completed & ~np.isnan(conv)
+    ok = completed & cols.bools("settled")  # settled: the error below the tolerance over the last hold_time s
     runs_per = np.bincount(mcode, minlength=M)
     n_completed = np.bincount(mcode, weights=completed, minlength=M)
     n_ok = np.bincount(mcode, weights=ok, minlength=M)

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import difflib
 import json
+import math
 import os
 from collections.abc import Callable
 from pathlib import Path
@@ -23,6 +24,7 @@ from eatrun.scenario.sections import GENERIC_DEFAULTS, TOP_KEYS, LoadedScenario,
 from eatrun.scenario.yamlio import Locations, apply_overrides, load_yaml_text, parse_override, read_scenario_text
 from eatrun.util.inputs import InputFile, InputReader, provided_from, resolve_paths
 from eatrun.util.registry import UnknownNameError
+from eatrun.util.xp import SCALAR
 
 
 def _err(locs: Locations, path: tuple[Any, ...], message: str, allowed: str | None = None) -> ScenarioError:
@@ -273,6 +275,13 @@ def _numerically(locs: Locations, path: tuple[str, ...], compute: Callable[[], o
                    "values of a sensible magnitude") from None
 
 
+def _finite_path(path: Any, r0: float) -> None:
+    """Raise OverflowError unless the path's derivatives 0..4 at r0 are finite."""
+    X, Y = path.flat(float(r0), 4, SCALAR)
+    if not all(math.isfinite(v) for v in (*X, *Y)):
+        raise OverflowError("Numerical result out of range")
+
+
 def _check_buildable(s: Scenario, locs: Locations) -> None:
     """Build the scenario's path, closed loop and initial state once, so that a value that only
     fails in arithmetic (an overflowing path frequency, say) is an input error, not a crash.
@@ -286,7 +295,7 @@ def _check_buildable(s: Scenario, locs: Locations) -> None:
     """
     from eatrun.scenario.build import build_loop, initial_state
 
-    _numerically(locs, ("path",), lambda: PATHS.get(s.path.type)(s.path))
+    _numerically(locs, ("path",), lambda: _finite_path(PATHS.get(s.path.type)(s.path), s.initial.r0))
     loop = cast(Any, _numerically(locs, ("controller",), lambda: build_loop(s)))
     _numerically(locs, ("initial",), lambda: initial_state(s, loop))
 
@@ -312,6 +321,9 @@ def _cross_checks(s: Scenario, locs: Locations, plant: Any = None, found: Collec
                 exc = UnknownNameError("actuator signal", name, list(plant.actuator_names))
                 errors.append(_err(locs, ("perturbations", "delta", name),
                                    f"{exc.message} for plant '{s.plant.type}'", exc.allowed_text))
+    if s.metrics.window is not None and s.metrics.window[0] > s.simulation.duration:
+        errors.append(_err(locs, ("metrics", "window"), f"the window starts at {s.metrics.window[0]:g} s, after the "
+                           f"end of the run ({s.simulation.duration:g} s)", "[t0, t1] with t0 <= simulation.duration"))
     for key, value in s.initial.error.model_dump().items():
         if value != 0.0 and key not in spec.initial_error_keys:
             if key in ("x", "y"):

@@ -189,7 +189,24 @@ class SimulationConfig(Strict):
 
 
 class MetricsConfig(Strict):
-    tolerance: float = Field(0.05, gt=0, description="position-error norm for convergence, m")
+    tolerance: float = Field(0.05, gt=0, description="position-error norm for convergence (and for the end "
+                                                      "point of time_to_complete), m")
+    hold_time: float = Field(0.5, ge=0, description="settled: the error stays below the tolerance over at "
+                                                    "least the last hold_time s of a completed run, s")
+    window: tuple[float, float] | None = Field(
+        None, description="[t0, t1], s: adds window_rms and window_max_error of the error, the path error and "
+                          "the schedule error over t0 <= t <= t1")
+    path_search: float | None = Field(
+        None, gt=0, description="half-width of the closest-point search along the path around r, units of r "
+                                "(s of reference); null: the whole curve (half a period of a periodic path, the "
+                                "whole mission of a path with an end, the whole line)")
+
+    @field_validator("window")
+    @classmethod
+    def _window(cls, v: tuple[float, float] | None) -> tuple[float, float] | None:
+        if v is not None and not 0.0 <= v[0] < v[1]:
+            raise ValueError(f"window [{v[0]:g}, {v[1]:g}] must satisfy 0 <= t0 < t1 (s)")
+        return v
 
 
 class OutputsConfig(Strict):

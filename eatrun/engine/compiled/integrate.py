@@ -8,12 +8,51 @@ import math
 
 import numpy as np
 
+from eatrun.engine.compiled.columns import (
+    M_CLIP,
+    M_CLIP_ANY,
+    M_CONV,
+    M_FINAL_ERR,
+    M_FINAL_R,
+    M_FINAL_RMT,
+    M_IAE,
+    M_ISE,
+    M_LAST_ABOVE,
+    M_MAX_ERR,
+    M_MAX_TD,
+    M_MIN_TD,
+    M_MIN_Y,
+    M_N_REJECTED,
+    M_N_SAMPLES,
+    M_N_STEPS,
+    M_NFEV,
+    M_PEAK_U,
+    M_REASON,
+    M_SETTLED,
+    M_SIG_MAX,
+    M_SIG_MIN,
+    M_STATUS,
+    M_T1PCT,
+    M_T_COMPLETE,
+    M_T_END,
+    M_T_EVENT,
+    M_V0,
+    M_VF,
+    N_M,
+    REASON_BOUND,
+    REASON_MAX_STEPS,
+    REASON_NONFINITE,
+    REASON_SINGULAR,
+    REASON_STEP_SMALL,
+)
 from eatrun.engine.compiled.jit import njit, prange
 from eatrun.engine.compiled.loop import _eval_fast, _eval_libm
+from eatrun.engine.compiled.views import _fold_views
 from eatrun.engine.compiled.spec import (
     F_ATOL,
     F_BOUND,
     F_HMAX,
+    F_HOLD,
     F_MAXSTEPS,
     F_RTOL,
     I_NACT,
@@ -23,19 +62,6 @@ from eatrun.engine.compiled.spec import (
     MAX_ACT,
     PLANT_PVTOL,
 )
-
-# Columns of the batch engine's metrics array (one row per run).
-M_STATUS, M_T_EVENT, M_T_END, M_IAE, M_ISE, M_MAX_ERR, M_FINAL_ERR, M_CONV = 0, 1, 2, 3, 4, 5, 6, 7
-M_V0, M_VF, M_T1PCT, M_FINAL_R, M_FINAL_RMT, M_SIG_MIN, M_SIG_MAX, M_CLIP_ANY = 8, 9, 10, 11, 12, 13, 14, 15
-M_CLIP = 16          # MAX_ACT columns: clipped-sample count per actuator signal
-M_PEAK_U = 20        # 2 columns: max |u| per demanded input
-M_MIN_Y, M_MAX_TD, M_MIN_TD, M_N_SAMPLES, M_REASON = 22, 23, 24, 25, 26
-M_NFEV = 27          # right-hand-side evaluations
-M_N_STEPS = 28       # steps taken (DP5: accepted; RK4: fixed steps)
-M_N_REJECTED = 29    # DP5: rejected steps
-M_LAST_ABOVE = 30    # internal: index of the last sample with error >= tolerance (-1: none)
-N_M = 31
-REASON_NONFINITE, REASON_BOUND, REASON_SINGULAR, REASON_STEP_SMALL, REASON_MAX_STEPS = 1, 2, 3, 4, 5
 
 SCHEME_RK4, SCHEME_DP5 = 0, 1
 """Schemes of the batch engine: fixed-step classical RK4 (:func:`_integrate`), or the
@@ -131,7 +157,7 @@ def _run(y0: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float, dt: float, n_s
 @njit(cache=True, error_model="numpy", inline="always")
 def _sample(t: float, y: np.ndarray, X: np.ndarray, Y: np.ndarray, u: np.ndarray, a_pre: np.ndarray,
             a: np.ndarray, V: float, sigma: float, tol: float, pvtol: bool, nq: int, n_act: int, n_in: int,
-            M: np.ndarray) -> None:
+            M: np.ndarray, I: np.ndarray, F: np.ndarray) -> None:
     """Fold the sample at time t (state y, with X, Y, u, a_pre, a, V, sigma of its evaluation)
     into the running metrics M (definitions as :func:`eatrun.analysis.metrics.compute_metrics`: IAE and
     ISE by the trapezoid rule over the samples, convergence time = first sample of the final
@@ -141,6 +167,7 @@ def _sample(t: float, y: np.ndarray, X: np.ndarray, Y: np.ndarray, u: np.ndarray
     else:
         e = abs(y[0] - X[0])
     k = int(M[M_N_SAMPLES])
+    _fold_views(t, y, I, F, tol, e, k, pvtol, M)  # before the previous sample's values are replaced
     if k == 0:
         M[M_V0] = V
         M[M_MAX_ERR] = e
@@ -235,14 +262,14 @@ def _integrate(y: np.ndarray, yt: np.ndarray, dy: np.ndarray, acc: np.ndarray, X
                         k = int(M[M_N_SAMPLES])
                         for i in range(n):
                             Ys[i, k] = y[i]
-                    _sample(t, y, X, Y, u, a_pre, a, V, sigma, tol, pvtol, nq, n_act, n_in, M)
+                    _sample(t, y, X, Y, u, a_pre, a, V, sigma, tol, pvtol, nq, n_act, n_in, M, I, F)
                 if step == n_steps:
                     break
             _rk4_stage(stage, dt, y, yt, dy, acc)
         if status != 0 or step == n_steps:
             break
         M[M_N_STEPS] += 1.0
-    _finish(M, status, t_event, reason, nfev)
+    _finish(M, status, t_event, reason, nfev, F[F_HOLD])
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
@@ -255,11 +282,15 @@ def _eval_call(t: float, y: np.ndarray, I: np.ndarray, F: np.ndarray, X: np.ndar
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _finish(M: np.ndarray, status: int, t_event: float, reason: int, nfev: int) -> None:
+def _finish(M: np.ndarray, status: int, t_event: float, reason: int, nfev: int, hold: float) -> None:
     """The end of a run in M: status, event time, reason, calls; no convergence time for a
-    failed run or one whose last sample is still above the tolerance."""
+    failed run or one whose last sample is still above the tolerance; settled when the final
+    stretch below the tolerance lasts at least ``hold`` s (metrics.hold_time)."""
     if status != 0 or M[M_LAST_ABOVE] == M[M_N_SAMPLES] - 1:
         M[M_CONV] = np.nan
+    t_end = M[M_T_END]
+    M[M_SETTLED] = 1.0 if (not math.isnan(M[M_CONV]) and t_end - M[M_CONV] >= hold - 1e-9 * max(1.0, abs(t_end))) \
+        else 0.0
     M[M_STATUS] = status
     M[M_T_EVENT] = t_event
     M[M_REASON] = reason
@@ -278,6 +309,7 @@ def _init_metrics(M: np.ndarray, pvtol: bool) -> None:
     M[M_MAX_TD] = -np.inf if pvtol else np.nan
     M[M_MIN_TD] = np.inf if pvtol else np.nan
     M[M_LAST_ABOVE] = -1.0
+    M[M_T_COMPLETE] = np.nan
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -332,7 +364,7 @@ def _integrate_dp5(y: np.ndarray, ynew: np.ndarray, yt: np.ndarray, dy: np.ndarr
             if keep:
                 for i in range(n):
                     Ys[i, 0] = y[i]
-            _sample(t, y, X, Y, u, a_pre, a, V, sigma, tol, pvtol, nq, n_act, n_in, M)
+            _sample(t, y, X, Y, u, a_pre, a, V, sigma, tol, pvtol, nq, n_act, n_in, M, I, F)
     if reason != 0:
         status, t_event = 1, t
     k_next = 1
@@ -481,7 +513,7 @@ def _integrate_dp5(y: np.ndarray, ynew: np.ndarray, yt: np.ndarray, dy: np.ndarr
                 if keep:
                     for i in range(n):
                         Ys[i, k_next] = yt[i]
-                _sample(tk, yt, X, Y, u, a_pre, a, V, sigma, tol, pvtol, nq, n_act, n_in, M)
+                _sample(tk, yt, X, Y, u, a_pre, a, V, sigma, tol, pvtol, nq, n_act, n_in, M, I, F)
                 k_next += 1
             if status != 0:
                 break
@@ -491,7 +523,7 @@ def _integrate_dp5(y: np.ndarray, ynew: np.ndarray, yt: np.ndarray, dy: np.ndarr
                 K[0, i] = K[6, i]
             if t >= t_end:
                 break
-    _finish(M, status, t_event, reason, nfev)
+    _finish(M, status, t_event, reason, nfev, F[F_HOLD])
     M[M_N_STEPS] = n_acc
     M[M_N_REJECTED] = n_rej
 
