@@ -277,7 +277,8 @@ def read_run(path: str | Path, *, plugins: Plugins = None) -> Run:
     ``plugins``: those the run's scenario needs, as :func:`load_scenario`.
     """
     load_plugins(plugins)
-    from eatrun.io.mcap.reader import is_mcap_file, iter_mcap_json, mcap_scenario_text, read_mcap_columns
+    from eatrun.io.mcap.reader import is_mcap_file, iter_mcap_json, mcap_inputs, mcap_scenario_text, read_mcap_columns
+    from eatrun.util.inputs import folder_copies
 
     path = Path(path)
     if path.is_file() and is_mcap_file(path):
@@ -285,12 +286,18 @@ def read_run(path: str | Path, *, plugins: Plugins = None) -> Run:
         metrics: dict[str, Any] = {}
         for _, _, msg in iter_mcap_json(path, ["/metrics"]):
             metrics = msg
-        loaded = load_scenario_text(mcap_scenario_text(path), str(path), [])
+        # the files the run read: its embedded copies, not their paths
+        loaded = load_scenario_text(mcap_scenario_text(path), str(path), [], provided=mcap_inputs(path)[1])
         return Run(metrics=metrics, columns=cols, loaded=loaded, folder=path)
     if not path.is_dir():
         raise OutputError(f"{path}: neither a run folder nor a log.mcap")
     cols = load_columns(path)
     metrics = read_mapping(path / "metrics.json")
+    manifest = read_mapping(path / "manifest.json") if (path / "manifest.json").is_file() else {}
+    try:
+        copies = folder_copies(path, manifest.get("inputs"))
+    except ValueError as exc:
+        raise OutputError(str(exc)) from None
     loaded = load_scenario_text((path / "scenario.resolved.yaml").read_text(encoding="utf-8"),
-                                str(path / "scenario.resolved.yaml"), [])
+                                str(path / "scenario.resolved.yaml"), [], provided=copies)
     return Run(metrics=metrics, columns=cols, loaded=loaded, folder=path)

@@ -14,9 +14,9 @@ from typing import Annotated, Any, Optional
 
 import typer
 
-from eatrun.errors import EatrunError
+from eatrun.errors import EatrunError, ScenarioErrors
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False, rich_markup_mode=None,
                   help="eatrun: tracking-rate regulation experiments (TT, NDEAT, SDEAT).")
 
 EXIT_INVALID = 2
@@ -25,8 +25,14 @@ EXIT_INCOMPLETE = 3
 SetOpt = Annotated[Optional[list[str]], typer.Option("--set", help="Override KEY=VALUE (VALUE is YAML); repeatable.")]  # noqa: UP045
 
 
+def _error_lines(exc: Exception) -> str:
+    """``error: ...`` once per error (a file's several scenario errors each on its own line)."""
+    lines = exc.lines() if isinstance(exc, ScenarioErrors) else [str(exc)]
+    return "\n".join(f"error: {line}" for line in lines)
+
+
 def _fail(exc: Exception) -> None:
-    typer.echo(f"error: {exc}", err=True)
+    typer.echo(_error_lines(exc), err=True)
     raise typer.Exit(EXIT_INVALID)
 
 
@@ -106,6 +112,9 @@ def simulate(
     try:
         formats = ("png", _vector(fmt)) if plot else None
         loaded, provenance = load_run_input(scenario, set_ or [], rerun=rerun)
+        for used in (provenance or {}).get("rerun_of", {}).get("embedded_inputs", []):
+            typer.echo(f"rerun: {used['key']} from the embedded copy {used['from']} (sha256 {used['sha256'][:12]}...), "
+                       f"not from {used['path']}", err=True)
         outcome = simulate_to_folder(loaded, out, force=force, mcap=False if no_mcap else None,
                                      provenance=provenance, before_commit=_report_writer(formats))
     except EatrunError as exc:
@@ -169,7 +178,7 @@ def validate(
     scenarios: Annotated[list[Path], typer.Argument(help="Scenario YAML files.")],
     set_: SetOpt = None,
 ) -> None:
-    """Load and check scenarios without simulating."""
+    """Load and check scenarios without simulating: every error of a file (up to 20), each at file:line:col."""
     from eatrun.scenario.load import load_scenario
 
     bad = 0
@@ -177,7 +186,7 @@ def validate(
         try:
             loaded = load_scenario(path, set_ or [])
         except EatrunError as exc:
-            typer.echo(f"error: {exc}", err=True)
+            typer.echo(_error_lines(exc), err=True)
             bad += 1
             continue
         s = loaded.scenario
@@ -258,10 +267,12 @@ def list_() -> None:
     """Plants, controllers, paths, tracking methods, perturbations and solvers."""
     from eatrun.commands.catalog import catalog
 
-    for section, entries in catalog().items():
+    sections = catalog()
+    width = max(len(name) for entries in sections.values() for name, _ in entries)
+    for section, entries in sections.items():
         typer.echo(f"{section}:")
         for name, doc in entries:
-            typer.echo(f"  {name:<14} {doc}")
+            typer.echo(f"  {name:<{width}}  {doc}")
 
 
 @app.command()
@@ -336,12 +347,19 @@ def sweep(
         _fail(exc)
         return
     except KeyboardInterrupt:
-        typer.echo(f"\ninterrupted: the finished rows are saved in {target}/.partial; run the same command with "
-                   "--resume to continue", err=True)
-        raise typer.Exit(130) from None
+        from eatrun.commands import interrupt
+
+        signum = interrupt.received() or interrupt.SIGINT
+        typer.echo(f"\n{interrupt.describe(signum)}: the finished rows are saved in {target}/.partial; run the "
+                   "same command with --resume to continue", err=True)
+        interrupt.mark_reported()
+        raise typer.Exit(interrupt.EXIT_CODES[signum]) from None
     finally:
         if isinstance(painter, Painter):  # idempotent; run_sweep has closed it unless it failed early
             painter.close(cancel=True)
+    if outcome.nothing_to_do:
+        typer.echo(f"{outcome.folder}: this sweep is complete ({outcome.n_runs} runs); nothing to do")
+        return
     counts = ", ".join(f"{v} {k}" for k, v in outcome.status_counts.items())
     typer.echo(f"{outcome.folder}: {outcome.n_runs} runs ({counts}) in {outcome.wall_time_s:.1f} s"
                + (f", {outcome.resumed} resumed" if outcome.resumed else ""))
@@ -420,7 +438,8 @@ def main() -> None:  # pragma: no cover - console entry point
             raise
     signum = interrupt.received()
     if signum is not None:
-        typer.echo(interrupt.describe(signum), err=True)
+        if not interrupt.reported():  # (a command that said more, such as sweep, said it once)
+            typer.echo(interrupt.describe(signum), err=True)
         interrupt.exit_now(interrupt.EXIT_CODES[signum])
     import gc
 

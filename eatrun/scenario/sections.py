@@ -22,6 +22,7 @@ from pydantic import Field, create_model, field_validator, model_validator
 from eatrun.engine.simulate import SOLVERS
 from eatrun.model.paths import PATHS
 from eatrun.model.plants import PLANTS
+from eatrun.util.inputs import InputFile, scenario_sha256
 from eatrun.util.strict import Strict
 
 
@@ -77,6 +78,9 @@ class SaturationConfig(Strict):
     limits: dict[str, tuple[float, float]] = Field(default_factory=dict,
                                                    description="actuator signal -> [lo, hi]")
     anti_windup: bool = Field(False, description="stop an integrating input at its clipped signal")
+    require_feasible: bool = Field(
+        True, description="refuse a scenario whose nominal reference needs inputs beyond these limits (PVTOL); "
+                          "false for a deliberate study of a reference the limits cannot fly")
 
     @field_validator("limits")
     @classmethod
@@ -291,16 +295,42 @@ def deep_merge(base: Any, over: Any) -> Any:
 
 
 class LoadedScenario:
-    """A validated scenario with where it came from (for provenance and error messages)."""
+    """A validated scenario with where it came from (for provenance and error messages).
 
-    def __init__(self, scenario: Scenario, source: str, text: str, overrides: list[str]) -> None:
+    Attributes
+    ----------
+    scenario
+        The resolved scenario.
+    source
+        The scenario file (or a name such as ``<string>``).
+    text
+        Its text, as read.
+    overrides
+        The ``--set`` overrides applied.
+    inputs
+        Key -> :class:`eatrun.util.inputs.InputFile` of every file the scenario read (``path.file``),
+        with its bytes: runs copy and embed them, and reloads (``with_overrides``, workers) reuse
+        them instead of the disk.
+    base_dir
+        The folder relative file names of the text are taken from (the scenario file's), or None
+        (the current directory).
+    """
+
+    def __init__(self, scenario: Scenario, source: str, text: str, overrides: list[str],
+                 inputs: dict[str, InputFile] | None = None, base_dir: str | None = None) -> None:
         self.scenario = scenario
         self.source = source
         self.text = text
         self.overrides = overrides
+        self.inputs = dict(inputs or {})
+        self.base_dir = base_dir
 
     def resolved_yaml(self) -> str:
         return dump_scenario(self.scenario)
+
+    def sha256(self) -> str:
+        """The scenario hash: of the text and of every file it read (:func:`eatrun.util.inputs.scenario_sha256`)."""
+        return scenario_sha256(self.text, self.inputs)
 
 
 def dump_scenario(s: Scenario) -> str:

@@ -18,6 +18,7 @@ from eatrun.sweeps.execute import (
     run_sweep,
 )
 from eatrun.sweeps.spec import (
+    DASK_RESUBMIT,
     DEFAULT_BLOCK,
     DRAW_FILE,
     FIRST_BLOCK,
@@ -31,7 +32,9 @@ from eatrun.sweeps.spec import (
     Draw,
     GridAxis,
     SweepError,
+    PointSource,
     SweepSpec,
+    draw_arrays,
     draw_values,
     float_text,
     make_spec,
@@ -53,11 +56,13 @@ from eatrun.sweeps.tasks import (
 )
 from eatrun.sweeps.validate import (
     RunDef,
+    iter_runs,
     validate_runs,
 )
 
 __all__ = [
     "CompiledBlock",
+    "DASK_RESUBMIT",
     "DEFAULT_BLOCK",
     "DRAW_FILE",
     "Draw",
@@ -69,6 +74,7 @@ __all__ = [
     "Naming",
     "PAINTER_RUNS",
     "PARTIAL",
+    "PointSource",
     "ProgressFn",
     "RunDef",
     "SCHEMES",
@@ -79,9 +85,11 @@ __all__ = [
     "SweepProgress",
     "SweepSpec",
     "TaskResult",
+    "draw_arrays",
     "draw_values",
     "flatten_metrics",
     "float_text",
+    "iter_runs",
     "kernel_metrics",
     "make_spec",
     "parse_draw",

@@ -10,6 +10,7 @@ import math
 import multiprocessing
 import os
 import shutil
+import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -17,12 +18,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
+import numpy as np
+
 from eatrun import __version__
 from eatrun.errors import OutputError, ScenarioError
 from eatrun.scenario.sections import LoadedScenario
-from eatrun.sweeps.spec import DEFAULT_BLOCK, MAX_RK4_DT, PAINTER_RUNS, PARTIAL, SCHEMES, SweepError, SweepSpec
+from eatrun.sweeps.spec import (DASK_RESUBMIT, DEFAULT_BLOCK, MAX_RK4_DT, PAINTER_RUNS, PARTIAL, SCHEMES, PointSource,
+                                SweepError, SweepSpec)
 from eatrun.sweeps.tasks import CompiledBlock, ScipyChunk, TaskResult, plan_tasks, run_task
-from eatrun.sweeps.validate import validate_runs
+from eatrun.sweeps.validate import iter_runs
 
 # --------------------------------------------------------------------------- execution
 
@@ -91,6 +95,8 @@ class SweepOutcome:
     wall_time_s: float
     resumed: int = 0
     extra: dict[str, Any] = field(default_factory=dict)
+    nothing_to_do: bool = False
+    """``--resume`` of a sweep that was already complete: nothing was run or written."""
 
 
 class _Executor:
@@ -98,7 +104,15 @@ class _Executor:
     the kernel's numba threads on every core; scipy: a process pool) or on Dask.
 
     The worker thread lets the main thread build the next block and save the last block's rows
-    while a block integrates (the kernel releases the GIL), instead of leaving a core idle."""
+    while a block integrates (the kernel releases the GIL), instead of leaving a core idle.
+    :attr:`limit` tasks at most are in flight (:meth:`full`), so the tasks waiting to run never
+    hold more than a few blocks' arrays, whatever the size of the sweep.
+
+    On Dask, a task whose worker died is run again: the scheduler itself reschedules the tasks
+    of a lost worker, and one it gave up on (``KilledWorker``, after
+    ``distributed.scheduler.allowed-failures`` deaths) is submitted again, up to
+    :data:`DASK_RESUBMIT` times. A task's result depends only on its arrays, so a rerun task
+    gives the same rows."""
 
     def __init__(self, scheduler: str | None, jobs: int) -> None:
         self.jobs = jobs if jobs > 0 else (os.cpu_count() or 1)
@@ -106,22 +120,46 @@ class _Executor:
         self.pool: ProcessPoolExecutor | None = None
         self.thread: Any = None
         self.pending: set[Any] = set()
+        self.tasks: dict[Any, tuple[CompiledBlock | ScipyChunk, int]] = {}
+        """Dask future -> (its task, times resubmitted)."""
         self.error: BaseException | None = None
         self.ready: list[TaskResult] = []
+        self.limit = max(3, 2 * self.jobs)
+        self.finished = threading.Condition()
+        """Notified when a Dask future finishes."""
         if scheduler is not None:
             try:
                 from dask.distributed import Client
             except ImportError:
                 raise SweepError("--scheduler needs dask.distributed; install it with pip install 'eatrun[dask]'") \
                     from None
-            try:
-                self.client = Client(scheduler, timeout=10)
+            try:  # not the default client: a caller's own client keeps that role
+                self.client = Client(scheduler, timeout=10, set_as_default=False)
             except (OSError, TimeoutError, ValueError) as exc:
                 raise SweepError(f"cannot connect to the Dask scheduler {scheduler}: {exc}") from None
+            try:
+                threads = sum(self.client.nthreads().values())
+            except Exception:  # noqa: BLE001 - a scheduler that cannot say: assume a few
+                threads = 4
+            self.limit = max(4, 2 * threads + 2)
+
+    def full(self) -> bool:
+        """Whether :attr:`limit` tasks are in flight (collect some before submitting more)."""
+        return len(self.pending) >= self.limit
+
+    def _dask_submit(self, task: CompiledBlock | ScipyChunk, tries: int) -> None:
+        f = self.client.submit(run_task, task, pure=False)
+        self.pending.add(f)
+        self.tasks[f] = (task, tries)
+        f.add_done_callback(self._notify)  # (run on this client's loop: no other client's loop touches f)
+
+    def _notify(self, _: Any) -> None:
+        with self.finished:
+            self.finished.notify_all()
 
     def submit(self, task: CompiledBlock | ScipyChunk) -> None:
         if self.client is not None:
-            self.pending.add(self.client.submit(run_task, task, pure=False))
+            self._dask_submit(task, 0)
         elif isinstance(task, CompiledBlock):
             if self.thread is None:
                 from concurrent.futures import ThreadPoolExecutor
@@ -132,17 +170,36 @@ class _Executor:
             self.ready.append(run_task(task))
         else:
             if self.pool is None:  # spawn: this process runs numba threads, which a fork would copy badly
-                self.pool = ProcessPoolExecutor(max_workers=self.jobs, mp_context=multiprocessing.get_context("spawn"))
+                from eatrun.util.signals import ignore_sigint
+
+                self.pool = ProcessPoolExecutor(max_workers=self.jobs, mp_context=multiprocessing.get_context("spawn"),
+                                                initializer=ignore_sigint)
             self.pending.add(self.pool.submit(run_task, task))
+
+    def _lost_worker(self, f: Any, exc: BaseException) -> bool:
+        """On Dask: ``f`` failed because its worker died; submit its task again (True) unless
+        it has been resubmitted :data:`DASK_RESUBMIT` times."""
+        if self.client is None or f not in self.tasks:
+            return False
+        try:
+            from distributed import KilledWorker
+        except ImportError:  # pragma: no cover - the client exists, so distributed does
+            return False
+        task, tries = self.tasks.pop(f)
+        if not isinstance(exc, KilledWorker) or tries >= DASK_RESUBMIT:
+            return False
+        self._dask_submit(task, tries + 1)
+        return True
 
     def collect(self, block: bool) -> list[TaskResult]:
         """Finished results; with ``block``, wait for at least one if any is pending."""
         out, self.ready = self.ready, []
         if self.pending and (block and not out):
-            if self.client is not None:
-                from dask.distributed import wait as dask_wait
-
-                done, _ = dask_wait(list(self.pending), return_when="FIRST_COMPLETED")
+            if self.client is not None:  # not distributed.wait: it runs on the default client's loop
+                with self.finished:
+                    while not any(f.done() for f in self.pending):
+                        self.finished.wait(timeout=1.0)
+                done = {f for f in self.pending if f.done()}
             else:
                 done, _ = wait(self.pending, return_when=FIRST_COMPLETED)
         else:
@@ -153,6 +210,9 @@ class _Executor:
             exc = f.exception()
             if exc is None:
                 out.append(f.result())
+                self.tasks.pop(f, None)
+            elif self._lost_worker(f, exc):
+                continue
             elif error is None:
                 error = exc
         if error is not None:  # the caller saves the finished results first (see raise_error)
@@ -175,48 +235,54 @@ class _Executor:
         return out
 
     def close(self, cancel: bool) -> None:
-        """Shut the executors down (idempotent)."""
+        """Shut the executors down (idempotent). The process pool is waited for, so that its
+        workers and semaphores are gone before the process exits (no resource-tracker warning)."""
         if self.client is not None:
             if cancel and self.pending:
                 self.client.cancel(list(self.pending))
             self.client.close()
             self.client = None
             self.pending.clear()  # Dask futures are gone with the client
+            self.tasks.clear()
         if self.pool is not None:
-            self.pool.shutdown(wait=not cancel, cancel_futures=cancel)
+            self.pool.shutdown(wait=True, cancel_futures=cancel)
             self.pool = None
         if self.thread is not None:  # a block already integrating finishes (under a second)
             self.thread.shutdown(wait=True, cancel_futures=cancel)
             self.thread = None
 
 
-def _write_rows(partial: Path, seq: int, rows: list[dict[str, Any]]) -> None:
-    import orjson
-
-    from eatrun.io.output import atomic_write
-
-    data = b"".join(orjson.dumps(r, option=orjson.OPT_SERIALIZE_NUMPY) + b"\n" for r in rows)
-    atomic_write(partial / f"rows-{seq:06d}.jsonl", lambda f: f.write(data), mode="wb")
-
-
 def read_partial(partial: Path) -> tuple[list[dict[str, Any]], int]:
-    """Rows saved in ``OUT/.partial`` (NaN restored from null) and the next file number."""
-    import orjson
+    """Rows saved in ``OUT/.partial`` (missing values NaN) and the next file number (for tests and
+    small sweeps; a sweep itself reads only their ``run`` column, :func:`eatrun.report.sweep_rows.done_runs`)."""
+    from eatrun.report.sweep_rows import next_seq, read_blocks
 
-    rows: list[dict[str, Any]] = []
-    seq = 0
-    for p in sorted(partial.glob("rows-*.jsonl")):
-        seq = max(seq, int(p.stem.split("-")[1]) + 1)
-        for line in p.read_bytes().splitlines():
-            if line.strip():
-                rows.append({k: (math.nan if v is None else v) for k, v in orjson.loads(line).items()})
-    return rows, seq
+    return read_blocks(partial), next_seq(partial)
 
 
 def _identity(loaded: LoadedScenario, spec: SweepSpec, keep_logs: bool, scheme: str) -> dict[str, Any]:
     return {"eatrun_version": __version__, "scenario_file": loaded.source,
-            "scenario_sha256": hashlib.sha256(loaded.text.encode()).hexdigest(), "overrides": list(loaded.overrides),
+            "scenario_sha256": _scenario_sha256(loaded), "overrides": list(loaded.overrides),
             "keep_logs": keep_logs, "scheme": scheme, **spec.identity()}
+
+
+def _scenario_sha256(loaded: LoadedScenario) -> str:
+    fn = getattr(loaded, "sha256", None)
+    return fn() if callable(fn) else hashlib.sha256(loaded.text.encode()).hexdigest()
+
+
+def _differences(stored: dict[str, Any], identity: dict[str, Any]) -> list[str]:
+    return sorted(k for k in set(stored) | set(identity) if stored.get(k) != identity.get(k))
+
+
+def _complete_identity(out: Path) -> dict[str, Any] | None:
+    """The identity recorded by a complete sweep in ``out`` (its manifest), or None."""
+    try:
+        man = json.loads((out / "manifest.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    ident = man.get("sweep_identity") if isinstance(man, dict) else None
+    return ident if isinstance(ident, dict) else None
 
 
 def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: bool = False, force: bool = False,
@@ -225,6 +291,11 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
               command: list[str] | None = None, scheme: str = SCHEMES[0],
               figure_process: Any = False) -> SweepOutcome:
     """Run a sweep and write its folder.
+
+    Memory does not grow with the number of runs: the runs are validated in one pass that keeps
+    nothing, then built, integrated and saved block by block (at most a few blocks in flight),
+    and the tables, summary and figures are made from the saved blocks
+    (:func:`eatrun.report.sweep.write_results`).
 
     Parameters
     ----------
@@ -236,7 +307,8 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
         The sweep folder.
     resume
         Continue an interrupted sweep in ``out``: runs saved in ``out/.partial`` are skipped.
-        The sweep must be the same (scenario file content, overrides, options).
+        The sweep must be the same (scenario file content, overrides, options). A complete
+        sweep in ``out`` is left as it is (``SweepOutcome.nothing_to_do``).
     force
         Delete an existing ``out`` first.
     keep_logs
@@ -277,6 +349,7 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
         Passed on after the finished rows are saved.
     """
     from eatrun.io.output import command_line, utc_now, write_json
+    from eatrun.report.sweep_rows import done_runs, key_kinds, next_seq, write_block
 
     wall0, cpu0 = time.perf_counter(), time.process_time()
     started = utc_now()
@@ -291,35 +364,50 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
     out = Path(out)
     partial = out / PARTIAL
     identity = _identity(loaded, spec, keep_logs, scheme)
-    done_rows: list[dict[str, Any]] = []
+    total = spec.n_runs
+    done = np.zeros(total, dtype=bool)
     seq = 0
     if out.exists() and not out.is_dir():
         raise OutputError(f"{out}: exists and is not a folder")
     if out.exists() and resume:
         if not (partial / "sweep.json").is_file():
             if (out / "sweep.parquet").exists():
-                raise OutputError(f"{out}: this sweep is complete; nothing to resume (use --force to run it again)")
+                stored = _complete_identity(out)
+                diff = _differences(stored, identity) if stored is not None else ["(no sweep_identity in manifest)"]
+                if diff:
+                    raise OutputError(f"{out}: holds a different, complete sweep (differs in: {', '.join(diff)}); "
+                                      "choose another --out, or --force to replace it")
+                return SweepOutcome(out, total, {}, {}, 0.0, total, nothing_to_do=True)
             raise OutputError(f"{out}: not an interrupted sweep (no {PARTIAL}/sweep.json); choose another --out")
         stored = json.loads((partial / "sweep.json").read_text(encoding="utf-8"))
-        diff = sorted(k for k in set(stored) | set(identity) if stored.get(k) != identity.get(k))
+        diff = _differences(stored, identity)
         if diff:
             raise OutputError(f"{out}: holds a different sweep (differs in: {', '.join(diff)}); "
                               "resume with the same scenario and options, or choose another --out")
-        done_rows, seq = read_partial(partial)
+        done = done_runs(partial, total)
+        seq = next_seq(partial)
     elif out.exists() and any(out.iterdir()) and not force:
         raise OutputError(f"{out}: output folder exists; choose another --out, pass --resume to continue it, "
                           "or --force to replace it")
-    done = {int(r["run"]) for r in done_rows}
+    source = PointSource(spec)
     t_val = time.perf_counter()
-    runs = validate_runs(loaded, spec, skip=done)  # raises before anything is written
+    everything = np.ones(total, dtype=bool)
+    for _ in iter_runs(loaded, spec, skip=everything, source=source):  # raises before anything is written
+        pass
     timings = {"validate": time.perf_counter() - t_val, "build": 0.0, "tasks": 0.0, "write": 0.0}
     ex = _Executor(scheduler, jobs)  # connects to the scheduler before anything is written
     from eatrun.report.sweep import Painter
 
+    skipped = int(done.sum())
     painter = figure_process if isinstance(figure_process, Painter) else None
-    if figure_process is True and spec.n_runs - len(done) >= PAINTER_RUNS and formats:
+    if figure_process is True and total - skipped >= PAINTER_RUNS and formats:
         painter = Painter()
+    kinds = key_kinds(spec)
+    methods = spec.methods
+    n_m = len(methods)
     ok = False
+    n_done = skipped
+    engines: dict[str, int] = {}
     try:
         if out.exists() and force and not resume:
             shutil.rmtree(out)
@@ -328,12 +416,7 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
         except OSError as exc:
             raise OutputError(f"{out}: cannot create the sweep folder: {exc.strerror}") from None
         write_json(partial / "sweep.json", identity)
-        params_of = {r.index: (r.method, r.params) for r in runs}
-        total = spec.n_runs
-        skipped = len(done)
-        n_done = skipped
         rate_t0 = time.perf_counter()
-        engines: dict[str, int] = {}
 
         def report(final: bool = False) -> None:
             if progress is None:
@@ -349,9 +432,9 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
             timings["tasks"] += res.wall_s
             rows = []
             for index, m in zip(res.indices, res.metrics):
-                method, params = params_of[index]
-                rows.append({"run": index, "method": method, **params, "engine": res.engine, **m})
-            _write_rows(partial, seq, rows)
+                rows.append({"run": index, "method": methods[index % n_m], **source.params(index // n_m),
+                             "engine": res.engine, **m})
+            write_block(partial, seq, rows, kinds)
             seq += 1
             n_done += len(rows)
             engines[res.engine] = engines.get(res.engine, 0) + len(rows)
@@ -361,7 +444,7 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
         logs_dir = out / "runs" if keep_logs else None
         if logs_dir is not None:
             logs_dir.mkdir(exist_ok=True)
-        tasks = plan_tasks(runs, loaded, block, logs_dir, scheme)
+        tasks = plan_tasks(iter_runs(loaded, spec, skip=done, source=source), loaded, block, logs_dir, scheme)
         while True:
             t_build = time.perf_counter()
             task = next(tasks, None)
@@ -369,7 +452,7 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
             if task is None:
                 break
             ex.submit(task)
-            for res in ex.collect(block=False):
+            for res in ex.collect(block=ex.full()):
                 save(res)
             ex.raise_error()
         while ex.pending or ex.ready:
@@ -387,7 +470,6 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
         if not ok and painter is not None:
             painter.close(cancel=True)
     t_write = time.perf_counter()
-    all_rows, _ = read_partial(partial)
     from eatrun.report.sweep import write_results
 
     wall = time.perf_counter() - wall0
@@ -405,8 +487,8 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
         "rng": "numpy Generator(PCG64), one stream per --draw from SeedSequence(seed).spawn(n_draws)"
         if spec.draws else None,
         "n_runs": total,
-        "engine": _engine_text(all_rows, scheme),
-        "engine_runs": _count(all_rows, "engine"),
+        "engine": "",
+        "engine_runs": {},
         "scheme": scheme,
         "scheme_text": ("Dormand-Prince 5(4), error control at simulation.rtol / atol, samples from its dense output"
                         if scheme == "dp5" else f"classical RK4, fixed step of at most {MAX_RK4_DT:g} s"),
@@ -418,9 +500,20 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
         "started_utc": started,
         "wall_time_s": wall,
         "timings_s": timings,
+        "sweep_identity": identity,
+        **({"inputs": [f.record() for _, f in sorted(loaded.inputs.items())]} if loaded.inputs else {}),
     }
+    from eatrun.io.output import atomic_write
+
+    for f in loaded.inputs.values():  # the files the base scenario read, as read (OUT/inputs/<key>/<name>)
+        (out / f.copy_name).parent.mkdir(parents=True, exist_ok=True)
+        atomic_write(out / f.copy_name, lambda fh, data=f.data: fh.write(data), mode="wb")
     try:
-        write_results(out, all_rows, spec, info, formats, painter)
+        from eatrun.report.sweep_rows import engine_counts
+
+        counts = engine_counts(partial)
+        info["engine"], info["engine_runs"] = _engine_text(counts, scheme), counts
+        stats = write_results(out, partial, spec, info, formats, painter)
     finally:
         if painter is not None:
             painter.close(cancel=False)
@@ -430,23 +523,14 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
     write_json(out / "manifest.json", info)
     shutil.rmtree(partial, ignore_errors=True)
     report(final=True)
-    return SweepOutcome(out, total, _count(all_rows, "status"), _count(all_rows, "engine"), info["wall_time_s"],
+    return SweepOutcome(out, total, stats.status_counts, dict(sorted(stats.engines.items())), info["wall_time_s"],
                         skipped, {"timings_s": timings})
 
 
-def _count(rows: list[dict[str, Any]], key: str) -> dict[str, int]:
-    out: dict[str, int] = {}
-    for r in rows:
-        out[str(r.get(key))] = out.get(str(r.get(key)), 0) + 1
-    return dict(sorted(out.items()))
-
-
-def _engine_text(rows: list[dict[str, Any]], scheme: str) -> str:
-    engines = _count(rows, "engine")
+def _engine_text(engines: dict[str, int], scheme: str) -> str:
     if set(engines) == {"compiled"}:
         return "compiled (numba, " + ("Dormand-Prince 5(4) with error control)" if scheme == "dp5"
                                       else "fixed-step RK4)")
     if set(engines) == {"scipy"}:
         return "scipy (LSODA or simulation.solver; the kernels do not cover this loop, or --keep-logs)"
     return "mixed: " + ", ".join(f"{k} {v} runs" for k, v in engines.items())
-

@@ -11,10 +11,12 @@ Pipeline (no printing here; progress goes through a callback):
    Monte Carlo values in this process with a seeded :class:`numpy.random.Generator`
    (one PCG64 stream per ``--draw``, from ``SeedSequence(seed).spawn``), so the same seed
    gives the same draws whatever runs the blocks.
-2. :func:`validate_runs` puts every run's overrides through the scenario loader (the same
-   steps as :func:`eatrun.scenario.load.load_scenario_text`, with the base file parsed once); an
-   invalid combination raises :class:`~eatrun.errors.ScenarioError` naming ``<--grid>`` or
-   ``<--draw>`` and the key, before anything is written.
+2. :func:`eatrun.sweeps.validate.iter_runs` puts every run's overrides through the scenario
+   loader (the same steps as :func:`eatrun.scenario.load.load_scenario_text`, with the base file
+   parsed once); an invalid combination raises :class:`~eatrun.errors.ScenarioError` naming
+   ``<--grid>`` or ``<--draw>`` and the key, before anything is written. The points come by
+   index (:class:`PointSource`) and nothing is kept: the runs are validated in a first pass, and
+   again as step 3 builds them.
 3. Runs are built (:func:`eatrun.scenario.build.build_loop`, :func:`eatrun.engine.compiled.spec.kernel_spec`) in
    order and grouped by kernel structure (same ``I``, RK4 step and number of steps); each
    group is cut into blocks (:class:`CompiledBlock`) that :func:`run_task` integrates with
@@ -23,10 +25,13 @@ Pipeline (no printing here; progress goes through a callback):
    dp5``; ``--scheme rk4``: fixed-step RK4 of at most :data:`MAX_RK4_DT`).
    A run the kernels do not cover (or every run, with ``--keep-logs``) goes to the scipy engine
    in a :class:`ScipyChunk`, in a process pool.
-4. Each finished block's rows are saved at once (``OUT/.partial/rows-NNNNNN.jsonl``), so an
-   interruption keeps them and ``--resume`` skips them; at the end ``sweep.parquet``,
-   ``sweep.csv``, ``summary.md``, ``figures/`` and ``manifest.json`` are written
-   (:mod:`eatrun.report.sweep`) and ``.partial`` is removed.
+4. Each finished block's rows are saved at once (``OUT/.partial/rows-NNNNNN.parquet``,
+   :mod:`eatrun.report.sweep_rows`), so an interruption keeps them and ``--resume`` skips them;
+   at most a few tasks are in flight. At the end ``sweep.parquet`` and ``sweep.csv`` are merged
+   from the blocks in run order, ``summary.md`` and ``figures/`` made from statistics read back
+   one column at a time (:mod:`eatrun.report.sweep`, :mod:`eatrun.report.sweep_stats`),
+   ``manifest.json`` written and ``.partial`` removed. No step holds every run, so memory does
+   not grow with the size of the sweep (``benchmarks/bench_sweep_memory.py``).
 
 With ``scheduler`` (a Dask address) the same tasks run on a ``dask.distributed`` cluster; a
 block's result depends only on its arrays, so the rows are identical to a local run.
@@ -34,10 +39,9 @@ block's result depends only on its arrays, so the rows are identical to a local 
 
 from __future__ import annotations
 
-import itertools
 import math
 import re
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -71,6 +75,9 @@ PAINTER_RUNS = 2000
 
 SCIPY_CHUNK = 4
 """Runs per scipy task."""
+
+DASK_RESUBMIT = 3
+"""Times a Dask task whose worker died is submitted again after the scheduler gave up on it."""
 
 PARTIAL = ".partial"
 
@@ -355,12 +362,29 @@ def make_spec(methods: Sequence[str], grid: Sequence[str] = (), draws: Sequence[
     return SweepSpec(tuple(methods), axes, ds, monte_carlo, 0 if seed is None else int(seed))
 
 
-def draw_values(draws: Sequence[Draw], n: int, seed: int) -> dict[str, list[tuple[Any, str | None]]]:
-    """The Monte Carlo values of each draw, with their override text.
+def draw_arrays(draws: Sequence[Draw], n: int, seed: int) -> dict[str, np.ndarray]:
+    """The Monte Carlo draws as arrays: key -> (n,) float64 values (uniform, normal) or int64
+    indices into the draw's ``args`` (choice).
 
     Each draw has its own stream, ``Generator(PCG64(SeedSequence(seed).spawn(len(draws))[j]))``
     for the j-th ``--draw``, and takes its ``n`` values in one call, so the values depend
-    only on the seed, the order of the ``--draw`` options and ``n``.
+    only on the seed, the order of the ``--draw`` options and ``n``. 8 bytes per draw and key.
+    """
+    children = np.random.SeedSequence(seed).spawn(len(draws))
+    out: dict[str, np.ndarray] = {}
+    for d, child in zip(draws, children):
+        rng = np.random.Generator(np.random.PCG64(child))
+        if d.kind == "uniform":
+            out[d.key] = rng.uniform(d.args[0], d.args[1], n)
+        elif d.kind == "normal":
+            out[d.key] = rng.normal(d.args[0], d.args[1], n)
+        else:
+            out[d.key] = rng.integers(0, len(d.args), n)
+    return out
+
+
+def draw_values(draws: Sequence[Draw], n: int, seed: int) -> dict[str, list[tuple[Any, str | None]]]:
+    """The Monte Carlo values of each draw, with their override text (:func:`draw_arrays` as lists).
 
     Returns
     -------
@@ -368,33 +392,59 @@ def draw_values(draws: Sequence[Draw], n: int, seed: int) -> dict[str, list[tupl
         key -> ``n`` pairs (value, text); text is None for a float (its override text is
         :func:`float_text`).
     """
-    children = np.random.SeedSequence(seed).spawn(len(draws))
+    arrays = draw_arrays(draws, n, seed)
     out: dict[str, list[tuple[Any, str | None]]] = {}
-    for d, child in zip(draws, children):
-        rng = np.random.Generator(np.random.PCG64(child))
-        if d.kind == "uniform":
-            out[d.key] = [(float(v), None) for v in rng.uniform(d.args[0], d.args[1], n)]
-        elif d.kind == "normal":
-            out[d.key] = [(float(v), None) for v in rng.normal(d.args[0], d.args[1], n)]
+    for d in draws:
+        a = arrays[d.key]
+        if d.kind == "choice":
+            out[d.key] = [(d.args[i], d.texts[i]) for i in a.tolist()]
         else:
-            idx = rng.integers(0, len(d.args), n)
-            out[d.key] = [(d.args[i], d.texts[i]) for i in idx.tolist()]
+            out[d.key] = [(v, None) for v in a.tolist()]
     return out
+
+
+class PointSource:
+    """The points of a sweep by index, without a list of them (a 1,000,000-point Monte Carlo
+    sweep keeps only its draws: 8 bytes per point and key).
+
+    Point ``p`` is grid combination ``p // N`` (the last ``--grid`` varying fastest) with draw
+    ``p % N`` (``N = --monte-carlo``, 1 without draws); draw k is the same at every grid point.
+    """
+
+    def __init__(self, spec: SweepSpec) -> None:
+        self.spec = spec
+        self.grid = [list(zip(a.values, a.texts)) for a in spec.grid]
+        self.sizes = [len(g) for g in self.grid]
+        self.n_mc = spec.monte_carlo or 1
+        self.drawn = draw_arrays(spec.draws, self.n_mc, spec.seed) if spec.draws else {}
+        self.n = spec.n_points
+
+    def point(self, p: int) -> list[tuple[str, Any, str | None]]:
+        """(key, value, text) of each swept key at point ``p``; text None for a drawn float."""
+        g, k = divmod(p, self.n_mc)
+        combo = []
+        for size in reversed(self.sizes):
+            g, j = divmod(g, size)
+            combo.append(j)
+        combo.reverse()
+        out: list[tuple[str, Any, str | None]] = [(a.key, *self.grid[i][j])
+                                                  for i, (a, j) in enumerate(zip(self.spec.grid, combo))]
+        for d in self.spec.draws:
+            x = self.drawn[d.key][k]
+            if d.kind == "choice":
+                out.append((d.key, d.args[int(x)], d.texts[int(x)]))
+            else:
+                out.append((d.key, float(x), None))
+        return out
+
+    def params(self, p: int) -> dict[str, Any]:
+        """Key -> value at point ``p``."""
+        return {k: v for k, v, _ in self.point(p)}
+
+    def __iter__(self) -> Iterator[list[tuple[str, Any, str | None]]]:
+        return (self.point(p) for p in range(self.n))
 
 
 def points(spec: SweepSpec) -> list[list[tuple[str, Any, str | None]]]:
-    """Every point of the sweep, in run order: a list of (key, value, text) per point.
-
-    Grid points vary the last ``--grid`` fastest; with ``--monte-carlo N`` each grid point is
-    followed by its N draws (draw k is the same at every grid point).
-    """
-    grid = [list(zip(a.values, a.texts)) for a in spec.grid]
-    combos = list(itertools.product(*grid)) if grid else [()]
-    n = spec.monte_carlo or 1
-    drawn = draw_values(spec.draws, n, spec.seed) if spec.draws else {}
-    out = []
-    for combo in combos:
-        base = [(a.key, v, t) for a, (v, t) in zip(spec.grid, combo)]
-        for k in range(n):
-            out.append(base + [(d.key, *drawn[d.key][k]) for d in spec.draws])
-    return out
+    """Every point of the sweep, in run order (see :class:`PointSource`; a list, for small sweeps)."""
+    return list(PointSource(spec))

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -69,6 +69,11 @@ class ScipyChunk:
     """(run index, scenario text, source name, overrides) per run."""
     folders: list[str | None]
     """Run folder per run (``--keep-logs``), or None."""
+    inputs: dict[str, Any] = field(default_factory=dict)
+    """The files the base scenario read (:attr:`eatrun.scenario.sections.LoadedScenario.inputs`),
+    used instead of reading them again."""
+    base_dir: str | None = None
+    """The folder relative file names of the text are taken from."""
     plugins: list[str] = field(default_factory=list)
     """Plugins to load before the runs (those of the process that planned the task), so a
     spawned process-pool worker or a Dask worker knows their components."""
@@ -122,7 +127,7 @@ def run_task(task: CompiledBlock | ScipyChunk) -> TaskResult:
     load_plugins(task.plugins)
     rows = []
     for (index, text, source, overrides), folder in zip(task.runs, task.folders):
-        loaded = load_scenario_text(text, source, overrides)
+        loaded = load_scenario_text(text, source, overrides, inputs=task.inputs, base_dir=task.base_dir)
         if folder is not None:
             from eatrun.io.runs import simulate_to_folder
 
@@ -226,7 +231,7 @@ def _naming(loop: Any, spec: Any, s: Any) -> Naming:
                   "T_d" in loop.plant.state_names, float(s.simulation.output_dt), float(s.simulation.divergence_bound))
 
 
-def plan_tasks(runs: Sequence[RunDef], loaded: LoadedScenario, block: int = DEFAULT_BLOCK,
+def plan_tasks(runs: Iterable[RunDef], loaded: LoadedScenario, block: int = DEFAULT_BLOCK,
                keep_logs: Path | None = None, scheme: str = SCHEMES[0]) -> Iterator[CompiledBlock | ScipyChunk]:
     """Build every run's kernel arrays in order and yield the tasks as they fill.
 
@@ -253,7 +258,7 @@ def plan_tasks(runs: Sequence[RunDef], loaded: LoadedScenario, block: int = DEFA
     def scipy_chunk(rs: list[RunDef]) -> ScipyChunk:
         return ScipyChunk([(r.index, loaded.text, loaded.source, [*loaded.overrides, *r.overrides]) for r in rs],
                           [str(keep_logs / f"{r.index:06d}-{r.method}") if keep_logs is not None else None
-                           for r in rs], loaded_plugins())
+                           for r in rs], loaded.inputs, loaded.base_dir, loaded_plugins())
 
     from eatrun.scenario.load import loop_key
 

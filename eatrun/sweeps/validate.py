@@ -4,12 +4,15 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from eatrun.errors import ScenarioError
 from eatrun.scenario.sections import LoadedScenario
-from eatrun.sweeps.spec import DRAW_FILE, GRID_FILE, SweepSpec, float_text, points
+from eatrun.sweeps.spec import DRAW_FILE, GRID_FILE, PointSource, SweepSpec, float_text
 
 # --------------------------------------------------------------------------- validation
 
@@ -44,8 +47,15 @@ def _option_of(key: str | None, spec: SweepSpec) -> str:
     return GRID_FILE if spec.grid else DRAW_FILE
 
 
-def validate_runs(loaded: LoadedScenario, spec: SweepSpec, skip: set[int] | None = None) -> list[RunDef]:
-    """Every run of the sweep, each validated by the scenario loader.
+def validate_runs(loaded: LoadedScenario, spec: SweepSpec, skip: Any = None) -> list[RunDef]:
+    """Every run of the sweep, validated (:func:`iter_runs` as a list, for small sweeps)."""
+    return list(iter_runs(loaded, spec, skip))
+
+
+def iter_runs(loaded: LoadedScenario, spec: SweepSpec, skip: Any = None,
+              source: PointSource | None = None) -> Iterator[RunDef]:
+    """Every run of the sweep in index order, each validated by the scenario loader as it comes
+    (nothing is kept: a sweep validates all its runs in one pass, then again as it builds them).
 
     The base text is parsed once; the first point of each method goes through the loader's
     own steps (:func:`eatrun.scenario.yamlio.apply_overrides`, :func:`eatrun.scenario.load.resolve`) with the
@@ -63,7 +73,10 @@ def validate_runs(loaded: LoadedScenario, spec: SweepSpec, skip: set[int] | None
     spec
         The sweep.
     skip
-        Run indices to leave out (already done, ``--resume``); they are still validated.
+        Runs to leave out (already done, ``--resume``): a (n_runs,) bool array or a set of
+        indices; they are still validated.
+    source
+        The sweep's points (built from ``spec`` if None).
 
     Raises
     ------
@@ -71,8 +84,11 @@ def validate_runs(loaded: LoadedScenario, spec: SweepSpec, skip: set[int] | None
         The first invalid run: ``file`` is ``<--grid>`` or ``<--draw>`` (whichever swept the
         key at fault), ``key`` the dotted key, and the message names the run's values.
     """
+    from eatrun.util.inputs import InputReader, provided_from
     from eatrun.scenario.load import LOOP_FREE_SECTIONS, LeafTemplate, loop_key, resolve
     from eatrun.scenario.yamlio import apply_overrides, load_yaml_text, parse_override
+
+    provided = provided_from(loaded.inputs)  # the base's files as it read them, not read again
 
     data, locs = load_yaml_text(loaded.text, loaded.source)
     if not isinstance(data, dict):
@@ -90,10 +106,17 @@ def validate_runs(loaded: LoadedScenario, spec: SweepSpec, skip: set[int] | None
         return cache[item]
 
     methods = [parse_override(f"tracking.method={m}") for m in spec.methods]
-    runs: list[RunDef] = []
     templates: list[tuple[LeafTemplate, str] | None] = [None] * len(spec.methods)
     n_m = len(spec.methods)
-    for p, point in enumerate(points(spec)):
+    if isinstance(skip, np.ndarray):
+        mask = skip
+
+        def skipped(i: int) -> bool:
+            return bool(mask[i])
+    else:
+        def skipped(i: int) -> bool:
+            return skip is not None and i in skip
+    for p, point in enumerate(source if source is not None else PointSource(spec)):
         pov = [override(k, v, t) for k, v, t in point]
         params = {k: v for k, v, _ in point}
         changes = [(o[0], o[1]) for o in pov]
@@ -105,7 +128,8 @@ def validate_runs(loaded: LoadedScenario, spec: SweepSpec, skip: set[int] | None
             fast = s is not None
             if not fast:
                 try:
-                    s = resolve(apply_overrides(data, locs, [*base, *pov, methods[mi]]), locs)
+                    s = resolve(apply_overrides(data, locs, [*base, *pov, methods[mi]]), locs,
+                                InputReader(provided), loaded.base_dir)
                 except ScenarioError as exc:
                     option = _option_of(exc.key, spec)
                     where = ", ".join(f"{k}={_show(v)}" for k, v in params.items())
@@ -113,13 +137,12 @@ def validate_runs(loaded: LoadedScenario, spec: SweepSpec, skip: set[int] | None
                     raise ScenarioError(f"{msg} (run {index}: {where}, method {method})", file=option,
                                         key=exc.key, allowed=exc.allowed) from None
                 if tpl is None:
-                    tpl = templates[mi] = (LeafTemplate(s), loop_key(s))
-            if skip is not None and index in skip:
+                    tpl = templates[mi] = (LeafTemplate(s, loaded.inputs), loop_key(s))
+            if skipped(index):
                 continue
             known = fast and loop_free  # the template's loop, and the initial state variant computed
-            runs.append(RunDef(index, method, params, [o[2] for o in pov] + [methods[mi][2]], s,
-                               tpl[1] if known else None, tpl[0].initial_state if known else None))
-    return runs
+            yield RunDef(index, method, params, [o[2] for o in pov] + [methods[mi][2]], s,
+                         tpl[1] if known else None, tpl[0].initial_state if known else None)
 
 
 def _show(v: Any) -> str:

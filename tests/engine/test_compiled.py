@@ -23,7 +23,7 @@ COVERED = [
     (PVTOL, ("tracking.method=sdeat", "path.type=circle", "initial.mode=hover", "initial.error.x=1.5")),
     (PVTOL, ("tracking.method=ndeat", "path.type=line", "path.velocity=[1.0, 0.5]",
              "perturbations.delta={T_d: 0.1}")),
-    (PVTOL, ("path.type=sine", "path.axis=y", "path.offset=[0.5, -0.2]")),
+    (PVTOL, ("path.type=sine", "path.axis=y", "path.offset=[0.5, -0.2]", "path.amplitude=1")),  # (feasible)
     (INTEGRATOR, ("tracking.method=ndeat", "perturbations.delta=0.2")),
     (INTEGRATOR, ("tracking.method=sdeat", "path.type=sine")),
 ]
@@ -234,7 +234,7 @@ VIEWS = COVERED + [
     (PVTOL, ("initial.mode=hover", "initial.error.y=0.3", "metrics.path_search=0.4", "metrics.window=[0.5, 2.5]")),
     (PVTOL, ("path.type=circle", "initial.mode=hover", "initial.error.x=0.8", "metrics.path_search=0.3",
              "metrics.hold_time=0.2")),
-    (PVTOL, ("path.type=sine", "path.axis=y", "initial.mode=hover", "metrics.path_search=0.2")),
+    (PVTOL, ("path.type=sine", "path.axis=y", "initial.mode=hover", "metrics.path_search=0.2", "path.amplitude=1")),
     (PVTOL, ("tracking.method=tt", "path={type: line, velocity: [1.0, 0.5], length: 2.0}", "initial.error.x=0.01",
              "initial.error.y=0.0", "metrics.window=[3.5, 4]")),
     (PVTOL, ("path.type=line", "path.velocity=[0.8, -0.3]", "initial.mode=hover", "metrics.path_search=0.1")),

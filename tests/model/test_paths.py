@@ -168,7 +168,8 @@ def test_waypoints_from_csv_file_headed_or_bare(tmp_path: Path, monkeypatch: pyt
 
 
 @pytest.mark.parametrize("content,expected", [
-    (None, "path.file: waypoint file '{f}' not found (a relative path is taken from the current directory"),
+    (None, "path.file: waypoint file '{f}' not found (a relative path in a scenario file is taken from that "
+           "file's folder, one given with --set from the current directory)"),
     ("x,y\n1,2\n", "path.file: waypoint file '{f}': 1 point(s) given; at least 2 are needed"),
     ("x,y\n1,2\n1,zz\n", "path.file: waypoint file '{f}', line 3: '1,zz' has no numeric x, y"),
     ("a,b\n1,2\n3,4\n", "path.file: waypoint file '{f}': the header ['a', 'b'] has no 'x' and 'y' columns"),
@@ -210,13 +211,26 @@ def test_bad_path_sections(tmp_path: Path, path_yaml: str, at: str, expected: st
     assert res.stderr.startswith(f"error: {f}:3:{col}: {expected}"), res.stderr
 
 
-def test_path_file_that_vanishes_after_validation_is_a_scenario_error(tmp_path: Path) -> None:
+def test_path_file_is_read_once_by_the_loader(tmp_path: Path) -> None:
+    """The loaded scenario's path is built from the bytes the loader read (and embeds in the
+    run), whatever happens to the file afterwards; a config made without the loader reads the
+    file when the path is built, and its disappearance is then a ScenarioError at path.file."""
     csv_file = tmp_path / "w.csv"
-    csv_file.write_text("0,0\n1,1\n")
-    cfg = scenario(PVTOL + f"path: {{type: waypoints, file: '{csv_file}'}}\n").scenario.path
+    csv_file.write_text("0,0\n1,1\n2,0\n")
+    loaded = scenario(PVTOL + f"path: {{type: waypoints, file: '{csv_file}'}}\n")
+    assert loaded.inputs["path.file"].data == b"0,0\n1,1\n2,0\n" and loaded.inputs["path.file"].path == str(csv_file)
+    before = PATHS.get("waypoints")(loaded.scenario.path).flat(np.linspace(0, 5, 11), 4, ARRAY)
+    csv_file.write_text("0,0\n5,5\n")
+    after = PATHS.get("waypoints")(loaded.scenario.path).flat(np.linspace(0, 5, 11), 4, ARRAY)
     csv_file.unlink()
+    gone = PATHS.get("waypoints")(loaded.scenario.path).flat(np.linspace(0, 5, 11), 4, ARRAY)
+    for k in range(5):
+        assert np.array_equal(before[0][k], after[0][k]) and np.array_equal(before[0][k], gone[0][k])
+    bare = PATHS.get("waypoints").Config(file=str(tmp_path / "other.csv"), points=None) \
+        if (tmp_path / "other.csv").write_text("0,0\n1,1\n") else None
+    (tmp_path / "other.csv").unlink()
     with pytest.raises(ScenarioError, match="not found") as info:
-        PATHS.get("waypoints")(cfg)
+        PATHS.get("waypoints")(bare)
     assert info.value.key == "path.file"
 
 
@@ -286,15 +300,15 @@ def test_feasibility_refusal_through_the_cli_exit_2_at_speed(tmp_path: Path) -> 
     msg = res.stderr.strip()
     assert msg.startswith(f"error: {f}:6:10: path.speed: the path needs a peak thrust command T_d of "), msg
     assert "above its saturation limit 16 N (perturbations.saturation.limits.T_d: [0, 16])" in msg
-    m = re.search(r"allowed: a lower speed: at most about ([0-9.]+) m/s \(now 2.5\)$", msg)
+    m = re.search(r"allowed: a lower speed: at most about ([0-9.]+) m/s \(now 2.5\) \(or perturbations", msg)
     assert m, msg
     assert not out.exists() and "Traceback" not in res.output
     # the suggested speed is accepted, and a disabled saturation or a periodic path is not checked
     ok = runner.invoke(app, ["validate", str(f), "--set", f"path.speed={m.group(1)}"])
     assert ok.exit_code == 0, ok.output
     assert runner.invoke(app, ["validate", str(f), "--set", "perturbations.saturation.enabled=false"]).exit_code == 0
-    res = runner.invoke(app, ["validate", str(f), "--set", "path.speed=0.5", "--set",
-                              "perturbations.saturation.limits={T_d: [0, 16], u2: [-0.01, 0.01]}"])
+    res = runner.invoke(app, ["validate", str(f), "--set", "path.speed=0.5", "--set", "simulation.duration=40",
+                              "--set", "perturbations.saturation.limits={T_d: [0, 16], u2: [-0.01, 0.01]}"])
     assert res.exit_code == 2 and "path.speed: the path needs a peak stabilator input u2 of " in res.stderr, res.stderr
     res = runner.invoke(app, ["validate", str(f), "--set", "path.speed=2.5", "--set",
                               "perturbations.saturation.limits={T_d: [0, 100]}"])

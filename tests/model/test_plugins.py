@@ -224,7 +224,7 @@ def test_plugins_reach_spawned_workers(registries):
     from eatrun.sweeps.tasks import ScipyChunk, run_task
 
     loaded = load_scenario(YAML)
-    chunk = ScipyChunk([(0, loaded.text, loaded.source, [])], [None], P.loaded_plugins())
+    chunk = ScipyChunk([(0, loaded.text, loaded.source, [])], [None], plugins=P.loaded_plugins())
     with ProcessPoolExecutor(1, mp_context=spawn) as pool:
         out = pool.submit(run_task, chunk).result()
     assert out.engine == "scipy" and out.metrics[0]["status"] == "completed"

@@ -21,6 +21,7 @@ from eatrun.io.timeseries import columns
 from eatrun.model.paths import PATHS
 from eatrun.report.plots import RunData, fig_unicycle_comparison, figures_for, heading_error, save_figure
 from eatrun.scenario.build import build_loop, initial_state
+from eatrun.scenario.build import run as simulate_scenario
 from eatrun.util.xp import ARRAY, SCALAR
 
 runner = CliRunner()
@@ -188,8 +189,15 @@ def test_heading_driven_into_the_singularity_mid_run_ends_diverged() -> None:
     assert not np.any(np.asarray(res.signals.singular)[:-1])
 
 
-def test_a_path_that_stops_ends_the_run_diverged() -> None:
-    res = simulate(UNICYCLE + "path: {type: line, velocity: [0, 0]}\n")
+def test_a_path_that_stops_is_refused_and_a_loop_built_anyway_ends_diverged() -> None:
+    with pytest.raises(ScenarioError) as info:
+        scenario(UNICYCLE + "path: {type: line, velocity: [0, 0]}\n")
+    assert info.value.key == "path.velocity" and "the reference stops" in info.value.message
+    assert info.value.allowed == "a non-zero velocity [vx, vy]"
+    # the run-time guard stays: a scenario built past the loader's checks ends diverged, not in a crash
+    s = scenario(UNICYCLE + "path: {type: line, velocity: [1, 0]}\n").scenario
+    stopped = s.model_copy(update={"path": s.path.model_copy(update={"velocity": (0.0, 0.0)})})
+    res = simulate_scenario(stopped)
     assert res.status == "diverged" and "reference speed u1d = 0" in res.message
 
 
@@ -304,3 +312,19 @@ def test_c13_ndeat_converges_at_least_as_fast_as_tt(name: str) -> None:
         assert res.status == "completed", res.message
     v = claim_c13(runs, name)
     assert v.verdict == REPRODUCED, v.evidence
+
+
+def test_sdeat_v_can_rise_but_v2_never_does() -> None:
+    """Under SDEAT only V2 = V + a_rt (r - t)^2 / 2 is non-increasing; V itself rises on the figure
+    eight between t = 4.59 and 5.2 s (the README and the unicycle module say so)."""
+    from eatrun.scenario.load import load_scenario
+
+    s = load_scenario(SCENARIOS / "unicycle_figure8.yaml", ["tracking.method=sdeat",
+                                                              "simulation.duration=6"]).scenario
+    res = simulate_scenario(s)
+    t, V, r = res.t, np.asarray(res.signals.V), np.asarray(res.signals.r)
+    V2 = V + s.tracking.a_rt * (r - t) ** 2 / 2
+    rises = t[1:][np.diff(V) > 0]
+    assert rises.size > 100 and 4.5 < rises.min() < 4.7 and 5.1 < rises.max() < 5.3
+    assert V[np.searchsorted(t, 5.2)] - V[np.searchsorted(t, 4.58)] > 1e-5
+    assert np.max(np.diff(V2)) < 0.0  # non-increasing at every sample (to far more than the solver's error)

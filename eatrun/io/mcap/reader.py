@@ -265,6 +265,40 @@ def mcap_attachment(path: Path, name: str) -> bytes:
     raise McapLogError(f"{path}: no attachment named {name}")
 
 
+def mcap_inputs(path: Path) -> tuple[list[dict[str, Any]], dict[str, tuple[bytes, str | None]]]:
+    """The files a logged run read: its records (key, path, SHA-256, attachment name) and
+    ``provided`` for :class:`eatrun.util.inputs.InputReader` (absolute path -> (bytes, where)).
+
+    Raises
+    ------
+    McapLogError
+        An attachment a record names is missing, or differs from its recorded SHA-256.
+    """
+    from eatrun.util.inputs import check_copy
+
+    meta = mcap_eatrun_metadata(path)
+    try:
+        records = json.loads(meta.get("inputs", "[]"))
+    except ValueError:
+        raise McapLogError(f"{path}: the '{METADATA_NAME}' metadata's inputs are not JSON") from None
+    if not records:
+        return [], {}
+    with _Reader(path) as reader:
+        data = {a.name: bytes(a.data) for a in reader.iter_attachments() if a.name.startswith("inputs/")}
+    provided: dict[str, tuple[bytes, str | None]] = {}
+    for rec in records:
+        name = rec.get("copy")
+        if name not in data:
+            raise McapLogError(f"{path}: the run read {rec.get('key')} ({rec.get('path')}), but the log has no "
+                               f"attachment {name}")
+        try:
+            check_copy(rec, data[name], f"{path}#{name}")
+        except ValueError as exc:
+            raise McapLogError(str(exc)) from None
+        provided[rec["path"]] = (data[name], f"{path}#{name}")
+    return records, provided
+
+
 def mcap_scenario_text(path: Path) -> str:
     """The resolved scenario YAML stored in a log (attachment ``scenario.resolved.yaml``)."""
     return mcap_attachment(path, RESOLVED_ATTACHMENT).decode("utf-8")

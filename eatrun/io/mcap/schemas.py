@@ -19,7 +19,9 @@ A value that is not finite is written as ``null`` and named in the message's ``n
 member (``{"u1": "Infinity"}``), so :func:`read_mcap_columns` rebuilds the CSV exactly. A
 metadata record ``eatrun`` holds the provenance and the CSV column order; the resolved scenario
 and the scenario as written are attachments ``scenario.resolved.yaml`` and
-``scenario.source.yaml``.
+``scenario.source.yaml``, and every file the scenario read (:mod:`eatrun.util.inputs`) an
+attachment ``inputs/<key>/<file name>`` of its bytes, listed (key, path, SHA-256) in the
+metadata's ``inputs``, so that ``--rerun`` needs none of them.
 
 Speed: a 7.5 s run at 1 ms is ~37,500 per-sample messages. Going through
 ``mcap.writer.Writer.add_message`` costs ~10 us a message (~0.4 s), so the file is assembled
@@ -50,6 +52,9 @@ METADATA_NAME = "eatrun"
 RESOLVED_ATTACHMENT = "scenario.resolved.yaml"
 SOURCE_ATTACHMENT = "scenario.source.yaml"
 YAML_MEDIA_TYPE = "application/yaml"
+INPUT_MEDIA_TYPE = "application/octet-stream"
+"""Media type of the attachments of input files (their bytes as read; a waypoint CSV is text/csv
+in spirit, but any file a scenario reads is stored as it was)."""
 SAMPLE_TOPICS = ("/state", "/reference", "/input", "/error", "/tracking")
 PERTURBATION_TOPIC = "/perturbation"
 """Per-sample channel of the active dynamic perturbations (wind force, lag states, delayed
@@ -130,6 +135,8 @@ class _Run:
     message: str
     t_event: float | None
     metrics: dict[str, Any]
+    inputs: list[Any] = field(default_factory=list)
+    """The :class:`eatrun.util.inputs.InputFile` s the scenario read (attachments ``inputs/<key>/<name>``)."""
 
 
 def _plant(s: Any) -> Any:

@@ -4,7 +4,6 @@ chunks, with the resolved scenario attached (see :mod:`eatrun.io.mcap`).
 
 from __future__ import annotations
 
-import hashlib
 import itertools
 import json
 import math
@@ -50,6 +49,7 @@ from eatrun.io.mcap.schemas import (
     LIBRARY,
     METADATA_NAME,
     RESOLVED_ATTACHMENT,
+    INPUT_MEDIA_TYPE,
     SOURCE_ATTACHMENT,
     YAML_MEDIA_TYPE,
     McapLogError,
@@ -186,6 +186,10 @@ def _build_log(run: _Run) -> _Log:
     log.attachments.append((RESOLVED_ATTACHMENT, YAML_MEDIA_TYPE, run.resolved_yaml.encode()))
     if run.source_text is not None:
         log.attachments.append((SOURCE_ATTACHMENT, YAML_MEDIA_TYPE, run.source_text.encode()))
+    for f in run.inputs:  # every file the scenario read, so that --rerun needs none of them
+        log.attachments.append((f.copy_name, INPUT_MEDIA_TYPE, f.data))
+    if run.inputs:
+        meta["inputs"] = json.dumps([f.record() for f in run.inputs])
 
     msgs = _sample_messages(topics)
     times = np.rint(np.asarray(t, float) * 1e9)  # = round(t * 1e9): both round half to even
@@ -450,7 +454,8 @@ def _run_from_result(loaded: Any, res: Any, cols: dict[str, np.ndarray], metrics
         scenario=s, resolved_yaml=loaded.resolved_yaml(), source_text=loaded.text,
         meta=meta, cols=cols,
         extra=_extras(s, res.loop.plant, cols, res.signals.ref), clipped=clipped_mask(res), status=res.status,
-        message=res.message, t_event=res.t_event, metrics=metrics)
+        message=res.message, t_event=res.t_event, metrics=metrics,
+        inputs=[f for _, f in sorted(getattr(loaded, "inputs", {}).items())])
 
 
 def write_mcap_from_folder(run_dir: Path, out: Path | None = None) -> Path:
@@ -474,14 +479,6 @@ def write_mcap_from_folder(run_dir: Path, out: Path | None = None) -> Path:
     from eatrun.scenario.yamlio import read_scenario_text
 
     resolved = read_scenario_text(paths["scenario.resolved.yaml"])  # ScenarioError if not UTF-8 text
-    loaded = load_scenario_text(resolved, file=str(paths["scenario.resolved.yaml"]))
-    try:
-        cols = read_csv(paths["timeseries.csv"])
-        metrics = json.loads(paths["metrics.json"].read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:
-        raise McapLogError(f"{run_dir}: cannot read the run folder: {exc}") from None
-    if not isinstance(metrics, dict):
-        raise McapLogError(f"{paths['metrics.json']}: holds {type(metrics).__name__}, not a mapping")
     manifest: dict[str, Any] = {}
     if (run_dir / "manifest.json").is_file():
         try:
@@ -490,6 +487,20 @@ def write_mcap_from_folder(run_dir: Path, out: Path | None = None) -> Path:
             manifest = {}
         if not isinstance(manifest, dict):
             manifest = {}
+    from eatrun.util.inputs import folder_copies, scenario_sha256
+
+    try:  # the files the run read, from their copies in the folder (not from where they were)
+        copies = folder_copies(run_dir, manifest.get("inputs"))
+    except ValueError as exc:
+        raise McapLogError(str(exc)) from None
+    loaded = load_scenario_text(resolved, file=str(paths["scenario.resolved.yaml"]), provided=copies)
+    try:
+        cols = read_csv(paths["timeseries.csv"])
+        metrics = json.loads(paths["metrics.json"].read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise McapLogError(f"{run_dir}: cannot read the run folder: {exc}") from None
+    if not isinstance(metrics, dict):
+        raise McapLogError(f"{paths['metrics.json']}: holds {type(metrics).__name__}, not a mapping")
     source_text = None
     src = manifest.get("scenario_file")
     if isinstance(src, str) and Path(src).is_file():  # the original file, if it is still the same
@@ -497,7 +508,9 @@ def write_mcap_from_folder(run_dir: Path, out: Path | None = None) -> Path:
             text = Path(src).read_text(encoding="utf-8")
         except (OSError, UnicodeDecodeError):
             text = None
-        if text is not None and hashlib.sha256(text.encode()).hexdigest() == manifest.get("scenario_sha256"):
+        recorded = {r["key"]: r["sha256"] for r in manifest.get("inputs") or [] if isinstance(r, dict)
+                    and "key" in r and "sha256" in r}
+        if text is not None and scenario_sha256(text, recorded) == manifest.get("scenario_sha256"):
             source_text = text
     s = loaded.scenario
     plant = _plant(s)
@@ -522,7 +535,7 @@ def write_mcap_from_folder(run_dir: Path, out: Path | None = None) -> Path:
     run = _Run(
         scenario=s, resolved_yaml=resolved, source_text=source_text, meta=meta, cols=cols,
         extra=_extras(s, plant, cols), clipped=clipped, status=status, message=str(metrics.get("message", "")),
-        t_event=metrics.get("t_event"), metrics=metrics)
+        t_event=metrics.get("t_event"), metrics=metrics, inputs=[f for _, f in sorted(loaded.inputs.items())])
     target = Path(out) if out is not None else run_dir / "log.mcap"
     _write(target, run)
     return target
