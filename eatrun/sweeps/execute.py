@@ -23,10 +23,20 @@ import numpy as np
 from eatrun import __version__
 from eatrun.errors import OutputError, ScenarioError
 from eatrun.scenario.sections import LoadedScenario
-from eatrun.sweeps.spec import (DASK_RESUBMIT, DEFAULT_BLOCK, MAX_RK4_DT, PAINTER_RUNS, PARTIAL, SCHEMES, PointSource,
-                                SweepError, SweepSpec)
+from eatrun.sweeps.spec import (
+    DASK_RESUBMIT,
+    DEFAULT_BLOCK,
+    MAX_RK4_DT,
+    PAINTER_RUNS,
+    PARTIAL,
+    SCHEMES,
+    PointSource,
+    SweepError,
+    SweepSpec,
+)
 from eatrun.sweeps.tasks import CompiledBlock, ScipyChunk, TaskResult, plan_tasks, run_task
 from eatrun.sweeps.validate import iter_runs
+from eatrun.util.progress import Progress
 
 # --------------------------------------------------------------------------- execution
 
@@ -66,11 +76,22 @@ ProgressFn = Callable[[SweepProgress], None]
 def progress_printer(stream: TextIO, every_s: float = 5.0) -> ProgressFn:
     """A progress callback writing ``sweep: done/total runs (%), rate runs/s, ETA`` to ``stream``.
 
-    On a terminal the line is rewritten in place (``\\r``); otherwise a line is written at
-    most every ``every_s`` seconds, and always for the last report.
+    On a terminal a rich bar with rate and ETA (:class:`eatrun.util.progress.Progress`);
+    otherwise a line is written at most every ``every_s`` seconds, and always for the last report.
     """
     tty = stream.isatty()
     last = [-math.inf]
+    if tty:
+        bars: list[Progress] = []
+
+        def bar(p: SweepProgress) -> None:
+            if not bars:
+                bars.append(Progress("sweep", p.total, "runs", stream=stream))
+            bars[0].advance(p.done - bars[0].done, f"{p.skipped} resumed" if p.skipped else "")
+            if p.final:
+                bars[0].close()
+
+        return bar
 
     def show(p: SweepProgress) -> None:
         now = time.monotonic()

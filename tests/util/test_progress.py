@@ -76,3 +76,17 @@ def test_a_terminal_gets_the_rich_bar() -> None:
     text = out.getvalue()
     assert "reproduce" in text and "3/3" in text and "experiments/s" in text
     assert p._bar is None  # stopped on exit
+
+
+def test_the_sweep_progress_is_a_bar_on_a_terminal() -> None:
+    from eatrun.sweeps.execute import SweepProgress, progress_printer
+
+    out = _Tty()
+    show = progress_printer(out)
+    for done in (0, 16, 528, 1000):
+        show(SweepProgress(done, 1000, 0, 1.0, 500.0, 1.0, final=done == 1000))
+    assert "sweep" in out.getvalue() and "1000/1000" in out.getvalue() and "runs/s" in out.getvalue()
+    plain = io.StringIO()
+    show = progress_printer(plain)
+    show(SweepProgress(1000, 1000, 0, 2.0, 500.0, 0.0, final=True))
+    assert plain.getvalue() == "sweep: 1000/1000 runs (100.0 %), 500 runs/s, ETA 0 s\n"
