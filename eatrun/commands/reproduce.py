@@ -87,6 +87,15 @@ def c12_command(scenario: str, grid: str, sets: list[str] | None = None) -> str:
     return f"eatrun sweep scenarios/{scenario} --methods tt,ndeat,sdeat --grid '{grid}'{extra}"
 
 
+def _shown(path: Path) -> Path:
+    """``path`` relative to the current folder when it is inside it (so the report and the
+    sweep summaries name ``scenarios/x.yaml``, not this checkout's absolute path)."""
+    try:
+        return path.relative_to(Path.cwd())
+    except ValueError:
+        return path
+
+
 def run_c12(out: Path, progress: bool = True, bar: Progress | None = None) -> dict[str, Path]:
     """Run the C12 sweeps into ``out/runs/c12_<family>`` (each replaced when complete); ``bar``
     advances after each."""
@@ -97,7 +106,7 @@ def run_c12(out: Path, progress: bool = True, bar: Progress | None = None) -> di
     for fam, scen, grid in C12_FAMILIES:
         if progress:
             print(f"== c12_{fam}: {c12_command(scen, grid, C12_SETS.get(fam))}", flush=True)
-        loaded = load_scenario(SCENARIOS / scen, list(C12_SETS.get(fam, [])))
+        loaded = load_scenario(_shown(SCENARIOS / scen), list(C12_SETS.get(fam, [])))
         res = run_sweep(loaded, make_spec(["tt", "ndeat", "sdeat"], grid=[grid]), out / "runs" / f"c12_{fam}",
                         force=True)
         folders[f"c12_{fam}"] = res.folder
@@ -137,7 +146,7 @@ def run_experiments(out: Path, only: str | None, progress: bool = True) -> dict[
     n_c12 = len(C12_FAMILIES) if only in (None, "c12") else 0
     with Progress("reproduce", len(chosen) + n_c12, "experiments", enabled=progress) as bar:
         for e in chosen:
-            loaded = load_scenario(SCENARIOS / e.scenario, list(e.overrides))
+            loaded = load_scenario(_shown(SCENARIOS / e.scenario), list(e.overrides))
             if progress:
                 print(f"== {e.name}: {e.command()}", flush=True)
             res = compare(loaded, list(e.methods), out / "runs" / e.name, force=True, mcap=False, figures=e.figures,
