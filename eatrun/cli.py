@@ -285,7 +285,7 @@ def compare(
 def sweep(
     scenario: Annotated[Path, typer.Argument(help="Scenario YAML file.")],
     methods: Annotated[str, typer.Option("--methods", help="Comma-separated tracking methods.")] = "tt,ndeat,sdeat",
-    grid: Annotated[Optional[list[str]], typer.Option("--grid", help="KEY=a:b:n (n points, both ends) or KEY=v1,v2,...; repeatable (Cartesian product).")] = None,  # noqa: UP045
+    grid: Annotated[Optional[list[str]], typer.Option("--grid", help="KEY=a:b:n (n points, both ends) or KEY=v1,v2,...; KEY may be one list component, KEY[i]; repeatable (Cartesian product).")] = None,  # noqa: UP045
     monte_carlo: Annotated[Optional[int], typer.Option("--monte-carlo", help="Number of Monte Carlo draws (with --draw).")] = None,  # noqa: UP045
     draw: Annotated[Optional[list[str]], typer.Option("--draw", help="KEY=uniform(a,b), normal(mu,sigma) or choice(v1,v2,...); repeatable.")] = None,  # noqa: UP045
     seed: Annotated[Optional[int], typer.Option("--seed", help="Seed of the draws (default 0).")] = None,  # noqa: UP045
@@ -298,6 +298,7 @@ def sweep(
     jobs: Annotated[int, typer.Option("--jobs", help="Processes for runs on the scipy engine (0: one per core).")] = 0,
     block: Annotated[int, typer.Option("--block", help="Runs per compiled block.")] = 512,
     scheme: Annotated[str, typer.Option("--scheme", help="Compiled engine: dp5 (Dormand-Prince 5(4) at simulation.rtol/atol) or rk4 (fixed step, at most 1 ms).")] = "dp5",
+    metric: Annotated[Optional[list[str]], typer.Option("--metric", help="A metric the summary and the figures show (iae, path_rms, max_T_d, ...); repeatable (default: convergence time, saturation time, iae, lowest y).")] = None,  # noqa: UP045
     fmt: Annotated[str, typer.Option("--format", help="Vector figure format besides PNG: svg or pdf.")] = "svg",
 ) -> None:
     """Run a scenario over a parameter grid or Monte Carlo draws; one row of metrics per run."""
@@ -310,7 +311,7 @@ def sweep(
     target = out
     painter: Painter | bool = True
     try:
-        spec = make_spec(parse_methods(methods), grid or [], draw or [], monte_carlo, seed)
+        spec = make_spec(parse_methods(methods), grid or [], draw or [], monte_carlo, seed, metric or [])
         if spec.n_runs >= PAINTER_RUNS and not resume:  # start its imports before the scenario's
             painter = Painter()
         from eatrun.scenario.load import load_scenario

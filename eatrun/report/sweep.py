@@ -14,11 +14,10 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from eatrun.io.output import write_text
+from eatrun.report.sweep_figures import write_figures
 from eatrun.report.sweep_rows import merge_blocks
-from eatrun.report.sweep_stats import ECDF_POINTS, SweepStats, ecdf_points, sweep_stats, values_numeric
+from eatrun.report.sweep_stats import ECDF_POINTS, SweepStats, ecdf_points, sweep_stats
 
 __all__ = ["ECDF_POINTS", "FIXED_HEAD", "METRIC_KEYS", "STATUS_COLS", "TAIL_KEYS", "Painter", "columns", "csv_text",
            "ecdf_points", "summary", "write_figures", "write_results"]
@@ -47,7 +46,7 @@ def columns(names: Any, keys: Sequence[str]) -> list[str]:
     for n in names:
         for k in (n if isinstance(n, dict) else (n,)):
             seen.setdefault(k, None)
-    head = [*FIXED_HEAD, *keys, *STATUS_COLS, *METRIC_KEYS]
+    head = [*FIXED_HEAD, *keys, *(["same_as"] if "same_as" in seen else []), *STATUS_COLS, *METRIC_KEYS]
     sat = [k for k in seen if k.startswith("saturation_time_by_signal.")]
     peak = [k for k in seen if k.startswith("peak_inputs.")]
     tail = [k for k in TAIL_KEYS if k in seen]
@@ -162,6 +161,15 @@ def _fmt(x: Any, digits: int = 4) -> str:
     return f"{xf:.{digits}g}"
 
 
+def _share(stats: SweepStats, metric: str) -> bool:
+    """Whether ``metric`` is true/false (its statistic is the share of true)."""
+    return metric == "settled"
+
+
+def _pct(x: float) -> str:
+    return "-" if x is None or math.isnan(x) else f"{100 * x:.1f} %"
+
+
 def _md_table(head: list[str], body: list[list[str]]) -> str:
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     lines += ["| " + " | ".join(r) + " |" for r in body]
@@ -202,17 +210,35 @@ def summary(stats: SweepStats, spec: Any, info: dict[str, Any], figures: Sequenc
                    "taken from its dense output; a divergence is timed to one output sample")
         lines.append(f"{engines['compiled']} runs used the compiled engine (numba): {how}. Metrics are computed on "
                      "the fly from the samples at simulation.output_dt, as eatrun.analysis.metrics.compute_metrics does.")
+    for method, keys in (info.get("inert_keys") or {}).items():
+        names = ", ".join(f"`{k}`" for k in keys)
+        lines.append(f"{names} {'has' if len(keys) == 1 else 'have'} no effect under {method} (its rate law does not "
+                     f"read {'it' if len(keys) == 1 else 'them'}): {method} ran once per value of the other keys, and "
+                     "its rows for the other values repeat that run (`same_as` names it).")
     lines += ["", ("Success = the run completed and settled: its position error stays below `metrics.tolerance` "
                    "over at least the last `metrics.hold_time` s (`settled`). Convergence-time statistics are over "
                    "the successful runs; every count, median and percentile is exact (over every run)."), ""]
     lines.append("## Per method")
     lines.append("")
-    head = ["method", "runs", "completed", "converged", "success rate", "median conv. time (s)",
-            "p95 conv. time (s)", "median saturation time (s)", "max saturation time (s)", "median iae (m s)",
-            "lowest min_y (m)"]
-    body = [[r.method, str(r.runs), str(r.completed), str(r.converged), f"{100 * r.success_rate:.1f} %",
-             _fmt(r.conv_median), _fmt(r.conv_p95), _fmt(r.sat_median), _fmt(r.sat_max),
-             _fmt(r.iae_median), _fmt(r.min_y)] for r in stats.method_rows]
+    chosen = stats.chosen
+    if chosen:  # --metric: the median and 95th percentile of each
+        head = ["method", "runs", "completed", "converged", "success rate"]
+        for m in chosen:
+            head += [f"share {m}"] if _share(stats, m) else [f"median {m}", f"p95 {m}"]
+        body = []
+        for r in stats.method_rows:
+            row = [r.method, str(r.runs), str(r.completed), str(r.converged), f"{100 * r.success_rate:.1f} %"]
+            for m in chosen:
+                med, p95 = r.chosen.get(m, (math.nan, math.nan))
+                row += [_pct(med)] if _share(stats, m) else [_fmt(med), _fmt(p95)]
+            body.append(row)
+    else:
+        head = ["method", "runs", "completed", "converged", "success rate", "median conv. time (s)",
+                "p95 conv. time (s)", "median saturation time (s)", "max saturation time (s)", "median iae (m s)",
+                "lowest min_y (m)"]
+        body = [[r.method, str(r.runs), str(r.completed), str(r.converged), f"{100 * r.success_rate:.1f} %",
+                 _fmt(r.conv_median), _fmt(r.conv_p95), _fmt(r.sat_median), _fmt(r.sat_max),
+                 _fmt(r.iae_median), _fmt(r.min_y)] for r in stats.method_rows]
     lines.append(_md_table(head, body))
     if stats.incomplete and stats.first_incomplete is not None:
         run, message = stats.first_incomplete
@@ -224,24 +250,29 @@ def summary(stats: SweepStats, spec: Any, info: dict[str, Any], figures: Sequenc
         lines.append(f"## Against `{a.key}`")
         lines.append("")
         others = [k for k in spec.keys if k != a.key]
+        shown = list(chosen) or ["convergence_time"]
+        what = "convergence time of the successful runs (s)" if not chosen else \
+            ", ".join(f"{'share' if _share(stats, m) else 'median'} {m}" for m in shown)
         if others:
-            lines.append(f"Over every value of {', '.join(f'`{k}`' for k in others)}: success rate, and median "
-                         "convergence time of the successful runs (s).")
+            lines.append(f"Over every value of {', '.join(f'`{k}`' for k in others)}: success rate, and "
+                         f"{'median ' if not chosen else ''}{what}.")
         else:
-            lines.append("Success, and convergence time (s).")
+            lines.append("Success, and convergence time (s)." if not chosen else f"Success, and {what}.")
         lines.append("")
-        head = [a.key] + [f"{m} success" for m in methods] + [f"{m} conv. time" for m in methods]
+        head = [a.key] + [f"{m} success" for m in methods]
+        for metric in shown:
+            head += [f"{m} conv. time" if not chosen else f"{m} {metric}" for m in methods]
         body = []
         for j, v in enumerate(ax.values):
             row = [_fmt(v, 6)]
-            conv = []
             for k in range(len(methods)):
-                runs = ax.runs[j][k]
-                rate = ax.panels["success"][k][j]
-                row.append(f"{100 * rate:.0f} %" if runs else "-")
-                c = ax.panels["convergence_time"][k][j]
-                conv.append(_fmt(c) if runs and not math.isnan(c) else "-")
-            body.append(row + conv)
+                row.append(f"{100 * ax.panels['success'][k][j]:.0f} %" if ax.runs[j][k] else "-")
+            for metric in shown:
+                for k in range(len(methods)):
+                    c = ax.panels[metric][k][j]
+                    text = _pct(c) if _share(stats, metric) else _fmt(c)
+                    row.append(text if ax.runs[j][k] and not math.isnan(c) else "-")
+            body.append(row)
         lines.append(_md_table(head, body))
     if figures:
         lines.append("## Figures")
@@ -253,88 +284,3 @@ def summary(stats: SweepStats, spec: Any, info: dict[str, Any], figures: Sequenc
                  "engine, status, message, t_event and every metric of `eatrun.analysis.metrics`); `manifest.json` "
                  "records the command, scenario hash, seed and options.")
     return "\n".join(lines).rstrip() + "\n"
-
-
-# --------------------------------------------------------------------------- figures
-
-GRID_PANELS = (("success", "success rate"), ("convergence_time", "median convergence time (s)"),
-               ("saturation_time", "median saturation time (s)"), ("iae", "median iae (m s)"))
-MC_PANELS = (("convergence_time", "convergence time (s)"), ("iae", "iae (m s)"), ("max_error", "max error (m)"),
-             ("min_y", "min y (m)"), ("saturation_time", "saturation time (s)"))
-# Fixed margins (fractions of the figure) instead of the constrained layout, which took 0.47 s
-# of a 10,000-run sweep's 1.5 s of figures: the panels and their labels are always these.
-GRID_MARGINS = {"left": 0.075, "right": 0.965, "bottom": 0.08, "top": 0.93, "wspace": 0.22, "hspace": 0.12}
-MC_MARGINS = {"left": 0.055, "right": 0.975, "bottom": 0.075, "top": 0.93, "wspace": 0.2, "hspace": 0.28}
-
-
-def write_figures(folder: Path, stats: SweepStats, spec: Any, formats: Sequence[str]) -> list[Path]:
-    """Grids: per swept key, metrics against it per method (medians over the other keys).
-    Monte Carlo: empirical CDFs of the metrics per method. Returns the first file of each
-    (none without ``formats``: the Python API's sweeps draw no figures unless asked)."""
-    if not formats:
-        return []
-    from matplotlib.figure import Figure
-
-    from eatrun.report.plots import method_styles, save_figure
-
-    written: list[Path] = []
-    methods = stats.methods
-    styles = method_styles(methods)
-    ordered = [m for m in styles if m in methods]
-    for a, st in zip(spec.grid, stats.axes):
-        xs = st.values
-        if len(xs) < 2:
-            continue
-        numeric = values_numeric(xs)
-        fig = Figure(figsize=(10, 6.5))
-        fig.subplots_adjust(**GRID_MARGINS)
-        axes = fig.subplots(2, 2, sharex=True).ravel()
-        for ax, (metric, label) in zip(axes, GRID_PANELS):
-            for m in ordered:
-                ys = st.panels[metric][methods.index(m)]
-                pos = xs if numeric else list(range(len(xs)))
-                ax.plot(pos, ys, marker="o", markersize=3, **styles[m].kw())
-            ax.set_ylabel(label)
-            ax.grid(True, alpha=0.3)
-            if not numeric:
-                ax.set_xticks(range(len(xs)), [str(v) for v in xs])
-        for ax in axes[2:]:
-            ax.set_xlabel(a.key)
-        axes[0].legend(loc="best", fontsize=8)
-        others = [k for k in spec.keys if k != a.key]
-        fig.suptitle(f"metrics against {a.key}" + (f" (medians over {', '.join(others)})" if others else ""),
-                     fontsize=10)
-        written.append(save_figure(fig, folder / f"vs_{_safe(a.key)}", formats)[0])
-    if spec.monte_carlo:
-        panels = [(k, lab) for k, lab in MC_PANELS if k in stats.ecdfs]
-        fig = Figure(figsize=(11, 6.5))
-        fig.subplots_adjust(**MC_MARGINS)
-        ncols = 3
-        nrows = max(math.ceil(len(panels) / ncols), 1)
-        axes = np.atleast_1d(fig.subplots(nrows, ncols)).ravel()
-        most = 0
-        for ax, (metric, label) in zip(axes, panels):
-            for m in ordered:
-                v, y, _ = stats.ecdfs[metric][m]
-                if v.size == 0:
-                    continue
-                most = max(most, v.size)
-                ax.step(v, y, where="post", **styles[m].kw())
-            ax.set_xlabel(label)
-            ax.set_ylabel("fraction of runs")
-            ax.set_ylim(0, 1.02)
-            ax.grid(True, alpha=0.3)
-        for ax in axes[len(panels):]:
-            ax.set_visible(False)
-        if panels:
-            axes[0].legend(loc="lower right", fontsize=8)
-        thinned = f"; each curve through at most {ECDF_POINTS} of its exact order statistics" \
-            if most >= ECDF_POINTS else ""
-        fig.suptitle(f"empirical CDFs over {spec.monte_carlo} draws per method ("
-                     + ", ".join(f"{d.key}={d.spec}" for d in spec.draws) + f"){thinned}", fontsize=10)
-        written.append(save_figure(fig, folder / "distributions", formats)[0])
-    return written
-
-
-def _safe(key: str) -> str:
-    return "".join(c if c.isalnum() or c in "._-" else "_" for c in key)

@@ -77,6 +77,7 @@ def key_kinds(spec: Any) -> dict[str, str]:
         The :class:`eatrun.sweeps.spec.SweepSpec`.
     """
     kinds = {a.key: value_kind(a.values) for a in spec.grid}
+    kinds["same_as"] = "int"
     for d in spec.draws:
         kinds[d.key] = value_kind(d.args) if d.kind == "choice" else "float"
     return kinds

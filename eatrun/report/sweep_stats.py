@@ -154,6 +154,9 @@ class MethodRow:
     sat_max: float
     iae_median: float
     min_y: float
+    chosen: dict[str, tuple[float, float]] = field(default_factory=dict)
+    """``--metric`` name -> (median, 95th percentile) over the runs that have it (convergence_time:
+    the successful runs; a true/false metric such as ``settled``: (share true, NaN))."""
 
 
 @dataclass
@@ -167,6 +170,21 @@ class AxisStats:
     """[value][method]"""
     panels: dict[str, list[list[float]]] = field(default_factory=dict)
     """metric (``success``, ``convergence_time``, ...) -> [method][value]"""
+    positions: list[float] | None = None
+    """Numeric positions of the values on a figure's axis, when the values are not numbers
+    themselves but lists of numbers of which one component varies (that component)."""
+    label: str | None = None
+    """The axis label when it is not the key (``perturbations.saturation.limits.T_d[1]``)."""
+
+
+@dataclass
+class HeatStats:
+    """A two-key grid: per method, a metric over the (first key, second key) values."""
+
+    keys: tuple[str, str]
+    values: tuple[list[Any], list[Any]]
+    maps: dict[str, list[list[list[float]]]] = field(default_factory=dict)
+    """metric -> [method][first value][second value]"""
 
 
 @dataclass
@@ -181,6 +199,9 @@ class SweepStats:
     axes: list[AxisStats]
     ecdfs: dict[str, dict[str, tuple[np.ndarray, np.ndarray, int]]]
     """metric -> method -> (x, y, runs) of its thinned ECDF (Monte Carlo sweeps)."""
+    heat: HeatStats | None = None
+    chosen: tuple[str, ...] = ()
+    """The ``--metric`` names (empty: the default set)."""
 
 
 GRID_METRICS = ("success", "convergence_time", "saturation_time", "iae")
@@ -192,6 +213,24 @@ def _counts(codes: np.ndarray, labels: list[Any]) -> dict[str, int]:
     return {str(labels[i]): int(c[i]) for i in range(len(labels))}
 
 
+def _metric(cols: Columns, name: str) -> np.ndarray | None:
+    """A metric column as floats (true/false as 1/0), or None if the table has none."""
+    if name not in cols:
+        return None
+    import pyarrow as pa
+
+    if pa.types.is_boolean(cols.schema.field(name).type):
+        b = cols._read(name)[name]
+        return np.asarray(b.cast(pa.float64()).fill_null(math.nan).to_numpy(zero_copy_only=False), dtype=float)
+    return cols.floats(name)
+
+
+def _is_bool(cols: Columns, name: str) -> bool:
+    import pyarrow as pa
+
+    return name in cols and pa.types.is_boolean(cols.schema.field(name).type)
+
+
 def sweep_stats(path: Path, spec: Any, most: int = ECDF_POINTS) -> SweepStats:
     """Every statistic the summary and the figures show, from the table at ``path``.
 
@@ -200,12 +239,14 @@ def sweep_stats(path: Path, spec: Any, most: int = ECDF_POINTS) -> SweepStats:
     path
         ``sweep.parquet``.
     spec
-        The :class:`eatrun.sweeps.spec.SweepSpec` (its grid keys and whether it is a Monte Carlo sweep).
+        The :class:`eatrun.sweeps.spec.SweepSpec` (its grid keys, whether it is a Monte Carlo
+        sweep, and its ``--metric`` names).
     most
         Most points of an ECDF curve.
     """
     cols = Columns(path)
     n = cols.n
+    chosen = tuple(getattr(spec, "metrics", ()) or ())
     mcode, methods = cols.codes("method")
     methods = [str(m) for m in methods]
     M = len(methods)
@@ -225,9 +266,26 @@ def sweep_stats(path: Path, spec: Any, most: int = ECDF_POINTS) -> SweepStats:
     del sat
     iae_median = grouped(mcode, M, cols.floats("iae"), _median)
     min_y = grouped(mcode, M, cols.floats("min_y"), np.min) if "min_y" in cols else [math.nan] * M
+    extra: list[dict[str, tuple[float, float]]] = [{} for _ in range(M)]
+    for name in chosen:
+        vals = _metric(cols, name)
+        for k in range(M):
+            extra[k][name] = (math.nan, math.nan)
+        if vals is None:
+            continue
+        where = ok if name == "convergence_time" else None
+        if _is_bool(cols, name):
+            share = grouped(mcode, M, vals, lambda v: float(np.mean(v)), where)
+            for k in range(M):
+                extra[k][name] = (share[k], math.nan)
+        else:
+            med = grouped(mcode, M, vals, _median, where)
+            p95 = grouped(mcode, M, vals, lambda v: float(np.percentile(v, 95)), where)
+            for k in range(M):
+                extra[k][name] = (med[k], p95[k])
     rows = [MethodRow(methods[k], int(runs_per[k]), int(n_completed[k]), int(n_ok[k]),
                       float(n_ok[k] / runs_per[k]) if runs_per[k] else math.nan, conv_median[k], conv_p95[k],
-                      sat_median[k], sat_max[k], iae_median[k], min_y[k]) for k in range(M)]
+                      sat_median[k], sat_max[k], iae_median[k], min_y[k], extra[k]) for k in range(M)]
     ecode, engines = cols.codes("engine")
     engine_counts = dict(sorted(_counts(ecode, engines).items(), key=lambda kv: -kv[1]))
     del ecode
@@ -237,38 +295,35 @@ def sweep_stats(path: Path, spec: Any, most: int = ECDF_POINTS) -> SweepStats:
     if bad.size:
         i = int(bad[0])
         first = (int(cols.value("run", i)), str(cols.value("message", i)))
+    panel_metrics = ["success", *(chosen or GRID_METRICS[1:])]
     axes = []
-    metric_cols = {m: m for m in GRID_METRICS if m != "success"}
+    codes_of: dict[str, tuple[np.ndarray, list[Any]]] = {}
     for a in spec.grid:
-        vcode, values = cols.codes(a.key)
-        order = sorted(range(len(values)), key=lambda i: _sort_key(values[i]))
-        remap = np.empty(len(values), dtype=np.int64)
-        remap[order] = np.arange(len(values))
-        vcode = remap[vcode]
-        values = [_py(values[i]) for i in order]
+        vcode, values, positions, label = _axis(cols, a.key)
+        codes_of[a.key] = (vcode, values)
         V = len(values)
         group = mcode * V + vcode  # [method][value]
         count = np.bincount(group, minlength=M * V).reshape(M, V)
-        ax = AxisStats(a.key, values, [[int(count[m, v]) for m in range(M)] for v in range(V)])
-        succ = np.bincount(group, weights=ok, minlength=M * V).reshape(M, V)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            rate = np.where(count > 0, succ / np.maximum(count, 1), math.nan)
-        ax.panels["success"] = rate.tolist()
-        for metric, name in metric_cols.items():
-            if name not in cols:
-                ax.panels[metric] = [[math.nan] * V for _ in range(M)]
-                continue
-            vals = cols.floats(name)
-            med = grouped(group, M * V, vals, _median, ok if metric == "convergence_time" else None)
-            ax.panels[metric] = [med[m * V:(m + 1) * V] for m in range(M)]
+        ax = AxisStats(a.key, values, [[int(count[m, v]) for m in range(M)] for v in range(V)], {}, positions, label)
+        for metric in dict.fromkeys(["success", *GRID_METRICS[1:], *panel_metrics]):
+            ax.panels[metric] = _by_group(cols, metric, group, M * V, ok, count.ravel())
+            ax.panels[metric] = [ax.panels[metric][m * V:(m + 1) * V] for m in range(M)]
         axes.append(ax)
+    heat = None
+    if len(spec.grid) == 2:
+        (c1, v1), (c2, v2) = codes_of[spec.grid[0].key], codes_of[spec.grid[1].key]
+        V1, V2 = len(v1), len(v2)
+        group = (mcode * V1 + c1) * V2 + c2
+        count = np.bincount(group, minlength=M * V1 * V2)
+        heat = HeatStats((spec.grid[0].key, spec.grid[1].key), (v1, v2))
+        for metric in ("success", (chosen or ("convergence_time",))[0]):
+            flat = _by_group(cols, metric, group, M * V1 * V2, ok, count)
+            heat.maps[metric] = [[flat[(m * V1 + i) * V2:(m * V1 + i + 1) * V2] for i in range(V1)] for m in range(M)]
     ecdfs: dict[str, dict[str, tuple[np.ndarray, np.ndarray, int]]] = {}
     if spec.monte_carlo:
-        for metric in MC_METRICS:
-            if metric not in cols:
-                continue
-            vals = cols.floats(metric)
-            if not np.any(~np.isnan(vals)):
+        for metric in (chosen or MC_METRICS):
+            vals = _metric(cols, metric)
+            if vals is None or not np.any(~np.isnan(vals)):
                 continue
             per: dict[str, tuple[np.ndarray, np.ndarray, int]] = {}
             keep = ~np.isnan(vals) & (ok if metric == "convergence_time" else True)
@@ -279,7 +334,56 @@ def sweep_stats(path: Path, spec: Any, most: int = ECDF_POINTS) -> SweepStats:
                 x, y = ecdf_points(seg, int(runs_per[k]), most)
                 per[methods[k]] = (x, y, int(runs_per[k]))
             ecdfs[metric] = per
-    return SweepStats(n, methods, rows, engine_counts, status_counts, int(bad.size), first, axes, ecdfs)
+    return SweepStats(n, methods, rows, engine_counts, status_counts, int(bad.size), first, axes, ecdfs, heat, chosen)
+
+
+def _by_group(cols: Columns, metric: str, group: np.ndarray, n_groups: int, ok: np.ndarray,
+              count: np.ndarray) -> list[float]:
+    """Per group: the success rate (``success``), else the median of the metric (convergence
+    time: over the successful runs; a true/false metric: the share true); NaN where none."""
+    if metric == "success":
+        succ = np.bincount(group, weights=ok, minlength=n_groups)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(count > 0, succ / np.maximum(count, 1), math.nan).tolist()
+    vals = _metric(cols, metric)
+    if vals is None:
+        return [math.nan] * n_groups
+    fn = (lambda v: float(np.mean(v))) if _is_bool(cols, metric) else _median
+    return grouped(group, n_groups, vals, fn, ok if metric == "convergence_time" else None)
+
+
+def _axis(cols: Columns, key: str) -> tuple[np.ndarray, list[Any], list[float] | None, str | None]:
+    """(codes, sorted values, numeric positions, label) of a grid key's column. Lists of numbers
+    (stored as their JSON text) sort as numbers, component by component, and when exactly one
+    component varies it is the axis (``KEY[1]``), not the text."""
+    vcode, values = cols.codes(key)
+    parsed = [_number_list(v) for v in values]
+    positions = label = None
+    if values and all(p is not None for p in parsed) and len({len(p) for p in parsed}) == 1:  # type: ignore[arg-type]
+        order = sorted(range(len(values)), key=lambda i: parsed[i])  # type: ignore[arg-type,return-value]
+        varying = [j for j in range(len(parsed[0])) if len({p[j] for p in parsed}) > 1]  # type: ignore[index]
+        if len(varying) == 1:
+            positions = [float(parsed[i][varying[0]]) for i in order]  # type: ignore[index]
+            label = f"{key}[{varying[0]}]"
+    else:
+        order = sorted(range(len(values)), key=lambda i: _sort_key(values[i]))
+    remap = np.empty(len(values), dtype=np.int64)
+    remap[order] = np.arange(len(values))
+    return remap[vcode], [_py(values[i]) for i in order], positions, label
+
+
+def _number_list(v: Any) -> tuple[float, ...] | None:
+    if not isinstance(v, str) or not v.startswith("["):
+        return None
+    import json
+
+    try:
+        x = json.loads(v)
+    except ValueError:
+        return None
+    if isinstance(x, list) and x and all(isinstance(e, (int, float)) and not isinstance(e, bool) for e in x):
+        return tuple(float(e) for e in x)
+    return None
 
 
 def _py(v: Any) -> Any:
@@ -298,4 +402,4 @@ def values_numeric(values: Sequence[Any]) -> bool:
     return all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
 
 
-__all__ = ["ECDF_POINTS", "AxisStats", "Columns", "ecdf_points", "MethodRow", "SweepStats", "grouped", "sweep_stats", "values_numeric"]
+__all__ = ["ECDF_POINTS", "AxisStats", "Columns", "HeatStats", "ecdf_points", "MethodRow", "SweepStats", "grouped", "sweep_stats", "values_numeric"]

@@ -190,17 +190,21 @@ class LeafTemplate:
         self.initial_state: Any = None
         """The initial state of the last variant whose loop is the template's (else None)."""
 
-    def _leaf_ok(self, path: tuple[str, ...], value: Any) -> bool:
+    def _leaf_ok(self, path: tuple[Any, ...], value: Any) -> bool:
+        """Whether ``path`` names a number of the template (a mapping key, or a list index for a
+        list component such as ``("perturbations", "wind", "force", 0)``) and ``value`` is one."""
         if len(path) < 2 or path[0] not in self.dump or isinstance(value, bool) \
                 or not isinstance(value, (int, float)):
             return False
         node: Any = self.dump
-        for key in path[:-1]:
-            if not isinstance(node, dict) or key not in node:
+        for key in path:
+            if isinstance(node, dict) and isinstance(key, str) and key in node:
+                node = node[key]
+            elif isinstance(node, list) and isinstance(key, int) and 0 <= key < len(node):
+                node = node[key]
+            else:
                 return False
-            node = node[key]
-        old = node.get(path[-1], None) if isinstance(node, dict) else None
-        return isinstance(old, (int, float)) and not isinstance(old, bool)
+        return isinstance(node, (int, float)) and not isinstance(node, bool)
 
     def variant(self, changes: list[tuple[tuple[str, ...], Any]]) -> Scenario | None:
         """The template with each (key path, number) of ``changes`` set, validated; or None."""

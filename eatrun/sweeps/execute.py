@@ -403,6 +403,10 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
     if figure_process is True and total - skipped >= PAINTER_RUNS and formats:
         painter = Painter()
     kinds = key_kinds(spec)
+    from eatrun.sweeps.axes import Copies, inert_keys
+
+    inert = [inert_keys(m, spec.keys) for m in spec.methods]
+    copies = Copies(spec, inert)
     methods = spec.methods
     n_m = len(methods)
     ok = False
@@ -432,8 +436,12 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
             timings["tasks"] += res.wall_s
             rows = []
             for index, m in zip(res.indices, res.metrics):
+                mark = {"same_as": index} if copies.any else {}
                 rows.append({"run": index, "method": methods[index % n_m], **source.params(index // n_m),
-                             "engine": res.engine, **m})
+                             **mark, "engine": res.engine, **m})
+                for other in copies.copies_of(index):  # runs a key of no effect would only repeat
+                    rows.append({"run": other, "method": methods[other % n_m], **source.params(other // n_m),
+                                 "same_as": index, "engine": res.engine, **m})
             write_block(partial, seq, rows, kinds)
             seq += 1
             n_done += len(rows)
@@ -444,7 +452,8 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
         logs_dir = out / "runs" if keep_logs else None
         if logs_dir is not None:
             logs_dir.mkdir(exist_ok=True)
-        tasks = plan_tasks(iter_runs(loaded, spec, skip=done, source=source), loaded, block, logs_dir, scheme)
+        todo = (r for r in iter_runs(loaded, spec, skip=done, source=source) if copies.canonical(r.index) == r.index)
+        tasks = plan_tasks(todo, loaded, block, logs_dir, scheme)
         while True:
             t_build = time.perf_counter()
             task = next(tasks, None)
@@ -501,6 +510,8 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
         "wall_time_s": wall,
         "timings_s": timings,
         "sweep_identity": identity,
+        "inert_keys": {m: sorted(k) for m, k in zip(spec.methods, inert) if k},
+        "metrics_shown": list(spec.metrics),
         **({"inputs": [f.record() for _, f in sorted(loaded.inputs.items())]} if loaded.inputs else {}),
     }
     from eatrun.io.output import atomic_write

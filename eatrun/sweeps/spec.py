@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import math
 import re
+from fractions import Fraction
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -146,6 +147,8 @@ class SweepSpec:
     draws: tuple[Draw, ...] = ()
     monte_carlo: int | None = None
     seed: int = 0
+    metrics: tuple[str, ...] = ()
+    """``--metric`` names: what the summary and the figures show (empty: the default set)."""
 
     @property
     def keys(self) -> tuple[str, ...]:
@@ -168,7 +171,9 @@ class SweepSpec:
                 "seed": self.seed if self.draws else None}
 
 
-_KEY_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*$")
+_KEY_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*(\[[0-9]+\])?$")
+"""A dotted key, optionally with one list index at the end (``perturbations.wind.force[0]``: a
+component of a list, swept as a number; the rest of the list stays the base scenario's)."""
 
 
 def _split_key(text: str, option: str) -> tuple[str, str]:
@@ -180,7 +185,8 @@ def _split_key(text: str, option: str) -> tuple[str, str]:
                             if option == GRID_FILE else "e.g. initial.error.x=uniform(-2,2)")
     if not _KEY_RE.match(key):
         raise ScenarioError(f"invalid key {key!r} in {text!r}", file=option,
-                            allowed="dotted names such as initial.error.x")
+                            allowed="dotted names such as initial.error.x, or one list component such as "
+                                    "perturbations.wind.force[0]")
     return key, spec
 
 
@@ -205,9 +211,10 @@ def _yaml_value(key: str, text: str, option: str) -> Any:
     from eatrun.scenario.yamlio import parse_override
 
     try:
-        return parse_override(f"{key}={text}")[1]
+        return parse_override(f"{key.split('[')[0]}={text}")[1]  # (a component's value: a YAML value too)
     except ScenarioError as exc:
-        raise ScenarioError(f"{exc.message}", file=option, key=key) from None
+        raise ScenarioError(f"{exc.message}".replace(f"{key.split('[')[0]}=", f"{key}="), file=option,
+                            key=key) from None
 
 
 def _number(text: str, key: str, option: str, what: str) -> float:
@@ -218,6 +225,14 @@ def _number(text: str, key: str, option: str, what: str) -> float:
     if not math.isfinite(x):
         raise ScenarioError(f"{what} {text!r} is not finite", file=option, key=key, allowed="a finite number")
     return x
+
+
+def _exact(text: str, value: float) -> Fraction:
+    """The number ``text`` as an exact fraction (its decimal as written), else ``value``'s."""
+    try:
+        return Fraction(text.strip().replace("_", ""))
+    except (ValueError, ZeroDivisionError):
+        return Fraction(value)
 
 
 def float_text(x: float) -> str:
@@ -259,9 +274,10 @@ def parse_grid(text: str) -> GridAxis:
         if n > 1 and a == b:
             raise ScenarioError(f"{spec!r} repeats one value {n} times", file=GRID_FILE, key=key,
                                 allowed="a:b:n with a != b")
-        # linspace, then the shortest decimal within 15 significant digits (0.1, not 0.09999999999999998);
-        # both ends stay exact
-        values = tuple(float(f"{v:.15g}") for v in np.linspace(a, b, n))
+        # exact: a + (b - a) k / (n - 1) in rational arithmetic from the decimals as written, then
+        # rounded once to the nearest double (-0.1:0.2:4 gives 0.0, not 2.8e-17; 0.1, not 0.09999999999999998)
+        fa, fb = _exact(parts[0], a), _exact(parts[1], b)
+        values = tuple(float(fa + (fb - fa) * k / (n - 1)) if n > 1 else float(fa) for k in range(n))
         return GridAxis(key, values, tuple(float_text(v) for v in values), spec)
     if ":" in spec and len(parts) != 3 and "[" not in spec and "{" not in spec and "," not in spec:
         raise ScenarioError(f"{spec!r} is neither a:b:n nor a comma list", file=GRID_FILE, key=key,
@@ -319,7 +335,7 @@ def parse_draw(text: str) -> Draw:
 
 
 def make_spec(methods: Sequence[str], grid: Sequence[str] = (), draws: Sequence[str] = (),
-              monte_carlo: int | None = None, seed: int | None = None) -> SweepSpec:
+              monte_carlo: int | None = None, seed: int | None = None, metrics: Sequence[str] = ()) -> SweepSpec:
     """Parse the command-line options of a sweep into a :class:`SweepSpec`.
 
     Parameters
@@ -332,20 +348,25 @@ def make_spec(methods: Sequence[str], grid: Sequence[str] = (), draws: Sequence[
         ``--monte-carlo N`` (required with ``--draw``).
     seed
         ``--seed`` of the draws (default 0).
+    metrics
+        ``--metric`` names (:func:`eatrun.sweeps.axes.check_metric`).
 
     Raises
     ------
     ScenarioError
-        A malformed option, a key swept twice, ``--draw`` without ``--monte-carlo`` or the
-        reverse.
+        A malformed option, a key swept twice (a list and one of its components count as the
+        same key), ``--draw`` without ``--monte-carlo`` or the reverse, an unknown metric.
     """
+    from eatrun.sweeps.axes import base_key, check_metric
+
     axes = tuple(parse_grid(g) for g in grid)
     ds = tuple(parse_draw(d) for d in draws)
     seen: dict[str, str] = {}
     for key, option in [(a.key, GRID_FILE) for a in axes] + [(d.key, DRAW_FILE) for d in ds]:
-        if key in seen:
-            raise ScenarioError(f"swept twice (by {seen[key]} and {option})", file=option, key=key,
-                                allowed="each key in one --grid or --draw")
+        clash = [k for k in seen if k == key or (base_key(k) == key or base_key(key) == k)]
+        if clash:
+            raise ScenarioError(f"swept twice (by {seen[clash[0]]} and {option})", file=option, key=key,
+                                allowed="each key in one --grid or --draw (a list or its components, not both)")
         if key == "tracking.method":
             raise ScenarioError("the method is swept by --methods", file=option, key=key,
                                 allowed="--methods tt,ndeat,sdeat")
@@ -359,7 +380,8 @@ def make_spec(methods: Sequence[str], grid: Sequence[str] = (), draws: Sequence[
             raise ScenarioError("--monte-carlo needs at least one --draw KEY=DIST", file=MC_FILE)
     if seed is not None and seed < 0:
         raise ScenarioError(f"seed {seed} is negative", file="<--seed>", allowed="an integer >= 0")
-    return SweepSpec(tuple(methods), axes, ds, monte_carlo, 0 if seed is None else int(seed))
+    chosen = tuple(dict.fromkeys(check_metric(m) for m in metrics))
+    return SweepSpec(tuple(methods), axes, ds, monte_carlo, 0 if seed is None else int(seed), chosen)
 
 
 def draw_arrays(draws: Sequence[Draw], n: int, seed: int) -> dict[str, np.ndarray]:

@@ -84,8 +84,9 @@ def iter_runs(loaded: LoadedScenario, spec: SweepSpec, skip: Any = None,
         The first invalid run: ``file`` is ``<--grid>`` or ``<--draw>`` (whichever swept the
         key at fault), ``key`` the dotted key, and the message names the run's values.
     """
-    from eatrun.util.inputs import InputReader, provided_from
     from eatrun.scenario.load import LOOP_FREE_SECTIONS, LeafTemplate, loop_key, resolve
+    from eatrun.sweeps.axes import leaf_changes, point_overrides, split_component
+    from eatrun.util.inputs import InputReader, provided_from
     from eatrun.scenario.yamlio import apply_overrides, load_yaml_text, parse_override
 
     provided = provided_from(loaded.inputs)  # the base's files as it read them, not read again
@@ -116,10 +117,25 @@ def iter_runs(loaded: LoadedScenario, spec: SweepSpec, skip: Any = None,
     else:
         def skipped(i: int) -> bool:
             return skip is not None and i in skip
+    components = any(split_component(k)[1] is not None for k in spec.keys)
+    base_dump = loaded.scenario.model_dump(mode="json") if components else {}
+
+    def text_of(value: Any, text: str | None) -> str:
+        return float_text(value) if text is None else text
+
     for p, point in enumerate(source if source is not None else PointSource(spec)):
-        pov = [override(k, v, t) for k, v, t in point]
         params = {k: v for k, v, _ in point}
-        changes = [(o[0], o[1]) for o in pov]
+        if components:  # a list some of whose components are swept is set whole
+            try:
+                items = point_overrides(point, base_dump, GRID_FILE, text_of)
+            except ScenarioError as exc:
+                raise ScenarioError(exc.message, file=_option_of(exc.key, spec), key=exc.key,
+                                    allowed=exc.allowed) from None
+            pov = [(tuple(k.split(".")), v, item) for k, v, item in items]
+            changes = leaf_changes(point)
+        else:
+            pov = [override(k, v, t) for k, v, t in point]
+            changes = [(o[0], o[1]) for o in pov]
         loop_free = all(o[0][0] in LOOP_FREE_SECTIONS for o in pov)
         for mi, method in enumerate(spec.methods):
             index = p * n_m + mi
