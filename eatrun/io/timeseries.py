@@ -10,8 +10,9 @@ error (``e_sched_x``, ``e_sched_y``: position minus p_des(r(0) + t)); see :mod:`
 Then, only while a perturbation is active, what it does (:func:`perturbation_columns`): the
 wind force ``F_wind_x``, ``F_wind_y`` (N), each actuator lag's state ``<signal>_lag`` (the
 lagged signal, before saturation), each delayed signal ``<signal>_delayed`` (the chain's value
-tau ago, before lag and saturation) and each noisy measured state ``<state>_measured`` (what
-the controller sees).
+tau ago, before lag and saturation), each measured state ``<state>_measured`` that sensor noise
+or a registered measurement perturbation changes (what the controller sees) and, per registered
+force perturbation, the term ``<state>_dot_<type>`` it adds to each state's derivative it names.
 """
 
 from __future__ import annotations
@@ -26,8 +27,19 @@ def _full(v: object, n: tuple[int, ...]) -> np.ndarray:
     return np.array(np.broadcast_to(np.asarray(v, dtype=float), n))
 
 
+def force_column(state: str, kind: str) -> str:
+    """The column of the term the registered force perturbation ``kind`` adds to d(state)/dt."""
+    return f"{state}_dot_{kind}"
+
+
+def _named_or_all(p: object, what: str, names: tuple[str, ...]) -> list[int]:
+    """Indices (in ``names``) of the plant names a registered perturbation's config gives, or all."""
+    given = p.named(what)  # type: ignore[attr-defined]
+    return [names.index(n) for n in given] if given else list(range(len(names)))
+
+
 def perturbation_columns(res: SimulationResult) -> dict[str, np.ndarray]:
-    """The columns of the active dynamic perturbations (empty when none is active)."""
+    """The columns of the active dynamic and registered perturbations (empty when none is active)."""
     loop, s, n = res.loop, res.signals, res.t.shape
     plant = loop.plant
     act = plant.actuator_names
@@ -41,9 +53,15 @@ def perturbation_columns(res: SimulationResult) -> dict[str, np.ndarray]:
     if loop.delay is not None and s.a_delayed is not None:
         for i in loop.delay.index:
             cols[f"{act[i]}_delayed"] = _full(s.a_delayed[i], n)
-    if loop.noise is not None and s.q_measured is not None:
-        for i in loop.noise.index:
+    if s.q_measured is not None:
+        measured = set(loop.noise.index) if loop.noise is not None else set()
+        for m in loop.custom_measurement:
+            measured.update(_named_or_all(m, "state", plant.state_names))
+        for i in sorted(measured):
             cols[f"{plant.state_names[i]}_measured"] = _full(s.q_measured[i], n)
+    for f, terms in zip(loop.custom_force, s.custom_forces or ()):
+        for i in _named_or_all(f, "state", plant.state_names):
+            cols[force_column(plant.state_names[i], f.name)] = _full(terms[i], n)
     return cols
 
 

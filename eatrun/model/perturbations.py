@@ -19,12 +19,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
-from typing import Any
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
 
 import numpy as np
 
 from eatrun.model.base import Plant
+from eatrun.util.registry import Registry
 
 
 @dataclass(frozen=True)
@@ -305,3 +306,144 @@ def build_dynamic(s: Any, plant: Any) -> dict[str, Any]:
         out["wind"] = Wind(tuple(plant.force_states), float(plant.config.m), tuple(w.force),
                            tuple(w.gust_amplitude), float(w.gust_period), rnd)
     return out
+
+
+# --------------------------------------------------------------------------- registered perturbations
+#
+# Perturbations beyond the fixed set above, registered by name (a plugin's, through
+# eatrun.model.plugins.register_perturbation) and named in a scenario under
+# ``perturbations.custom``, a mapping type -> its settings, applied in the order written. Each is a
+# frozen dataclass built from its pydantic ``Config`` and the (true) plant, with its parameter
+# vector ``params`` (from ``make_params``) and a kernel function of one of three kinds:
+#
+#   actuator     kernel(p, o, t, q, a) -> a    the actuator tuple, after delta and before the
+#                                              delays, lags and saturation (a dead zone, a fault)
+#   measurement  kernel(p, o, t, q) -> q_m     the state the controller and the rate law see, after
+#                                              sensor noise (a bias, a quantiser)
+#   force        kernel(p, o, t, q, a) -> d    one term per plant state added to q' (a disturbance)
+#
+# Kernels are written against eatrun.util.xp's primitives, so they take floats (the solver) and
+# numpy arrays (the logged samples). Loops with one of them run on the scipy engine
+# (ClosedLoop.plain is False, so the compiled kernels do not take them).
+
+PERTURBATION_KINDS = ("actuator", "measurement", "force")
+"""The places in the loop a registered perturbation acts (see above)."""
+
+
+@dataclass(frozen=True)
+class RegisteredPerturbation:
+    """Base of a registered perturbation (see the section comment above).
+
+    A subclass sets the class attributes ``name`` (its key under ``perturbations.custom``),
+    ``kind`` (one of :data:`PERTURBATION_KINDS`), ``Config`` (a :class:`eatrun.util.strict.Strict`
+    pydantic model with ``type: Literal[name]``), ``kernel`` (a staticmethod, see the kinds) and
+    optionally ``names``: config field -> ``"actuator"`` or ``"state"``, the fields whose mapping
+    keys (or list items) name the plant's actuator signals or states; eatrun checks those names
+    against the plant with the usual error (``file:line:col``, the allowed names). It may
+    override ``make_params`` (the parameter vector p, once, when the loop is built; a ValueError
+    there is a scenario error at its key).
+
+    Attributes
+    ----------
+    config
+        Its validated ``Config``.
+    plant
+        The loop's (true) plant: ``state_names``, ``actuator_names``, ...
+    params
+        ``make_params()`` as floats.
+    """
+
+    name: ClassVar[str] = ""
+    kind: ClassVar[str] = ""
+    Config: ClassVar[type]
+    kernel: ClassVar[Any]
+    names: ClassVar[dict[str, str]] = {}
+
+    config: Any
+    plant: Any
+    params: tuple[float, ...] = field(init=False, default=())
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "params", tuple(float(v) for v in self.make_params()))
+
+    def make_params(self) -> Sequence[float]:
+        """The parameter vector p of the kernel (default: none)."""
+        return ()
+
+    def named(self, what: str) -> tuple[str, ...]:
+        """The plant names (``"actuator"`` or ``"state"``) the config's ``names`` fields give, in order."""
+        out: list[str] = []
+        for fname, kind in self.names.items():
+            if kind == what:
+                value = getattr(self.config, fname, None) or ()
+                out.extend(str(k) for k in value if str(k) not in out)
+        return tuple(out)
+
+    def apply(self, a: tuple[Any, ...], q: Any, t: Any) -> tuple[Any, ...]:
+        """actuator kind: the actuator tuple after this perturbation."""
+        return tuple(type(self).kernel(self.params, 0, t, q, a))
+
+    def measure(self, q: Any, t: Any) -> tuple[Any, ...]:
+        """measurement kind: the state as measured."""
+        return tuple(type(self).kernel(self.params, 0, t, q))
+
+    def force(self, q: Any, a: tuple[Any, ...], t: Any) -> tuple[Any, ...]:
+        """force kind: the term added to each plant state's derivative."""
+        return tuple(type(self).kernel(self.params, 0, t, q, a))
+
+
+PERTURBATIONS: Registry[type[RegisteredPerturbation]] = Registry("perturbation type")
+"""The registered perturbation types: the keys of ``perturbations.custom`` (none built in)."""
+
+
+def check_registered_class(name: str, cls: type) -> None:
+    """Raise ValueError unless ``cls`` is a registered-perturbation class for ``name``."""
+    if not (isinstance(cls, type) and issubclass(cls, RegisteredPerturbation)):
+        raise ValueError(f"perturbation '{name}': a subclass of eatrun.model.perturbations.RegisteredPerturbation")
+    if cls.kind not in PERTURBATION_KINDS:
+        raise ValueError(f"perturbation '{name}': kind '{cls.kind}'; allowed: " + ", ".join(PERTURBATION_KINDS))
+    fields = getattr(cls.Config, "model_fields", None)
+    lit = fields.get("type") if fields else None
+    if lit is None or lit.default != name:
+        raise ValueError(f"perturbation '{name}': its Config needs the field type: Literal['{name}'] = '{name}'")
+    for fname, what in cls.names.items():
+        if fname not in fields or what not in ("actuator", "state"):
+            raise ValueError(f"perturbation '{name}': names[{fname!r}] = {what!r} must name a Config field and "
+                             "'actuator' or 'state'")
+    if getattr(cls, "kernel", None) is None:
+        raise ValueError(f"perturbation '{name}': no kernel")
+
+
+def check_custom(s: Any, locs: Any, plant: Any) -> list[Any]:
+    """The scenario's ``perturbations.custom`` entries built against ``plant``; every name a
+    ``names`` field gives is checked first. Returns the errors (ScenarioError), each at its key."""
+    errors: list[Any] = []
+    for key, cfg in s.perturbations.custom.items():
+        cls = PERTURBATIONS.get(key)
+        bad = False
+        for fname, what in cls.names.items():
+            allowed = plant.actuator_names if what == "actuator" else plant.state_names
+            noun = "actuator signal" if what == "actuator" else "state"
+            for item in getattr(cfg, fname, None) or ():
+                if str(item) not in allowed:
+                    bad = True
+                    errors.append(locs.error(("perturbations", "custom", key, fname, item),
+                                             f"plant '{s.plant.type}' has no {noun} '{item}'",
+                                             "one of: " + ", ".join(allowed)))
+        if bad:
+            continue
+        try:
+            cls(cfg, plant)
+        except (ValueError, ArithmeticError) as exc:
+            errors.append(locs.error(("perturbations", "custom", key), str(exc) or type(exc).__name__,
+                                     "values this perturbation accepts"))
+    return errors
+
+
+def build_custom(s: Any, plant: Any) -> dict[str, Any]:
+    """The scenario's ``perturbations.custom`` as ClosedLoop keyword arguments (by kind, in order)."""
+    out: dict[str, list[Any]] = {k: [] for k in PERTURBATION_KINDS}
+    for key, cfg in s.perturbations.custom.items():
+        obj = PERTURBATIONS.get(key)(cfg, plant)
+        out[obj.kind].append(obj)
+    return {f"custom_{k}": tuple(v) for k, v in out.items() if v}

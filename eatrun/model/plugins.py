@@ -1,8 +1,9 @@
-"""Plugins: your own plant, controller, path or tracking method, registered from outside eatrun.
+"""Plugins: your own plant, controller, path, tracking method or perturbation, registered from
+outside eatrun.
 
 A *plugin* is a Python module that registers components with the functions below
 (:func:`register_plant`, :func:`register_controller`, :func:`register_path`,
-:func:`register_method`). eatrun loads plugins
+:func:`register_method`, :func:`register_perturbation`). eatrun loads plugins
 
 - from installed packages that declare an entry point in the group ``eatrun.plugins``
   (``[project.entry-points."eatrun.plugins"] name = "module:function"``; loading calls the
@@ -39,6 +40,7 @@ import numpy as np
 from eatrun.errors import EatrunError
 from eatrun.model.base import ControlOutput
 from eatrun.model.paths import PATHS
+from eatrun.model.perturbations import PERTURBATIONS, RegisteredPerturbation, check_registered_class
 from eatrun.model.plants import PLANTS, PlantSpec
 from eatrun.model.tracking import METHODS
 from eatrun.util.xp import ARRAY, SCALAR
@@ -95,6 +97,26 @@ def register_method(name: str, method: type, doc: str = "") -> None:
     """Register a tracking method (a frozen dataclass with ``k_sigma``, ``a_rt`` fields and
     ``sigma(out, r, t, ref, xp)``), selected by ``tracking.method``."""
     METHODS.register(name, method, doc)
+
+
+def register_perturbation(name: str, perturbation: type[RegisteredPerturbation], doc: str = "") -> None:
+    """Register a perturbation type, named in scenarios as a key of ``perturbations.custom``.
+
+    Parameters
+    ----------
+    name
+        Its key; ``perturbation.Config`` must have ``type: Literal[name]``.
+    perturbation
+        A subclass of :class:`RegisteredPerturbation` (``kind`` ``actuator``, ``measurement`` or
+        ``force``, ``Config``, ``kernel``, optionally ``names`` and ``make_params``).
+
+    Raises
+    ------
+    ValueError
+        ``perturbation`` is not such a class, or ``name`` is registered already.
+    """
+    check_registered_class(name, perturbation)
+    PERTURBATIONS.register(name, perturbation, doc)
 
 
 # --------------------------------------------------------------------------- controllers

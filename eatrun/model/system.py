@@ -38,12 +38,16 @@ class LoopSignals:
     singular: Any
     dy: tuple[Any, ...]
     q_measured: tuple[Any, ...] | None = None
-    """The state the controller and the rate law see (sensor noise), or None without noise."""
+    """The state the controller and the rate law see (sensor noise, registered measurement
+    perturbations), or None when they see the true state."""
     a_delayed: tuple[Any, ...] | None = None
     """The actuator signals after the transport delays (the delayed ones replaced by the chain's
     value tau ago, before any lag and saturation), or None without a delay."""
     wind_force: tuple[Any, ...] | None = None
     """The wind force (N) along each position coordinate, or None without wind."""
+    custom_forces: tuple[tuple[Any, ...], ...] | None = None
+    """Per registered force perturbation (``ClosedLoop.custom_force``), its term added to each
+    plant state's derivative, or None without one."""
 
 
 class StateHistory:
@@ -101,6 +105,12 @@ class ClosedLoop:
     wind: Wind | None = None
     history: StateHistory | None = None
     """The state history the delays read (set when ``delay`` is; filled by the engine)."""
+    custom_actuator: tuple[Any, ...] = ()
+    """Registered actuator perturbations (``perturbations.custom``), after delta, in order."""
+    custom_measurement: tuple[Any, ...] = ()
+    """Registered measurement perturbations, after sensor noise, in order."""
+    custom_force: tuple[Any, ...] = ()
+    """Registered force perturbations, each adding a term to q'."""
 
     n_states: int = field(init=False, repr=False, compare=False)
     """Number of plant states."""
@@ -119,8 +129,15 @@ class ClosedLoop:
 
     @property
     def plain(self) -> bool:
-        """No dynamic perturbation (lag, delay, noise, wind): the fast paths apply."""
-        return self.lag is None and self.delay is None and self.noise is None and self.wind is None
+        """No dynamic perturbation (lag, delay, noise, wind) and no registered one
+        (``perturbations.custom``): the fast paths (and the compiled kernels) apply."""
+        return (self.lag is None and self.delay is None and self.noise is None and self.wind is None
+                and not (self.custom_actuator or self.custom_measurement or self.custom_force))
+
+    @property
+    def measured(self) -> bool:
+        """The controller sees a perturbed state (sensor noise or a registered measurement perturbation)."""
+        return self.noise is not None or bool(self.custom_measurement)
 
     @property
     def max_step(self) -> float:
@@ -130,11 +147,15 @@ class ClosedLoop:
     def _front(self, t: Any, q: Any, r: Any, xp: Any) -> tuple[Any, ...]:
         """Measured state, reference, controller output and actuator signals after delta."""
         qm = self.noise.measure(q, t, xp) if self.noise is not None else q
+        for m in self.custom_measurement:
+            qm = m.measure(qm, t)
         ref = self.path.flat(r, self.plant.path_order, xp)
         out = self.controller.evaluate(qm, r, t, ref, xp)
         a = self.plant.actuators(q, out.u)
         for w in self.pre:
             a = w.apply(a, q, xp)
+        for c in self.custom_actuator:
+            a = c.apply(a, q, t)
         return qm, ref, out, a
 
     def _core(self, t: Any, y: Any, xp: Any) -> tuple[Any, ...]:
@@ -164,6 +185,8 @@ class ClosedLoop:
         dq = self.plant.rhs(q, a, xp)
         if self.wind is not None:
             dq = self.wind.add(dq, t, xp)
+        for f in self.custom_force:
+            dq = tuple(d + e for d, e in zip(dq, f.force(q, a, t)))
         if self.uses_loop:  # a projection (PF) needs q' and evaluations at other (q, r)
             sigma = self.rate.sigma_loop(self, qm, r, t, ref, out, dq, xp)
         else:
@@ -173,9 +196,11 @@ class ClosedLoop:
     def evaluate(self, t: Any, y: Any, xp: Any) -> LoopSignals:
         q, r, ref, out, sigma, a_pre, a, dq, dw, qm, a_delayed = self._core(t, y, xp)
         return LoopSignals(q, r, ref, sigma, out.V, out.g, out.u, a_pre, a, out.singular, (*dq, *dw, sigma),
-                           q_measured=tuple(qm) if self.noise is not None else None,
+                           q_measured=tuple(qm) if self.measured else None,
                            a_delayed=tuple(a_delayed) if self.delay is not None else None,
-                           wind_force=self.wind.force(t, xp) if self.wind is not None else None)
+                           wind_force=self.wind.force(t, xp) if self.wind is not None else None,
+                           custom_forces=tuple(f.force(q, a, t) for f in self.custom_force)
+                           if self.custom_force else None)
 
     def rhs(self, t: float, y: np.ndarray) -> list[float]:
         """dy/dt for scalar solvers (y a 1-D array)."""

@@ -9,7 +9,7 @@ import numpy as np
 
 from eatrun.engine.simulate import SimulationResult, SolverSettings, simulate
 from eatrun.model.paths import PATHS
-from eatrun.model.perturbations import build_dynamic, build_wrappers
+from eatrun.model.perturbations import build_custom, build_dynamic, build_wrappers
 from eatrun.model.plants import PLANTS
 from eatrun.model.system import ClosedLoop
 from eatrun.model.tracking import METHODS
@@ -47,7 +47,8 @@ def build_loop(s: Scenario) -> ClosedLoop:
         controller = bind(path, plant.path_order, len(plant.state_names), s.initial.r0)
     sat = s.perturbations.saturation
     pre, clip = build_wrappers(plant, s.perturbations.delta, dict(sat.limits), sat.enabled, sat.anti_windup)
-    return ClosedLoop(plant, controller, path, rate, tuple(pre), tuple(clip), **build_dynamic(s, plant))
+    return ClosedLoop(plant, controller, path, rate, tuple(pre), tuple(clip), **build_dynamic(s, plant),
+                      **build_custom(s, plant))
 
 
 def initial_state(s: Scenario, loop: ClosedLoop) -> np.ndarray:

@@ -17,6 +17,7 @@ from pydantic import ValidationError
 from eatrun.engine.simulate import SOLVERS
 from eatrun.errors import ScenarioError
 from eatrun.model.paths import PATHS
+from eatrun.model.perturbations import PERTURBATIONS
 from eatrun.model.plugins import PLUGIN_HINT
 from eatrun.model.plants import PLANTS
 from eatrun.model.tracking import METHODS
@@ -51,7 +52,30 @@ def _check_name(locs: Locations, path: tuple[str, ...], name: Any, allowed: list
     a plugin may register (``plugin_hint``), with how to load a plugin."""
     if name not in allowed:
         exc = UnknownNameError(kind, name, allowed)
-        raise _err(locs, path, exc.message, exc.allowed_text + (f" ({PLUGIN_HINT})" if plugin_hint else ""))
+        text = exc.allowed_text if allowed else "none is registered (the built-in ones have keys of their own)"
+        raise _err(locs, path, exc.message, text + (f" ({PLUGIN_HINT})" if plugin_hint else ""))
+
+
+def _check_custom_types(found: Collector, locs: Locations, merged: dict[str, Any]) -> None:
+    """The keys of ``perturbations.custom`` against the perturbation registry; each entry gets its
+    key as its ``type`` (a ``type`` written there must be the key). A bad entry is reported and
+    dropped, so the rest is still validated."""
+    custom = (merged.get("perturbations") or {}).get("custom")
+    if not isinstance(custom, dict):
+        return  # pydantic reports a custom that is not a mapping
+    for key in list(custom):
+        n_before = len(found.errors)
+        found.check(_check_name, locs, ("perturbations", "custom", key), key, PERTURBATIONS.names(),
+                    "perturbation type")
+        value = custom[key]
+        if len(found.errors) == n_before and isinstance(value, dict):
+            if "type" not in value:
+                custom[key] = {"type": key, **value}
+            elif value["type"] != key:
+                found.add(_err(locs, ("perturbations", "custom", key, "type"), f"the type of this entry is its key "
+                               f"'{key}', not {value['type']!r}", f"'{key}', or omit type"))
+        if len(found.errors) > n_before:
+            del custom[key]
 
 
 def resolve(data: Any, locs: Locations, reader: InputReader | None = None, base_dir: str | None = None) -> Scenario:
@@ -122,6 +146,7 @@ def resolve(data: Any, locs: Locations, reader: InputReader | None = None, base_
                 "tracking method")
     found.check(_check_name, locs, ("simulation", "solver"), merged["simulation"].get("solver", "LSODA"),
                 list(SOLVERS), "solver", False)
+    _check_custom_types(found, locs, merged)
     if found.has_key("tracking.method"):
         merged["tracking"]["method"] = "tt"
     if found.has_key("simulation.solver"):
@@ -157,12 +182,14 @@ def check_scenario(s: Scenario, locs: Locations, found: Collector, plant: Any = 
     plant
         The plant model of ``s.plant``, if already built.
     """
-    from eatrun.model.perturbations import check_perturbations
+    from eatrun.model.perturbations import check_custom, check_perturbations
     from eatrun.scenario.feasibility import check_reference, refuse_infeasible_path
 
     plant = plant if plant is not None else PLANTS.get(s.plant.type).plant(s.plant)
     found.check(_cross_checks, s, locs, plant, found)
     found.check(check_perturbations, s, locs, plant)
+    for e in check_custom(s, locs, plant):
+        found.add(e)
     found.check(_numerically, locs, ("path",), lambda: refuse_infeasible_path(s, locs))
     found.check(_numerically, locs, ("path",), lambda: check_reference(s, locs, found))
 

@@ -73,29 +73,48 @@ def _walk_model(model: Any, data: Any, loc: tuple[Any, ...]) -> tuple[tuple[Any,
     clean: list[Any] = []
     cur_data = data
     cur_model = model
+    values: list[Any] = []  # the models of a mapping's values (perturbations.custom), for its next key
     for part in loc:
         if isinstance(cur_data, dict) and part not in cur_data and cur_data.get("type") == part:
             continue  # a discriminated-union tag
         if isinstance(part, str) and (not isinstance(cur_data, (dict, list)) or isinstance(cur_data, list)
-                                      or (cur_model is None and part not in cur_data)):
+                                      or (cur_model is None and not values and part not in cur_data)):
             continue  # a plain union's member name ('float', 'dict[str,float]'): no key of the data
         clean.append(part)
         next_model = None
-        if cur_model is not None and hasattr(cur_model, "model_fields") and part in cur_model.model_fields:
+        sub = cur_data.get(part) if isinstance(cur_data, dict) else None
+        if values:
+            next_model = _member(values, sub)
+            values = []
+        elif cur_model is not None and hasattr(cur_model, "model_fields") and part in cur_model.model_fields:
             ann = cur_model.model_fields[part].annotation
-            cands = [a for a in getattr(ann, "__args__", (ann,)) if hasattr(a, "model_fields")]
-            sub = cur_data.get(part) if isinstance(cur_data, dict) else None
-            for c in cands:
-                lit = c.model_fields.get("type")
-                if lit is None or (isinstance(sub, dict) and sub.get("type") == lit.default):
-                    next_model = c
-            if next_model is None and cands:
-                next_model = cands[0]
+            if typing.get_origin(ann) is dict:
+                values = _models_in(typing.get_args(ann)[1])
+            else:
+                next_model = _member(_models_in(ann), sub)
         cur_model = next_model
         cur_data = cur_data.get(part) if isinstance(cur_data, dict) else (
             cur_data[part] if isinstance(cur_data, list) and isinstance(part, int) and part < len(cur_data)
             else None)
     return tuple(clean), cur_model
+
+
+def _models_in(ann: Any) -> list[Any]:
+    """The pydantic models of an annotation: itself, or the members of its (Annotated) union."""
+    if typing.get_origin(ann) is typing.Annotated:
+        ann = typing.get_args(ann)[0]
+    return [a for a in getattr(ann, "__args__", (ann,)) if hasattr(a, "model_fields")]
+
+
+def _member(cands: list[Any], sub: Any) -> Any:
+    """The model of ``cands`` whose ``type`` literal is the data's ``type`` (the first without one,
+    or the first of all), or None."""
+    chosen = None
+    for c in cands:
+        lit = c.model_fields.get("type")
+        if lit is None or (isinstance(sub, dict) and sub.get("type") == lit.default):
+            chosen = c
+    return chosen if chosen is not None or not cands else cands[0]
 
 
 def _reported(exc: ValidationError) -> list[Any]:

@@ -21,6 +21,7 @@ from pydantic import Field, create_model, field_validator, model_validator
 
 from eatrun.engine.simulate import SOLVERS
 from eatrun.model.paths import PATHS
+from eatrun.model.perturbations import PERTURBATIONS
 from eatrun.model.plants import PLANTS
 from eatrun.util.inputs import InputFile, scenario_sha256
 from eatrun.util.strict import Strict
@@ -32,15 +33,16 @@ def _union(classes: list[type]) -> Any:
     return Annotated[Union[tuple(classes)], Field(discriminator="type")]  # noqa: UP007
 
 
-def registered_configs() -> tuple[tuple[type, ...], tuple[type, ...], tuple[type, ...]]:
-    """The pydantic ``Config`` classes of every registered plant, controller and path (plugins
-    included), in registry order."""
+def registered_configs() -> tuple[tuple[type, ...], ...]:
+    """The pydantic ``Config`` classes of every registered plant, controller, path and
+    perturbation type (plugins included), in registry order."""
     return (tuple(PLANTS.get(n).plant.Config for n in PLANTS),
             tuple(c.Config for n in PLANTS for c in PLANTS.get(n).controllers.values()),
-            tuple(PATHS.get(n).Config for n in PATHS))
+            tuple(PATHS.get(n).Config for n in PATHS),
+            tuple(PERTURBATIONS.get(n).Config for n in PERTURBATIONS))
 
 
-PLANT_CONFIGS, CONTROLLER_CONFIGS, PATH_CONFIGS = (list(c) for c in registered_configs())
+PLANT_CONFIGS, CONTROLLER_CONFIGS, PATH_CONFIGS, _ = (list(c) for c in registered_configs())
 """The built-in components' configs (what :class:`Scenario` itself validates)."""
 
 
@@ -143,6 +145,9 @@ class PerturbationsConfig(Strict):
                                           "true plant has (1 + value) x the nominal value")
     wind: WindConfig | None = Field(None, description="force on the PVTOL: constant + gust + random")
     sensor_noise: SensorNoiseConfig | None = Field(None, description="Gaussian noise on the measured state")
+    custom: dict[str, Any] = Field(
+        default_factory=dict, description="registered (plugin) perturbations: type -> its settings, applied in "
+                                          "the order written (eatrun list shows the registered types)")
 
     @field_validator("actuator_lag")
     @classmethod
@@ -249,23 +254,34 @@ GENERIC_DEFAULTS: dict[str, Any] = {
 }
 TOP_KEYS = list(Scenario.model_fields)
 
-_MODELS: dict[tuple[tuple[type, ...], ...], type[Scenario]] = {registered_configs(): Scenario}
+_MODELS: dict[tuple[tuple[type, ...], ...], type[Scenario]] = {
+    key: Scenario for key in [registered_configs()] if not key[3]}
+"""Registered configs -> the scenario model; :class:`Scenario` itself validates the components
+registered when this module was imported (a perturbation type needs a model of its own)."""
 
 
 def scenario_model() -> type[Scenario]:
     """The scenario model of the components registered now: :class:`Scenario` itself, or, once a
-    plugin has registered a plant, controller or path, a subclass whose ``plant``,
-    ``controller`` and ``path`` unions include it (built once per set of registered components).
+    plugin has registered a plant, controller, path or perturbation type, a subclass whose
+    ``plant``, ``controller`` and ``path`` unions and ``perturbations.custom`` values include it
+    (built once per set of registered components).
     Validation, error mapping and the JSON schema use this model; its instances are
     :class:`Scenario` instances."""
     key = registered_configs()
     model = _MODELS.get(key)
     if model is None:
-        plants, controllers, paths = key
+        plants, controllers, paths, perturbations = key
+        extra: dict[str, Any] = {}
+        if perturbations:
+            section = create_model(
+                "PerturbationsConfig", __base__=PerturbationsConfig, __doc__=PerturbationsConfig.__doc__,
+                custom=(dict[str, _union(list(perturbations))],  # type: ignore[misc]
+                        Field(default_factory=dict, description=PerturbationsConfig.model_fields["custom"].description)))
+            extra["perturbations"] = (section, section())
         model = cast(type[Scenario], create_model(
             "Scenario", __base__=Scenario, __doc__=Scenario.__doc__,
             plant=(_union(list(plants)), ...), controller=(_union(list(controllers)), ...),
-            path=(_union(list(paths)), ...)))
+            path=(_union(list(paths)), ...), **extra))
         _MODELS[key] = model
     return model
 

@@ -165,9 +165,14 @@ def _describe(name: str, plant_type: str, plant: Any) -> str:
         return f"schedule error: {name[8:]} - {name[8:]}_des(r(0) + t), the reference where trajectory tracking has it, m"
     if name.startswith("F_wind_"):
         return f"wind force along {name[7:]}, N"
+    for state in plant.state_names:
+        if name.startswith(f"{state}_dot_"):
+            unit = units.get(state, ("", "state units"))[1]
+            return f"term the perturbation {name[len(state) + 5:]} adds to d{state}/dt, ({unit})/s"
     for suffix, what in (("_lag", "actuator lag state: the lagged signal {}, before saturation"),
                          ("_delayed", "the delayed signal {} (the chain's value tau ago), before lag and saturation"),
-                         ("_measured", "measured {} the controller and the rate law see (with sensor noise)")):
+                         ("_measured", "measured {} the controller and the rate law see (with sensor noise and "
+                                       "measurement perturbations)")):
         base = name[: -len(suffix)]
         if name.endswith(suffix) and (base in plant.actuator_names or base in plant.state_names):
             unit = units.get(base, ("", "units of the signal"))[1]
@@ -222,6 +227,7 @@ def _topics(run: _Run) -> list[_Topic]:
     plant = _plant(s)
     cols = run.cols
     pos = plant.position_names
+    custom = list(getattr(s.perturbations, "custom", {}))
     spec = [
         ("/state", "eatrun.State", "plant state q at the sample", list(plant.state_names)),
         ("/reference", "eatrun.Reference", "path parameter and reference position at r (and its r-derivatives)",
@@ -233,8 +239,10 @@ def _topics(run: _Run) -> list[_Topic]:
          [*[f"e_{p}" for p in pos], "e_path", *[f"e_sched_{p}" for p in pos]]),
         ("/tracking", "eatrun.Tracking", "tracking-rate regulation signals", ["r", "sigma", "V", "r_path"]),
         (PERTURBATION_TOPIC, "eatrun.Perturbation", "the active dynamic perturbations: wind force, actuator lag "
-                                                    "states, delayed signals, measured (noisy) state",
-         [c for c in cols if c.startswith("F_wind_") or c.endswith(("_lag", "_delayed", "_measured"))]),
+                                                    "states, delayed signals, measured (noisy) state, the terms "
+                                                    "registered force perturbations add to q'",
+         [c for c in cols if c.startswith("F_wind_") or c.endswith(("_lag", "_delayed", "_measured"))
+          or any(c == f"{q}_dot_{k}" for q in plant.state_names for k in custom)]),
     ]
     extra = {k: dict(v) for k, v in run.extra.items()}
     extra.setdefault("/tracking", {})["r_minus_t"] = cols["r"] - cols["t"]
