@@ -136,7 +136,8 @@ def perturbations_in_effect(scenario: dict[str, Any]) -> list[str]:
 
     ``delta`` (input scale), ``saturation`` (its limits, anti-windup), ``actuator_lag`` (s),
     ``delay`` (s), ``parameter_mismatch`` (relative, %), ``wind`` (N, s) and ``sensor_noise``
-    (the state's units, sampled every s); entries that are off or zero are left out.
+    (the state's units, sampled every s), then the registered ones (:func:`custom_in_effect`);
+    entries that are off or zero are left out.
     """
     p = scenario.get("perturbations") or {}
     out: list[str] = []
@@ -176,4 +177,20 @@ def perturbations_in_effect(scenario: dict[str, Any]) -> list[str]:
         if std:
             out.append("sensor noise std " + ", ".join(f"{k} {float(v):g}" for k, v in std.items())
                        + f" (state units), every {float(noise.get('sample_time', 0.001)):g} s")
+    out.extend(custom_in_effect(scenario))
     return out
+
+
+def _settings_text(v: Any) -> str:
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{k}: {_settings_text(x)}" for k, x in v.items()) + "}"
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_settings_text(x) for x in v) + "]"
+    return f"{v:g}" if isinstance(v, float) else str(v)
+
+
+def custom_in_effect(scenario: dict[str, Any]) -> list[str]:
+    """The registered perturbations (``perturbations.custom``) of a resolved scenario, each as
+    "type {settings}" text (its ``type`` key left out), in the order applied."""
+    custom = (scenario.get("perturbations") or {}).get("custom") or {}
+    return [f"{k} " + _settings_text({n: x for n, x in (v or {}).items() if n != "type"}) for k, v in custom.items()]

@@ -13,7 +13,7 @@ from typing import Any
 
 from eatrun.errors import OutputError
 from eatrun.io.output import write_json, write_text
-from eatrun.io.rundata import load_run_data, perturbations_in_effect, read_mapping
+from eatrun.io.rundata import custom_in_effect, load_run_data, perturbations_in_effect, read_mapping
 from eatrun.model.tracking import method_label
 
 # Direction of "better" for the metrics marked in comparison.md (None: no ranking).
@@ -196,6 +196,7 @@ def modelling_choices(scenario: dict[str, Any]) -> list[str]:
         noise_text = next((x[len("sensor noise "):] for x in perturbations_in_effect(scenario)
                            if x.startswith("sensor noise ")), "none")
     window = met.get("window")
+    custom = custom_in_effect(scenario)
     return [
         f"initial state mode: `{scenario['initial']['mode']}`; "
         f"initial error {scenario['initial']['error']} (x, y in m, theta in rad)",
@@ -207,6 +208,7 @@ def modelling_choices(scenario: dict[str, Any]) -> list[str]:
         f"parameter mismatch (relative): {_mapping_text(p.get('parameter_mismatch'), '')}",
         f"wind: {wind_text}",
         f"sensor noise: {noise_text}",
+        *([f"registered perturbations (in order): {'; '.join(custom)}"] if custom else []),
         f"tracking: k_sigma = {scenario['tracking']['k_sigma']}, a_rt = {scenario['tracking']['a_rt']}, "
         f"form `{scenario['tracking']['form']}`",
         f"solver: {sim['solver']}, rtol {sim['rtol']:g}, atol {sim['atol']:g}, output_dt {sim['output_dt']:g} s, "

@@ -8,7 +8,9 @@ and adjusted to what a scenario *file* may say, which is less than a resolved sc
 - ``controller`` and ``path`` may leave out ``type`` (the plant's default type), so their
   discriminated unions are ``anyOf`` (a ``type`` given still selects exactly one member, whose
   ``type`` is a ``const``), with the ``discriminator`` keyword kept for tools that use it;
-- names checked against registries (``tracking.method``, ``simulation.solver``) get an ``enum``.
+- names checked against registries (``tracking.method``, ``simulation.solver``) get an ``enum``;
+- ``perturbations.custom`` is an object with one optional property per registered perturbation
+  type (its settings; ``type`` may be left out, it is the key), nothing else.
 
 The schema cannot say everything the loader checks (NaN/inf, ``lo < hi`` of saturation limits,
 cross-section rules, the PVTOL feasibility of a path): ``eatrun validate`` is the final word.
@@ -85,6 +87,22 @@ def scenario_json_schema() -> dict[str, Any]:
             "controller": "the trajectory-tracking controller; type defaults to the plant's controller",
             "path": "the reference path; type defaults to the plant's path",
         }[section]
+    from eatrun.model.perturbations import PERTURBATIONS
+
+    pert = next(d for d in defs.values() if "custom" in d.get("properties", {}) and "saturation" in d["properties"])
+    custom = pert["properties"]["custom"]
+    members = {}
+    values = custom.get("additionalProperties")
+    values = values if isinstance(values, dict) else {}  # (no type registered: any, never valid)
+    for ref in [m["$ref"] for m in values.get("oneOf", [])] or ([values["$ref"]] if "$ref" in values else []):
+        name = ref.rsplit("/", 1)[1]
+        kind = defs[name]["properties"]["type"]["const"]
+        defs[name]["title"] = f"perturbation type '{kind}'"
+        if "description" not in defs[name] and PERTURBATIONS.doc(kind):
+            defs[name]["description"] = PERTURBATIONS.doc(kind)
+        members[kind] = {"$ref": ref}
+    pert["properties"]["custom"] = {"title": custom.get("title", "Custom"), "description": custom["description"],
+                                    "type": "object", "properties": members, "additionalProperties": False}
     defs["TrackingConfig"]["properties"]["method"]["enum"] = list(METHODS.names())
     defs["SimulationConfig"]["properties"]["solver"]["enum"] = list(SOLVERS)
     schema["required"] = ["name", "plant"]

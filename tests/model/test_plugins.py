@@ -31,29 +31,6 @@ YAML = PLUGIN_DIR / "double_integrator.yaml"
 runner = CliRunner()
 
 
-@pytest.fixture
-def registries():
-    """Restore every registry (and the record of loaded plugins) after the test."""
-    saved = [(reg, dict(reg._entries), dict(reg._docs)) for reg in (PLANTS, PATHS, METHODS)]
-    controllers = {n: dict(PLANTS.get(n).controllers) for n in PLANTS}
-    loaded, ep = list(P._LOADED), list(P._ENTRY_POINTS_LOADED)
-    modules = set(sys.modules)
-    yield
-    for reg, entries, docs in saved:
-        reg._entries.clear()
-        reg._entries.update(entries)
-        reg._docs.clear()
-        reg._docs.update(docs)
-    for n, c in controllers.items():
-        PLANTS.get(n).controllers.clear()
-        PLANTS.get(n).controllers.update(c)
-    P._LOADED[:] = loaded
-    P._ENTRY_POINTS_LOADED[:] = ep
-    for name in set(sys.modules) - modules:
-        if name.startswith("eatrun_"):
-            del sys.modules[name]
-
-
 def _loop(registries_: None, *overrides: str):
     P.load_plugin(PLUGIN)
     return build_loop(load_scenario(YAML, list(overrides)).scenario)
@@ -237,7 +214,8 @@ def test_entry_point_loading(registries, monkeypatch):
 
     project = tomllib.loads((PLUGIN_DIR / "pyproject.toml").read_text())["project"]
     declared = project["entry-points"][P.ENTRY_POINT_GROUP]
-    assert declared == {"double_integrator": "eatrun_double_integrator:register"}
+    assert declared == {"double_integrator": "eatrun_double_integrator:register",
+                        "perturbations": "eatrun_perturbations:register"}
     assert project["name"] and "eatrun" in project["dependencies"]
     monkeypatch.syspath_prepend(str(PLUGIN_DIR))
     ep = importlib.metadata.EntryPoint(name="double_integrator", value=declared["double_integrator"],
