@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import sys
 import time
-from collections.abc import Callable
 from enum import Enum
 from pathlib import Path
 from typing import Annotated, Any, Optional
@@ -79,20 +78,6 @@ def _main(
         _fail(exc)
 
 
-def _report_writer(formats: tuple[str, ...] | None) -> Callable[[Path], None] | None:
-    """What ``simulate --plot`` writes into the run folder before it is put in place: the run's
-    figures and report (``figures/``, ``report.md``, ``comparison.*``), as ``eatrun report``."""
-    if not formats:
-        return None
-
-    def write(folder: Path) -> None:
-        from eatrun.report.tables import write_report
-
-        write_report(folder, formats=formats, figures=True, jobs=2)
-
-    return write
-
-
 @app.command()
 def simulate(
     scenario: Annotated[Path, typer.Argument(help="Scenario YAML file; with --rerun, a log.mcap or a run folder.")],
@@ -107,24 +92,24 @@ def simulate(
                                                       "pdf.")] = "svg",
 ) -> None:
     """Run one scenario and write its run folder."""
-    from eatrun.io.runs import load_run_input, simulate_to_folder
+    from eatrun import api
 
     try:
-        formats = ("png", _vector(fmt)) if plot else None
-        loaded, provenance = load_run_input(scenario, set_ or [], rerun=rerun)
-        for used in (provenance or {}).get("rerun_of", {}).get("embedded_inputs", []):
+        formats = ("png", _vector(fmt)) if plot else ()
+        loaded = api.load_scenario(scenario, set_ or [], rerun=rerun)
+        for used in loaded.provenance.get("rerun_of", {}).get("embedded_inputs", []):
             typer.echo(f"rerun: {used['key']} from the embedded copy {used['from']} (sha256 {used['sha256'][:12]}...), "
                        f"not from {used['path']}", err=True)
-        outcome = simulate_to_folder(loaded, out, force=force, mcap=False if no_mcap else None,
-                                     provenance=provenance, before_commit=_report_writer(formats))
+        run = api.simulate(loaded, out=out if out is not None else api.default_out(loaded, "simulate"), force=force,
+                           mcap=False if no_mcap else None, figures=formats, record={})
     except EatrunError as exc:
         _fail(exc)
         return
-    m = outcome.metrics
+    m = run.metrics
     conv = "never" if m["convergence_time"] is None else f"{m['convergence_time']:.4g} s"
     iae = "n/a" if m["iae"] is None else f"{m['iae']:.4g} m s"
     rmt = "n/a" if m["final_r_minus_t"] is None else f"{m['final_r_minus_t']:.4g} s"
-    typer.echo(f"{outcome.folder}: {m['status']} ({m['message']}); convergence_time={conv}, iae={iae}, "
+    typer.echo(f"{run.folder}: {m['status']} ({m['message']}); convergence_time={conv}, iae={iae}, "
                f"final_r-t={rmt}")
     if m["status"] != "completed":
         raise typer.Exit(EXIT_INCOMPLETE)
@@ -287,20 +272,20 @@ def compare(
     fmt: Annotated[str, typer.Option("--format", help="Vector figure format besides PNG: svg or pdf.")] = "svg",
 ) -> None:
     """Run one scenario under several tracking methods and compare them."""
-    from eatrun.commands.compare import compare as run_compare
-    from eatrun.commands.compare import parse_methods
-    from eatrun.scenario.load import load_scenario
+    from eatrun import api
 
     try:
-        loaded = load_scenario(scenario, set_ or [])
-        outcome = run_compare(loaded, parse_methods(methods), out, force=force, jobs=jobs,
-                              mcap=False if no_mcap else None, formats=("png", _vector(fmt)))
+        loaded = api.load_scenario(scenario, set_ or [])
+        table = api.compare(loaded, methods.split(","), out=out if out is not None else api.default_out(loaded, "compare"),
+                            force=force, jobs=jobs, mcap=False if no_mcap else None, figures=("png", _vector(fmt)),
+                            progress=True, record={})
     except EatrunError as exc:
         _fail(exc)
         return
-    typer.echo(f"{outcome.folder}: " + ", ".join(f"{m} {v['status']}" for m, v in outcome.metrics.items()))
-    typer.echo((outcome.folder / "comparison.md").read_text())
-    if not outcome.all_completed:
+    folder = table.attrs["folder"]
+    typer.echo(f"{folder}: " + ", ".join(f"{m} {st}" for m, st in zip(table["method"], table["status"])))
+    typer.echo((folder / "comparison.md").read_text())
+    if not all(st == "completed" for st in table["status"]):
         raise typer.Exit(EXIT_INCOMPLETE)
 
 
@@ -325,39 +310,27 @@ def sweep(
     fmt: Annotated[str, typer.Option("--format", help="Vector figure format besides PNG: svg or pdf.")] = "svg",
 ) -> None:
     """Run a scenario over a parameter grid or Monte Carlo draws; one row of metrics per run."""
-    from eatrun.commands.compare import parse_methods
-    from eatrun.io.output import utc_stamp
-    from eatrun.report.sweep import Painter
-    from eatrun.sweeps.execute import progress_printer, run_sweep
-    from eatrun.sweeps.spec import PAINTER_RUNS, make_spec
+    from eatrun import api
+    from eatrun.sweeps.execute import progress_printer
 
-    target = out
-    painter: Painter | bool = True
     try:
-        spec = make_spec(parse_methods(methods), grid or [], draw or [], monte_carlo, seed, metric or [])
-        if spec.n_runs >= PAINTER_RUNS and not resume:  # start its imports before the scenario's
-            painter = Painter()
-        from eatrun.scenario.load import load_scenario
-
-        loaded = load_scenario(scenario, set_ or [])
-        target = out if out is not None else Path("results") / "runs" / loaded.scenario.name / f"sweep-{utc_stamp()}"
-        outcome = run_sweep(loaded, spec, target, resume=resume, force=force, keep_logs=keep_logs,
-                            scheduler=scheduler, jobs=jobs, block=block, progress=progress_printer(sys.stderr),
-                            formats=("png", _vector(fmt)), scheme=scheme, figure_process=painter)
+        spec = api.sweep_spec(methods.split(","), grid or [], draw or [], monte_carlo, seed, metric or [])
+        outcome = api.run_sweep(scenario, spec, out, overrides=set_ or [], resume=resume, force=force,
+                                keep_logs=keep_logs, scheduler=scheduler, jobs=jobs, block=block, scheme=scheme,
+                                figures=("png", _vector(fmt)), progress=progress_printer(sys.stderr),
+                                figure_process=True)
     except EatrunError as exc:
         _fail(exc)
         return
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
         from eatrun.commands import interrupt
 
+        target = getattr(exc, "folder", out)
         signum = interrupt.received() or interrupt.SIGINT
         typer.echo(f"\n{interrupt.describe(signum)}: the finished rows are saved in {target}/.partial; run the "
                    "same command with --resume to continue", err=True)
         interrupt.mark_reported()
         raise typer.Exit(interrupt.EXIT_CODES[signum]) from None
-    finally:
-        if isinstance(painter, Painter):  # idempotent; run_sweep has closed it unless it failed early
-            painter.close(cancel=True)
     if outcome.nothing_to_do:
         typer.echo(f"{outcome.folder}: this sweep is complete ({outcome.n_runs} runs); nothing to do")
         return

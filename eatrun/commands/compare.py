@@ -48,32 +48,63 @@ def parse_methods(text: str) -> list[str]:
     return methods
 
 
+def method_variants(loaded: LoadedScenario, methods: list[str]) -> dict[str, LoadedScenario]:
+    """``loaded`` with ``tracking.method`` set to each method, every one validated (before anything runs)."""
+    return {m: with_overrides(loaded, [f"tracking.method={m}"]) for m in methods}
+
+
+def default_compare_dir(loaded: LoadedScenario) -> Path:
+    """``results/runs/<name>/compare-<UTC>``: where ``eatrun compare`` writes without ``--out``."""
+    return Path("results") / "runs" / loaded.scenario.name / f"compare-{utc_stamp()}"
+
+
 def _run_one(text: str, source: str, overrides: list[str], folder: str, command: list[str],
              mcap: bool | None, inputs: dict[str, Any] | None = None,
-             base_dir: str | None = None) -> tuple[str, dict[str, Any], float]:
+             base_dir: str | None = None, provenance: dict[str, Any] | None = None) -> tuple[str, dict[str, Any], float]:
     from eatrun.io.runs import simulate_to_folder
     from eatrun.scenario.load import load_scenario_text
 
     t0 = time.perf_counter()
     loaded = load_scenario_text(text, source, overrides, inputs=inputs, base_dir=base_dir)  # the files as read
-    out = simulate_to_folder(loaded, Path(folder), command=command, mcap=mcap)
+    out = simulate_to_folder(loaded, Path(folder), command=command, mcap=mcap, provenance=provenance)
     return folder, out.metrics, time.perf_counter() - t0
 
 
 def compare(loaded: LoadedScenario, methods: list[str], out: Path | None = None, force: bool = False,
             jobs: int = 0, mcap: bool | None = None, formats: tuple[str, ...] = ("png", "svg"),
-            progress: bool = True, figures: bool = True) -> CompareOutcome:
-    """Run ``loaded`` under each method and write the comparison folder."""
+            progress: bool = True, figures: bool = True, provenance: dict[str, Any] | None = None) -> CompareOutcome:
+    """Run ``loaded`` under each method and write the comparison folder.
+
+    Parameters
+    ----------
+    loaded
+        The scenario.
+    methods
+        Tracking methods, in the order of the tables (:func:`parse_methods`).
+    out
+        The comparison folder (default :func:`default_compare_dir`).
+    force
+        Replace an existing folder.
+    jobs
+        Processes (0: one per method, at most 2).
+    mcap
+        Write the runs' ``log.mcap``; None: as ``outputs.mcap`` says.
+    formats, figures
+        Figure formats, and whether to draw the figures at all.
+    progress
+        Show a progress bar (a terminal) or progress lines.
+    provenance
+        More entries for each run's ``manifest.json`` and log metadata.
+    """
     from eatrun.report.tables import write_method_order, write_report
 
-    # validate every variant before anything is written
-    variants = {m: with_overrides(loaded, [f"tracking.method={m}"]) for m in methods}
-    target = Path(out) if out is not None else Path("results") / "runs" / loaded.scenario.name / f"compare-{utc_stamp()}"
+    variants = method_variants(loaded, methods)  # validate every variant before anything is written
+    target = Path(out) if out is not None else default_compare_dir(loaded)
     command = command_line()
     metrics: dict[str, dict[str, Any]] = {}
     with RunFolder(target, force=force) as folder, Progress("compare", len(methods), "runs", enabled=progress) as bar:
         n_jobs = jobs if jobs > 0 else min(len(methods), 2)
-        tasks = [(v.text, v.source, v.overrides, str(folder.path(m)), command, mcap, v.inputs, v.base_dir)
+        tasks = [(v.text, v.source, v.overrides, str(folder.path(m)), command, mcap, v.inputs, v.base_dir, provenance)
                  for m, v in variants.items()]
 
         def done(f: str, m: dict[str, Any], dt: float) -> None:

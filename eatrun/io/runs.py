@@ -29,14 +29,41 @@ def default_run_dir(loaded: LoadedScenario) -> Path:
 
 @dataclass
 class RunOutcome:
-    folder: Path
+    """A simulated run: its result, metrics and ``timeseries.csv`` columns, and its folder once written."""
+
+    folder: Path | None
     result: SimulationResult
     metrics: dict[str, Any]
+    columns: dict[str, Any] | None
+
+
+def simulate_run(loaded: LoadedScenario, with_columns: bool = True) -> RunOutcome:
+    """Simulate ``loaded`` and compute its metrics and columns (no I/O): the one definition of a
+    run that ``eatrun simulate``, ``compare``, a sweep's scipy engine and the Python API share.
+
+    Parameters
+    ----------
+    loaded
+        The scenario.
+    with_columns
+        Also build the columns (a sweep's scipy engine keeps only the metrics).
+
+    Returns
+    -------
+    RunOutcome
+        With ``folder`` None (and ``columns`` None without ``with_columns``).
+    """
+    s = loaded.scenario
+    res = run(s)
+    series = error_series(res, s.metrics.path_search)
+    metrics = compute_metrics(res, s.metrics, series)
+    return RunOutcome(None, res, metrics, columns(res, series) if with_columns else None)
 
 
 def write_run(folder: RunFolder, loaded: LoadedScenario, res: SimulationResult, metrics: dict[str, Any],
               started: str, wall0: float, command: list[str] | None, mcap: bool | None = None,
-              provenance: dict[str, Any] | None = None, series: ErrorSeries | None = None) -> None:
+              provenance: dict[str, Any] | None = None, series: ErrorSeries | None = None,
+              cols: dict[str, Any] | None = None) -> None:
     """Write every file of a run folder into ``folder`` (not yet committed).
 
     Parameters
@@ -56,13 +83,17 @@ def write_run(folder: RunFolder, loaded: LoadedScenario, res: SimulationResult, 
     mcap
         Write ``log.mcap``; None: as ``outputs.mcap`` of the scenario says.
     provenance
-        More entries for ``manifest.json`` (and, JSON-encoded, the log's metadata), such as
-        ``{"rerun_of": {...}}`` for ``eatrun simulate --rerun``.
+        More entries for ``manifest.json`` (and, JSON-encoded, the log's metadata), after the
+        scenario's own (``loaded.provenance``: ``{"rerun_of": {...}}`` for ``eatrun simulate --rerun``).
     series
         The run's :func:`eatrun.analysis.metrics.error_series` (computed here if not given).
+    cols
+        The run's columns (:func:`eatrun.io.timeseries.columns`; computed here if not given).
     """
     s = loaded.scenario
-    cols = columns(res, series, s.metrics.path_search)
+    if cols is None:
+        cols = columns(res, series, s.metrics.path_search)
+    provenance = {**loaded.provenance, **(provenance or {})}
     if s.outputs.csv:
         write_csv(folder.path("timeseries.csv"), cols)
     for f in loaded.inputs.values():  # every file the scenario read, as it was read
@@ -82,15 +113,33 @@ def write_run(folder: RunFolder, loaded: LoadedScenario, res: SimulationResult, 
         time.perf_counter() - wall0,
         {"solver": {"method": s.simulation.solver, "rtol": s.simulation.rtol, "atol": s.simulation.atol,
                     "nfev": res.nfev, "n_steps": res.n_steps, "simulation_wall_time_s": res.wall_time},
-         **(provenance or {})}, scenario_sha256=loaded.sha256(),
+         **provenance}, scenario_sha256=loaded.sha256(),
         inputs=[f.record() for _, f in sorted(loaded.inputs.items())]))
+
+
+def save_run(outcome: RunOutcome, loaded: LoadedScenario, out: Path, *, force: bool = False,
+             command: list[str] | None = None, mcap: bool | None = None, provenance: dict[str, Any] | None = None,
+             before_commit: Callable[[Path], None] | None = None, started: str | None = None,
+             wall0: float | None = None) -> Path:
+    """Write the run folder of a simulated run (``outcome``, from :func:`simulate_run`) at ``out``;
+    returns its final path. Parameters as :func:`simulate_to_folder`; ``started`` and ``wall0``:
+    when the run started (default: now)."""
+    started = started or utc_now()
+    wall0 = time.perf_counter() if wall0 is None else wall0
+    with RunFolder(Path(out), force=force) as folder:
+        write_run(folder, loaded, outcome.result, outcome.metrics, started, wall0, command, mcap, provenance,
+                  cols=outcome.columns)
+        if before_commit is not None:
+            before_commit(folder.tmp)
+        return folder.commit()
 
 
 def simulate_to_folder(loaded: LoadedScenario, out: Path | None = None, force: bool = False,
                        command: list[str] | None = None, mcap: bool | None = None,
                        provenance: dict[str, Any] | None = None,
                        before_commit: Callable[[Path], None] | None = None) -> RunOutcome:
-    """Simulate ``loaded`` and write its run folder; returns the folder, result and metrics.
+    """Simulate ``loaded`` (:func:`simulate_run`) and write its run folder; the output location is
+    checked first, so a folder that exists costs no simulation.
 
     Parameters
     ----------
@@ -116,14 +165,13 @@ def simulate_to_folder(loaded: LoadedScenario, out: Path | None = None, force: b
     wall0 = time.perf_counter()
     target = Path(out) if out is not None else default_run_dir(loaded)
     with RunFolder(target, force=force) as folder:
-        res = run(loaded.scenario)
-        series = error_series(res, loaded.scenario.metrics.path_search)
-        metrics = compute_metrics(res, loaded.scenario.metrics, series)
-        write_run(folder, loaded, res, metrics, started, wall0, command, mcap, provenance, series)
+        outcome = simulate_run(loaded)
+        write_run(folder, loaded, outcome.result, outcome.metrics, started, wall0, command, mcap, provenance,
+                  cols=outcome.columns)
         if before_commit is not None:
             before_commit(folder.tmp)
-        final = folder.commit()
-    return RunOutcome(final, res, metrics)
+        outcome.folder = folder.commit()
+    return outcome
 
 
 def _read_manifest(run_dir: Path) -> dict[str, Any]:
@@ -137,7 +185,7 @@ def _read_manifest(run_dir: Path) -> dict[str, Any]:
 _ORIGINAL_KEYS = ("scenario_file", "scenario_sha256", "overrides", "command", "eatrun_version", "started_utc")
 
 
-def load_for_rerun(path: Path, overrides: list[str] | None = None) -> tuple[LoadedScenario, dict[str, Any]]:
+def load_for_rerun(path: Path, overrides: list[str] | None = None) -> LoadedScenario:
     """The resolved scenario of an earlier run, to simulate it again, and where it came from.
 
     Parameters
@@ -150,10 +198,10 @@ def load_for_rerun(path: Path, overrides: list[str] | None = None) -> tuple[Load
 
     Returns
     -------
-    tuple
-        The loaded scenario, and the provenance ``{"rerun_of": {"path", "kind",
-        "scenario_sha256", "original", "embedded_inputs"}}`` to record in the new run's manifest
-        and log; ``original`` is what the earlier run recorded of its own source (scenario file,
+    LoadedScenario
+        The loaded scenario, with the provenance ``{"rerun_of": {"path", "kind",
+        "scenario_sha256", "original", "embedded_inputs"}}`` (``loaded.provenance``) that the new
+        run's manifest and log record; ``original`` is what the earlier run recorded of its own source (scenario file,
         overrides, command, version, input files), from its manifest or its log's metadata;
         ``embedded_inputs`` the files taken from the run's copies (its folder's ``inputs/`` or
         the log's attachments) instead of their paths, which are not read.
@@ -221,11 +269,11 @@ def load_for_rerun(path: Path, overrides: list[str] | None = None) -> tuple[Load
             for _, f in sorted(loaded.inputs.items()) if f.embedded is not None]
     rerun_of = {"path": str(path), "kind": kind, "scenario_sha256": scenario_sha256(text, loaded.inputs),
                 "original": original, **({"embedded_inputs": used} if used else {})}
-    return loaded, {"rerun_of": rerun_of}
+    loaded.provenance["rerun_of"] = rerun_of
+    return loaded
 
 
-def load_run_input(path: Path, overrides: list[str] | None = None,
-                   rerun: bool = False) -> tuple[LoadedScenario, dict[str, Any] | None]:
+def load_run_input(path: Path, overrides: list[str] | None = None, rerun: bool = False) -> LoadedScenario:
     """What ``eatrun simulate PATH`` runs: a scenario file, or with ``rerun`` an earlier run.
 
     Parameters
@@ -239,8 +287,8 @@ def load_run_input(path: Path, overrides: list[str] | None = None,
 
     Returns
     -------
-    tuple
-        The loaded scenario and its provenance for the manifest (None for a scenario file).
+    LoadedScenario
+        The loaded scenario (for a rerun, with its ``provenance``).
 
     Raises
     ------
@@ -254,4 +302,4 @@ def load_run_input(path: Path, overrides: list[str] | None = None,
     if Path(path).is_file() and is_mcap_file(Path(path)):
         raise ScenarioError("this is an MCAP log, not a scenario", file=str(path),
                             allowed="a scenario YAML file; to replay the scenario stored in a log, add --rerun")
-    return load_scenario(path, list(overrides or [])), None
+    return load_scenario(path, list(overrides or []))

@@ -330,16 +330,22 @@ class LoadedScenario:
     base_dir
         The folder relative file names of the text are taken from (the scenario file's), or None
         (the current directory).
+    provenance
+        More entries for the run folder's ``manifest.json`` and the log's metadata about where the
+        scenario came from: ``{"rerun_of": {...}}`` for a scenario replayed from an earlier run
+        (:func:`eatrun.io.runs.load_for_rerun`), else empty.
     """
 
     def __init__(self, scenario: Scenario, source: str, text: str, overrides: list[str],
-                 inputs: dict[str, InputFile] | None = None, base_dir: str | None = None) -> None:
+                 inputs: dict[str, InputFile] | None = None, base_dir: str | None = None,
+                 provenance: dict[str, Any] | None = None) -> None:
         self.scenario = scenario
         self.source = source
         self.text = text
         self.overrides = overrides
         self.inputs = dict(inputs or {})
         self.base_dir = base_dir
+        self.provenance = dict(provenance or {})
 
     def resolved_yaml(self) -> str:
         return dump_scenario(self.scenario)
@@ -350,5 +356,9 @@ class LoadedScenario:
 
 
 def dump_scenario(s: Scenario) -> str:
-    return yaml.safe_dump(s.model_dump(mode="json"), sort_keys=False, default_flow_style=None,
-                          allow_unicode=True, width=100)
+    """The resolved scenario as YAML (``scenario.resolved.yaml``); ``perturbations.custom`` only
+    when it names a registered perturbation (so a run without one writes what it always did)."""
+    data = s.model_dump(mode="json")
+    if not data["perturbations"].get("custom"):
+        data["perturbations"].pop("custom", None)
+    return yaml.safe_dump(data, sort_keys=False, default_flow_style=None, allow_unicode=True, width=100)

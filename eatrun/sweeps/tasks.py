@@ -128,16 +128,13 @@ def run_task(task: CompiledBlock | ScipyChunk) -> TaskResult:
     rows = []
     for (index, text, source, overrides), folder in zip(task.runs, task.folders):
         loaded = load_scenario_text(text, source, overrides, inputs=task.inputs, base_dir=task.base_dir)
-        if folder is not None:
-            from eatrun.io.runs import simulate_to_folder
+        from eatrun.io.runs import simulate_run, simulate_to_folder
 
+        if folder is not None:
             # force: a folder left by an interrupted attempt at this run is replaced
             m = simulate_to_folder(loaded, Path(folder), force=True).metrics
         else:
-            from eatrun.analysis.metrics import compute_metrics
-            from eatrun.scenario.build import run
-
-            m = compute_metrics(run(loaded.scenario), loaded.scenario.metrics)
+            m = simulate_run(loaded, with_columns=False).metrics
         rows.append(flatten_metrics(m))
     return TaskResult([r[0] for r in task.runs], rows, "scipy", time.perf_counter() - t0)
 
