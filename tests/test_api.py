@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import runpy
 import subprocess
 import sys
@@ -64,9 +65,48 @@ def test_simulate_writes_nothing_and_save_is_the_cli_run_folder(ndeat: eatrun.Ru
     assert res.exit_code == 0, res.output
     for name in ("timeseries.csv", "metrics.json", "scenario.resolved.yaml"):
         assert (folder / name).read_bytes() == (tmp_path / "cli" / name).read_bytes(), name
-    assert (folder / "log.mcap").exists() and (folder / "manifest.json").exists()
+    assert json.loads((folder / "manifest.json").read_text())["api"] == "eatrun.api.Run.save"
+    assert "api" not in json.loads((tmp_path / "cli" / "manifest.json").read_text())
     with pytest.raises(eatrun.OutputError, match="exists"):
         ndeat.save(tmp_path / "api")
+
+
+VOLATILE = {"started_utc", "wall_time_s", "simulation_wall_time_s"}
+
+
+def _manifest(folder: Path) -> dict:
+    def clean(o: object) -> object:
+        return {k: clean(v) for k, v in o.items() if k not in VOLATILE} if isinstance(o, dict) else o
+    return clean(json.loads((folder / "manifest.json").read_text()))  # type: ignore[return-value]
+
+
+@pytest.mark.parametrize("how", ["save", "simulate_out"])
+def test_the_cli_run_folder_is_the_api_run_folder_byte_for_byte(tmp_path: Path, how: str) -> None:
+    """With the CLI's record ({}), every file of the folder the API writes is the CLI's, log.mcap
+    included (the manifest up to its times), also with every metrics option set (which the API
+    once ignored) and a waypoint file read."""
+    wp = tmp_path / "wp.csv"
+    wp.write_text("x,y\n0,0\n2.5,1\n4.5,0\n6,1.5\n")
+    sets = ["tracking.method=sdeat", "simulation.duration=2", "metrics.hold_time=0.25", "metrics.window=[0.5, 1.5]",
+            "metrics.path_search=0.4", "metrics.tolerance=0.08", f"path={{type: waypoints, file: '{wp}', speed: 1.4}}"]
+    cli = tmp_path / "cli"
+    res = runner.invoke(app, ["simulate", str(ROOT / "scenarios" / "pvtol_waypoints.yaml"), "--out", str(cli),
+                              *[a for s in sets for a in ("--set", s)]])
+    assert res.exit_code == 0, res.output
+    sc = eatrun.load_scenario(ROOT / "scenarios" / "pvtol_waypoints.yaml", overrides=sets)
+    if how == "save":
+        folder = eatrun.simulate(sc).save(tmp_path / "api", record={})
+    else:
+        folder = eatrun.simulate(sc, out=tmp_path / "api", record={}).folder
+    names = sorted(str(p.relative_to(cli)) for p in cli.rglob("*") if p.is_file())
+    assert names == sorted(str(p.relative_to(folder)) for p in folder.rglob("*") if p.is_file())
+    assert "inputs/path.file/wp.csv" in names
+    for name in names:
+        if name != "manifest.json":
+            assert (folder / name).read_bytes() == (cli / name).read_bytes(), name
+    assert _manifest(folder) == _manifest(cli)
+    m = json.loads((folder / "metrics.json").read_text())
+    assert "window_rms" in m and m == eatrun.read_run(cli).metrics
 
 
 def test_read_run_from_a_folder_and_from_the_log_alone(ndeat: eatrun.Run, tmp_path: Path) -> None:
@@ -128,3 +168,35 @@ def test_the_example_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> No
     out = ns["main"](tmp_path)
     assert out["run"].status == "completed" and (out["folder"] / "metrics.json").exists()
     assert list(out["table"]["method"]) == ["tt", "ndeat", "sdeat"] and len(out["rows"]) == 6
+
+
+def test_the_cli_compare_folder_is_the_api_compare_folder(tmp_path: Path) -> None:
+    scen = ROOT / "scenarios" / "integrator_fig3.yaml"
+    res = runner.invoke(app, ["compare", str(scen), "--methods", "tt,sdeat", "--jobs", "1", "--out", str(tmp_path / "cli")])
+    assert res.exit_code == 0, res.output
+    table = eatrun.compare(scen, ["tt", "sdeat"], out=tmp_path / "api", jobs=1, record={})
+    assert table.attrs["folder"] == tmp_path / "api" and list(table["method"]) == ["tt", "sdeat"]
+    cli, api = tmp_path / "cli", tmp_path / "api"
+    names = sorted(str(p.relative_to(cli)) for p in cli.rglob("*") if p.is_file())
+    assert names == sorted(str(p.relative_to(api)) for p in api.rglob("*") if p.is_file())
+    for name in names:
+        if name.endswith("manifest.json"):
+            assert _manifest(api / Path(name).parent) == _manifest(cli / Path(name).parent)
+        elif not name.startswith("figures/"):
+            assert (api / name).read_bytes() == (cli / name).read_bytes(), name
+    memory = eatrun.compare(scen, ["tt", "sdeat"])  # no folder: the same table
+    pd.testing.assert_frame_equal(memory, table)
+
+
+def test_rerun_through_the_api_is_the_cli_rerun(ndeat: eatrun.Run, tmp_path: Path) -> None:
+    first = ndeat.save(tmp_path / "first", record={})
+    again = eatrun.simulate(eatrun.load_scenario(first / "log.mcap", rerun=True), out=tmp_path / "api", record={})
+    res = runner.invoke(app, ["simulate", str(first / "log.mcap"), "--rerun", "--out", str(tmp_path / "cli")])
+    assert res.exit_code == 0, res.output
+    assert again.loaded is not None and again.loaded.provenance["rerun_of"]["kind"] == "log.mcap"
+    for name in ("timeseries.csv", "metrics.json", "scenario.resolved.yaml", "log.mcap"):
+        assert (tmp_path / "api" / name).read_bytes() == (tmp_path / "cli" / name).read_bytes(), name
+    assert (tmp_path / "api" / "timeseries.csv").read_bytes() == (first / "timeseries.csv").read_bytes()
+    assert _manifest(tmp_path / "api") == _manifest(tmp_path / "cli")
+    with pytest.raises(eatrun.ScenarioError, match="this is an MCAP log, not a scenario"):
+        eatrun.load_scenario(first / "log.mcap")
