@@ -26,6 +26,7 @@ not an error: ``run.status`` says how the run ended and ``run.metrics["t_event"]
 
 from __future__ import annotations
 
+import json
 import tempfile
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -43,6 +44,7 @@ from eatrun.io.output import utc_stamp
 from eatrun.io.rundata import load_columns, read_mapping
 from eatrun.io.runs import RunOutcome, default_run_dir, load_run_input, save_run, simulate_run, simulate_to_folder
 from eatrun.model.plugins import load_plugins
+from eatrun.model.provenance import check_recorded
 from eatrun.report.tables import table_rows
 from eatrun.scenario.load import load_scenario_text, with_overrides
 from eatrun.scenario.sections import LoadedScenario, Scenario
@@ -443,6 +445,13 @@ def sweep(scenario: str | Path | LoadedScenario, grid: Mapping[str, Any] | None 
         return pd.read_parquet(Path(outcome.folder) / "sweep.parquet")
 
 
+def _json_or_none(text: str | None) -> Any:
+    try:
+        return json.loads(text) if text is not None else None
+    except ValueError:
+        return None
+
+
 def read_run(path: str | Path, *, plugins: Plugins = None) -> Run:
     """A run back from its folder (``timeseries.csv``, else ``log.mcap``) or from a
     ``log.mcap`` alone (its metrics and resolved scenario are in the log).
@@ -451,11 +460,14 @@ def read_run(path: str | Path, *, plugins: Plugins = None) -> Run:
     ------
     OutputError
         Not a run folder or a readable log.
+    MissingPluginError
+        The run used a plugin's component and that plugin is not loaded (it is named).
 
     ``plugins``: those the run's scenario needs, as :func:`load_scenario`.
     """
     load_plugins(plugins)
-    from eatrun.io.mcap.reader import is_mcap_file, iter_mcap_json, mcap_inputs, mcap_scenario_text, read_mcap_columns
+    from eatrun.io.mcap.reader import (is_mcap_file, iter_mcap_json, mcap_eatrun_metadata, mcap_inputs,
+                                       mcap_scenario_text, read_mcap_columns)
     from eatrun.util.inputs import folder_copies
 
     path = Path(path)
@@ -464,6 +476,8 @@ def read_run(path: str | Path, *, plugins: Plugins = None) -> Run:
         metrics: dict[str, Any] = {}
         for _, _, msg in iter_mcap_json(path, ["/metrics"]):
             metrics = msg
+        meta = mcap_eatrun_metadata(path)
+        check_recorded(_json_or_none(meta.get("plugins")), str(path))
         # the files the run read: its embedded copies, not their paths
         loaded = load_scenario_text(mcap_scenario_text(path), str(path), [], provided=mcap_inputs(path)[1])
         return Run(metrics=metrics, columns=cols, loaded=loaded, folder=path)
@@ -472,6 +486,7 @@ def read_run(path: str | Path, *, plugins: Plugins = None) -> Run:
     cols = load_columns(path)
     metrics = read_mapping(path / "metrics.json")
     manifest = read_mapping(path / "manifest.json") if (path / "manifest.json").is_file() else {}
+    check_recorded(manifest.get("plugins"), str(path))
     try:
         copies = folder_copies(path, manifest.get("inputs"))
     except ValueError as exc:

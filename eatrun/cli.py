@@ -97,9 +97,13 @@ def simulate(
     try:
         formats = ("png", _vector(fmt)) if plot else ()
         loaded = api.load_scenario(scenario, set_ or [], rerun=rerun)
-        for used in loaded.provenance.get("rerun_of", {}).get("embedded_inputs", []):
+        rerun_of = loaded.provenance.get("rerun_of", {})
+        for used in rerun_of.get("embedded_inputs", []):
             typer.echo(f"rerun: {used['key']} from the embedded copy {used['from']} (sha256 {used['sha256'][:12]}...), "
                        f"not from {used['path']}", err=True)
+        for c in rerun_of.get("plugins_changed", []):
+            typer.echo(f"rerun: {c['component']} '{c['type']}' from {c['plugin']}, whose SHA-256 is now "
+                       f"{c['sha256'][:12]}..., not the run's {c['recorded_sha256'][:12]}...", err=True)
         run = api.simulate(loaded, out=out if out is not None else api.default_out(loaded, "simulate"), force=force,
                            mcap=False if no_mcap else None, figures=formats, record={})
     except EatrunError as exc:

@@ -8,9 +8,10 @@ sys.path.insert(0, str(Path(__file__).parent))
 
 @pytest.fixture
 def registries():
-    """Restore every registry (plants and their controllers, paths, methods, perturbation types)
-    and the record of loaded plugins after the test."""
+    """Restore every registry (plants and their controllers, paths, methods, perturbation types),
+    the record of loaded plugins and of what each registered (eatrun.model.provenance) after the test."""
     from eatrun.model import plugins as P
+    from eatrun.model import provenance as R
     from eatrun.model.paths import PATHS
     from eatrun.model.perturbations import PERTURBATIONS
     from eatrun.model.plants import PLANTS
@@ -19,7 +20,7 @@ def registries():
     saved = [(reg, dict(reg._entries), dict(reg._docs)) for reg in (PLANTS, PATHS, METHODS, PERTURBATIONS)]
     controllers = {n: dict(PLANTS.get(n).controllers) for n in PLANTS}
     loaded, ep = list(P._LOADED), list(P._ENTRY_POINTS_LOADED)
-    records = dict(getattr(P, "_RECORDS", {}))
+    records, providers = dict(R._RECORDS), dict(R._PROVIDERS)
     modules = set(sys.modules)
     yield
     for reg, entries, docs in saved:
@@ -32,9 +33,10 @@ def registries():
         PLANTS.get(n).controllers.update(c)
     P._LOADED[:] = loaded
     P._ENTRY_POINTS_LOADED[:] = ep
-    if hasattr(P, "_RECORDS"):
-        P._RECORDS.clear()
-        P._RECORDS.update(records)
+    R._RECORDS.clear()
+    R._RECORDS.update(records)
+    R._PROVIDERS.clear()
+    R._PROVIDERS.update(providers)
     for name in set(sys.modules) - modules:
         if name.startswith("eatrun_"):
             del sys.modules[name]

@@ -15,6 +15,7 @@ from eatrun.errors import OutputError, ScenarioError
 from eatrun.io.output import (RunFolder, atomic_write, command_line, manifest, utc_now, utc_stamp, write_csv,
                               write_json, write_text)
 from eatrun.io.timeseries import columns
+from eatrun.model.provenance import check_recorded, plugin_provenance
 from eatrun.scenario.build import run
 from eatrun.scenario.load import load_scenario, load_scenario_text
 from eatrun.scenario.sections import LoadedScenario
@@ -84,7 +85,9 @@ def write_run(folder: RunFolder, loaded: LoadedScenario, res: SimulationResult, 
         Write ``log.mcap``; None: as ``outputs.mcap`` of the scenario says.
     provenance
         More entries for ``manifest.json`` (and, JSON-encoded, the log's metadata), after the
-        scenario's own (``loaded.provenance``: ``{"rerun_of": {...}}`` for ``eatrun simulate --rerun``).
+        scenario's own (``loaded.provenance``: ``{"rerun_of": {...}}`` for ``eatrun simulate --rerun``)
+        and ``plugins`` (:func:`eatrun.model.provenance.plugin_provenance`: the plugins loaded and
+        which one provided each component of the scenario).
     series
         The run's :func:`eatrun.analysis.metrics.error_series` (computed here if not given).
     cols
@@ -93,7 +96,7 @@ def write_run(folder: RunFolder, loaded: LoadedScenario, res: SimulationResult, 
     s = loaded.scenario
     if cols is None:
         cols = columns(res, series, s.metrics.path_search)
-    provenance = {**loaded.provenance, **(provenance or {})}
+    provenance = {**loaded.provenance, "plugins": plugin_provenance(s), **(provenance or {})}
     if s.outputs.csv:
         write_csv(folder.path("timeseries.csv"), cols)
     for f in loaded.inputs.values():  # every file the scenario read, as it was read
@@ -212,6 +215,11 @@ def load_for_rerun(path: Path, overrides: list[str] | None = None) -> LoadedScen
         ``path`` is missing, or is neither an MCAP file nor a run folder with something to rerun.
     McapLogError
         The log cannot be read or has no embedded scenario.
+    MissingPluginError
+        The run used a component (plant, controller, path, method, perturbation) of a plugin
+        that this process has not loaded: names the plugin (its file and SHA-256, or its
+        entry point and distribution). A plugin loaded from a file whose SHA-256 differs from
+        the recorded one is listed in ``rerun_of["plugins_changed"]``.
     ScenarioError
         The embedded scenario (with the overrides) is invalid.
     """
@@ -221,6 +229,7 @@ def load_for_rerun(path: Path, overrides: list[str] | None = None) -> LoadedScen
 
     path = Path(path)
     original: dict[str, Any] = {}
+    plugins: Any = None
     provided: dict[str, tuple[bytes, str | None]] = {}
     if path.is_dir():
         resolved = path / "scenario.resolved.yaml"
@@ -231,6 +240,7 @@ def load_for_rerun(path: Path, overrides: list[str] | None = None) -> LoadedScen
                 raise OutputError(f"{resolved}: cannot read: {exc}") from None
             source, kind = str(resolved), "run folder"
             m = _read_manifest(path)
+            plugins = m.get("plugins")
             original = {k: m[k] for k in _ORIGINAL_KEYS if k in m}
             if "rerun_of" in m:
                 original["rerun_of"] = m["rerun_of"]
@@ -256,6 +266,10 @@ def load_for_rerun(path: Path, overrides: list[str] | None = None) -> LoadedScen
         text = mcap_scenario_text(path)
         source, kind = f"{path}#{RESOLVED_ATTACHMENT}", "log.mcap"
         meta = mcap_eatrun_metadata(path)
+        try:
+            plugins = json.loads(meta["plugins"]) if "plugins" in meta else None
+        except ValueError:
+            plugins = None
         for key in _ORIGINAL_KEYS + ("rerun_of", "inputs"):
             if key in meta:
                 try:
@@ -264,11 +278,13 @@ def load_for_rerun(path: Path, overrides: list[str] | None = None) -> LoadedScen
                 except ValueError:
                     original[key] = meta[key]
         provided = mcap_inputs(path)[1]
+    changed = check_recorded(plugins, str(path))  # a plugin the run used and this process lacks: exit 2
     loaded = load_scenario_text(text, file=source, overrides=list(overrides or []), provided=provided)
     used = [{"key": f.key, "path": f.path, "sha256": f.sha256, "from": f.embedded}
             for _, f in sorted(loaded.inputs.items()) if f.embedded is not None]
     rerun_of = {"path": str(path), "kind": kind, "scenario_sha256": scenario_sha256(text, loaded.inputs),
-                "original": original, **({"embedded_inputs": used} if used else {})}
+                "original": original, **({"embedded_inputs": used} if used else {}),
+                **({"plugins_changed": changed} if changed else {})}
     loaded.provenance["rerun_of"] = rerun_of
     return loaded
 

@@ -42,6 +42,7 @@ from eatrun.model.base import ControlOutput
 from eatrun.model.paths import PATHS
 from eatrun.model.perturbations import PERTURBATIONS, RegisteredPerturbation, check_registered_class
 from eatrun.model.plants import PLANTS, PlantSpec
+from eatrun.model.provenance import entry_point_record, file_record, loading, module_record, provided
 from eatrun.model.tracking import METHODS
 from eatrun.util.xp import ARRAY, SCALAR
 
@@ -78,6 +79,9 @@ def register_plant(name: str, plant: type, controllers: dict[str, type], default
         The ``initial.error`` keys the plant's ``initial_state`` uses.
     """
     PLANTS.register(name, PlantSpec(plant, dict(controllers), defaults, initial_error_keys=initial_error_keys), doc)
+    provided(("plant.type", name), plant)
+    for cname, cls in controllers.items():
+        provided(("controller.type", name, cname), cls)
 
 
 def register_controller(plant: str, name: str, controller: type) -> None:
@@ -86,17 +90,20 @@ def register_controller(plant: str, name: str, controller: type) -> None:
     if name in spec.controllers:
         raise ValueError(f"controller type '{name}' registered twice for plant '{plant}'")
     spec.controllers[name] = controller
+    provided(("controller.type", plant, name), controller)
 
 
 def register_path(name: str, path: type, doc: str = "") -> None:
     """Register a path class (``Config`` with ``type: Literal[name]``, ``flat(r, order, xp)``)."""
     PATHS.register(name, path, doc)
+    provided(("path.type", name), path)
 
 
 def register_method(name: str, method: type, doc: str = "") -> None:
     """Register a tracking method (a frozen dataclass with ``k_sigma``, ``a_rt`` fields and
     ``sigma(out, r, t, ref, xp)``), selected by ``tracking.method``."""
     METHODS.register(name, method, doc)
+    provided(("tracking.method", name), method)
 
 
 def register_perturbation(name: str, perturbation: type[RegisteredPerturbation], doc: str = "") -> None:
@@ -117,6 +124,7 @@ def register_perturbation(name: str, perturbation: type[RegisteredPerturbation],
     """
     check_registered_class(name, perturbation)
     PERTURBATIONS.register(name, perturbation, doc)
+    provided(("perturbations.custom", name), perturbation)
 
 
 # --------------------------------------------------------------------------- controllers
@@ -240,7 +248,8 @@ _ENTRY_POINTS_LOADED: list[bool] = [False]
 
 
 def loaded_plugins() -> list[str]:
-    """The plugins loaded in this process by :func:`load_plugins` (for worker processes)."""
+    """The plugins loaded in this process by :func:`load_plugins` (for worker processes); what
+    each one registered and where its code came from: :mod:`eatrun.model.provenance`."""
     return list(_LOADED)
 
 
@@ -261,8 +270,9 @@ def _load_file(path: Path) -> None:
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module
     try:
-        spec.loader.exec_module(module)
-        _call_register(module, str(path))
+        with loading(str(path), lambda: file_record(path)):
+            spec.loader.exec_module(module)
+            _call_register(module, str(path))
     except EatrunError:
         sys.modules.pop(name, None)
         raise
@@ -296,17 +306,18 @@ def load_plugin(target: str | Path) -> str:
             raise PluginError(f"plugin {text}: no such file")
         _load_file(path)
     else:
-        try:
-            module = importlib.import_module(text)
-        except ImportError as exc:
-            raise PluginError(f"plugin {text}: cannot import it ({exc}); give a .py file or an installed module") \
-                from None
-        try:
-            _call_register(module, text)
-        except EatrunError:
-            raise
-        except Exception as exc:
-            raise PluginError(f"plugin {text}: {type(exc).__name__}: {exc}") from exc
+        with loading(text, lambda: module_record(text)):
+            try:
+                module = importlib.import_module(text)
+            except ImportError as exc:
+                raise PluginError(f"plugin {text}: cannot import it ({exc}); give a .py file or an installed "
+                                  "module") from None
+            try:
+                _call_register(module, text)
+            except EatrunError:
+                raise
+            except Exception as exc:
+                raise PluginError(f"plugin {text}: {type(exc).__name__}: {exc}") from exc
     _LOADED.append(key)
     return key
 
@@ -325,11 +336,12 @@ def load_entry_points() -> list[str]:
     names = []
     for ep in sorted(importlib.metadata.entry_points(group=ENTRY_POINT_GROUP), key=lambda e: e.name):
         try:
-            obj = ep.load()
-            if callable(obj):
-                obj()
-            else:
-                _call_register(obj, ep.value)
+            with loading(f"entry_point:{ep.name}", lambda ep=ep: entry_point_record(ep)):
+                obj = ep.load()
+                if callable(obj):
+                    obj()
+                else:
+                    _call_register(obj, ep.value)
         except EatrunError:
             raise
         except Exception as exc:

@@ -22,6 +22,7 @@ import numpy as np
 
 from eatrun import __version__
 from eatrun.errors import OutputError, ScenarioError
+from eatrun.model.provenance import plugin_provenance
 from eatrun.scenario.sections import LoadedScenario
 from eatrun.sweeps.spec import (
     DASK_RESUBMIT,
@@ -533,6 +534,7 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
         "sweep_identity": identity,
         "inert_keys": {m: sorted(k) for m, k in zip(spec.methods, inert) if k},
         "metrics_shown": list(spec.metrics),
+        "plugins": plugin_provenance(loaded.scenario),
         **({"inputs": [f.record() for _, f in sorted(loaded.inputs.items())]} if loaded.inputs else {}),
     }
     from eatrun.io.output import atomic_write

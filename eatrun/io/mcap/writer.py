@@ -467,7 +467,7 @@ def write_mcap_from_folder(run_dir: Path, out: Path | None = None) -> Path:
     and applied signals; divergence and end from metrics.json. ``out`` defaults to
     ``run_dir/log.mcap`` (replaced if it exists).
     """
-    from eatrun.model.perturbations import build_wrappers
+    from eatrun.model.perturbations import build_custom, build_wrappers
     from eatrun.scenario.load import load_scenario_text
     from eatrun.util.xp import ARRAY
 
@@ -523,6 +523,8 @@ def write_mcap_from_folder(run_dir: Path, out: Path | None = None) -> Path:
     a = plant.actuators(q, tuple(cols[n] for n in plant.input_names))
     for w in pre:
         a = w.apply(a, q, ARRAY)
+    for c in build_custom(s, plant).get("custom_actuator", ()):  # registered actuator perturbations, as in the run
+        a = c.apply(a, q, cols["t"])
     applied = tuple(cols.get(f"{n}_applied", a[i]) for i, n in enumerate(plant.actuator_names))
     clipped = clipped_mask(SimpleNamespace(loop=SimpleNamespace(sat=tuple(clip), plant=plant), t=cols["t"],
                                            signals=SimpleNamespace(a_pre=a, a=applied)))
@@ -530,8 +532,9 @@ def write_mcap_from_folder(run_dir: Path, out: Path | None = None) -> Path:
     loaded.overrides = list(manifest.get("overrides", []))
     status = str(metrics.get("status", "completed"))
     meta = _meta(loaded, list(manifest.get("command", [])), status, "export")
-    if "rerun_of" in manifest:
-        meta["rerun_of"] = json.dumps(manifest["rerun_of"])
+    for key in ("rerun_of", "plugins"):  # the run's own record, not this process's
+        if key in manifest:
+            meta[key] = json.dumps(manifest[key])
     run = _Run(
         scenario=s, resolved_yaml=resolved, source_text=source_text, meta=meta, cols=cols,
         extra=_extras(s, plant, cols), clipped=clipped, status=status, message=str(metrics.get("message", "")),
