@@ -16,7 +16,8 @@ camera on -Y looking along +Y with Z up (phi 90 deg, thetaOffset 0), so x is to 
 up as in the paper's figures (see :mod:`eatrun.io.mcap.foxglove` for the mapping), showing
 ``/scene`` and ``/scene/path`` over a 1 m grid in the plane of motion; on the right one Plot
 panel each for the position errors, sigma, r - t and every actuator signal (demanded, applied,
-and its saturation limits from ``/limits``, dashed red).
+and its saturation limits from ``/limits``, dashed red). For a plant in 3D (one that gives its
+``world_pose``) the camera looks obliquely down at a grid in the x-y plane instead.
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ from eatrun.io.mcap.foxglove import (
     SCENE_TOPIC,
     VEHICLE_FRAME,
     WORLD_FRAME,
+    is_3d,
     saturation_limits,
 )
 
@@ -51,10 +53,14 @@ def _plot(title: str, series: list[dict[str, Any]]) -> dict[str, Any]:
             "showXAxisLabels": True, "showYAxisLabels": True, "xAxisVal": "timestamp", "isSynced": True}
 
 
-def _three_d() -> dict[str, Any]:
+def _three_d(spatial: bool = False) -> dict[str, Any]:
+    """The 3D panel: for a planar plant the camera on -Y looking along +Y (x right, y up), the grid
+    in the world's x-z plane; for a plant in 3D (its own ``world_pose``) an oblique view from
+    60 deg above the horizon and 45 deg round from +X, the grid in the x-y plane (Z up)."""
     return {
-        "foxglovePanelTitle": "flight (x right, y up)",
-        "cameraState": {"distance": 9.0, "perspective": True, "phi": 90.0, "thetaOffset": 0.0,
+        "foxglovePanelTitle": "flight (3D, Z up)" if spatial else "flight (x right, y up)",
+        "cameraState": {"distance": 12.0 if spatial else 9.0, "perspective": True, "phi": 60.0 if spatial else 90.0,
+                        "thetaOffset": 45.0 if spatial else 0.0,
                         "targetOffset": [0.0, 0.0, 0.0], "target": [0.0, 0.0, 0.0],
                         "targetOrientation": [0.0, 0.0, 0.0, 1.0], "fovy": 45.0, "near": 0.05, "far": 500.0},
         "followTf": VEHICLE_FRAME,
@@ -64,7 +70,8 @@ def _three_d() -> dict[str, Any]:
         "topics": {SCENE_TOPIC: {"visible": True}, PATH_TOPIC: {"visible": True}},
         "layers": {"grid": {"layerId": "foxglove.Grid", "instanceId": "grid", "visible": True, "label": "Grid",
                             "frameId": WORLD_FRAME, "size": 20, "divisions": 20, "lineWidth": 1,
-                            "color": "#a0a0a4ff", "position": [0.0, 0.0, 0.0], "rotation": [90.0, 0.0, 0.0]}},
+                            "color": "#a0a0a4ff", "position": [0.0, 0.0, 0.0],
+                            "rotation": [0.0, 0.0, 0.0] if spatial else [90.0, 0.0, 0.0]}},
     }
 
 
@@ -106,7 +113,7 @@ def layout(plant: Any, plant_type: str, limits: dict[str, tuple[float, float]]) 
         unit = f" ({units[a]})" if a in units else ""
         plots[f"Plot!{a}"] = _plot(f"{a}{unit}" + (" with its saturation limits" if a in limits else ""), series)
     return {
-        "configById": {PANEL_3D: _three_d(), **plots},
+        "configById": {PANEL_3D: _three_d(is_3d(plant)), **plots},
         "globalVariables": {},
         "userNodes": {},
         "playbackConfig": {"speed": 1.0},

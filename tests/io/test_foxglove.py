@@ -214,3 +214,60 @@ def test_the_vendored_schemas_are_foxglove_s() -> None:
         jsonschema.Draft202012Validator.check_schema(doc)
     tf = fx.foxglove_schema(fx.FRAME_TRANSFORMS)["properties"]["transforms"]["items"]
     assert tf["required"] == ["timestamp", "parent_frame_id", "child_frame_id", "translation", "rotation"]
+
+
+HOVER3D = Path(__file__).with_name("plugin_hover3d.py")
+
+
+def test_a_plant_in_3d_supplies_its_pose(registries, tmp_path: Path) -> None:
+    """A plugin plant with world_pose / world_point (tests/io/plugin_hover3d.py: x, y at altitude
+    1.5 m, yaw psi, roll 0.2 rad): /tf is its position and its quaternion q_z(psi) q_x(roll),
+    /scene and /scene/path put the references at its altitude, the layout looks at it in 3D."""
+    from typer.testing import CliRunner
+
+    from eatrun.cli import app
+    from eatrun.model.plugins import load_plugin
+    from eatrun.report.foxglove import layout_for
+
+    f = tmp_path / "h.yaml"
+    f.write_text("name: h\nplant: {type: hover3d}\n")
+    res = CliRunner().invoke(app, ["--plugin", str(HOVER3D), "simulate", str(f), "--out", str(tmp_path / "run")])
+    assert res.exit_code == 0, res.output
+    log = tmp_path / "run" / "log.mcap"
+    msgs: dict[str, list[Any]] = {}
+    for topic, _, d in mcaplog.iter_mcap_json(log):
+        msgs.setdefault(topic, []).append(d)
+    from eatrun.io.output import read_csv
+
+    cols = read_csv(tmp_path / "run" / "timeseries.csv")
+    idx = fx.scene_samples(len(cols["t"]), 0.01)
+    assert len(msgs[fx.TF_TOPIC]) == len(idx) == 101  # 2 s at 50 Hz
+    roll = 0.2
+    for d, k in zip(msgs[fx.TF_TOPIC], idx.tolist()):
+        (tr,) = d["transforms"]
+        assert (tr["translation"]["x"], tr["translation"]["y"], tr["translation"]["z"]) == (cols["x"][k], cols["y"][k], 1.5)
+        psi = cols["psi"][k]
+        want = (math.cos(psi / 2) * math.sin(roll / 2), math.sin(psi / 2) * math.sin(roll / 2),
+                math.sin(psi / 2) * math.cos(roll / 2), math.cos(psi / 2) * math.cos(roll / 2))
+        q = tr["rotation"]
+        got = (q["x"], q["y"], q["z"], q["w"])
+        assert np.allclose(got, want, rtol=0, atol=2e-16) and math.isclose(sum(c * c for c in got), 1.0, abs_tol=4e-16)
+        # body z (up) tilted by the roll about the heading's x axis
+        assert np.allclose(_rotate(got, (0, 0, 1)),
+                           [math.sin(psi) * math.sin(roll), -math.cos(psi) * math.sin(roll), math.cos(roll)], atol=1e-15)
+    assert abs(cols["psi"][-1] - 0.8 * 2.0) < 1e-9 and len({round(d["transforms"][0]["rotation"]["z"], 6)
+                                                          for d in msgs[fx.TF_TOPIC]}) > 90
+    validator = jsonschema.Draft202012Validator(fx.foxglove_schema(fx.SCENE_UPDATE))
+    for d, k in zip(msgs[fx.SCENE_TOPIC], idx.tolist()):
+        validator.validate(d)
+        ents = {e["id"]: e for e in d["entities"]}
+        r_pos = ents["reference_r"]["spheres"][0]["pose"]["position"]
+        assert (r_pos["x"], r_pos["y"], r_pos["z"]) == (cols["x_des"][k], cols["y_des"][k], 1.5)
+        assert ents["vehicle"]["cubes"][0]["size"] == {"x": 0.4, "y": 0.3, "z": 0.1}
+    (path_msg,) = msgs[fx.PATH_TOPIC]
+    points = path_msg["entities"][0]["lines"][0]["points"]
+    assert {p["z"] for p in points} == {1.5} and max(math.hypot(p["x"], p["y"]) for p in points) == pytest.approx(2.0)
+    load_plugin(HOVER3D)
+    three_d = layout_for(tmp_path / "run")["configById"]["3D!eatrun"]
+    assert three_d["cameraState"]["phi"] == 60.0 and three_d["layers"]["grid"]["rotation"] == [0.0, 0.0, 0.0]
+    assert three_d["foxglovePanelTitle"] == "flight (3D, Z up)"

@@ -242,3 +242,16 @@ def test_the_typescript_check_finds_a_message_that_is_not_foxglove_s(node_reader
     assert why[1] == ["/tf.transforms[0]: field scale is not in foxglove.FrameTransform"]
     assert why[2] == ["/tf.transforms[0].timestamp.sec: number where the schema has integer"]
     assert got["foxglove"]["/scene"]["publishedSchema"] is False
+
+
+def test_the_typescript_reader_checks_the_log_of_a_plant_in_3d(node_reader: tuple[str, dict[str, str]],
+                                                                 registries: None, tmp_path: Path) -> None:
+    """A plugin plant that supplies its own 3D pose (tests/io/plugin_hover3d.py): /tf, /scene and
+    /scene/path still have exactly the fields of Foxglove's published schemas."""
+    f = tmp_path / "h.yaml"
+    f.write_text("name: h\nplant: {type: hover3d}\n")
+    res = runner.invoke(app, ["--plugin", str(Path(__file__).with_name("plugin_hover3d.py")), "simulate", str(f),
+                              "--out", str(tmp_path / "run")])
+    assert res.exit_code == 0, res.output
+    (got,) = _read_with_node(node_reader, tmp_path / "run" / "log.mcap")
+    _check_against_folder(got, tmp_path / "run")

@@ -23,14 +23,23 @@ Every field that package marks required is written, with its names:
   ``pose``, ``thickness``, ``scale_invariant``, ``points`` [{x, y, z}], ``color``, ``colors``,
   ``indices``.
 
-Geometry (the plants are planar)
---------------------------------
-Frame ``world``: the plane of motion (x, y) is the world's x-z plane, X = x (right), Y = 0,
-Z = y (up); Foxglove's camera looking along +Y then shows the paper's figures (x to the right,
-y up). A plant with one position (the integrator) moves along X. Frame ``vehicle`` is at the
-vehicle's position, turned by its attitude theta (PVTOL: roll; unicycle: heading; both
-counterclockwise from x toward y) about the out-of-plane axis -Y, the quaternion
-(x, y, z, w) = (0, -sin(theta/2), 0, cos(theta/2)): the body x axis points along
+Geometry
+--------
+A plant in 3D gives its own pose: a method ``world_pose(q) -> ((X, Y, Z), (qx, qy, qz, qw))``
+of its state q (a tuple of arrays over samples, in ``state_names`` order): the vehicle's position
+in the world frame (Z up) and its attitude as a unit quaternion (x, y, z, w), body to world; and
+``world_point(p) -> (X, Y, Z)``, the world position of a point of its path (``p``: arrays of its
+``position_names``), for the reference spheres and the path. The quaternion is normalised here;
+a sample where it is zero or not finite gets no message. Such a plant's layout gets a 3D camera
+(:mod:`eatrun.report.foxglove`). Its vehicle is a box of ``vehicle_box`` (x, y, z, m; default
+0.2 m a side).
+
+Every other plant is planar (the built-in ones): the plane of motion (x, y) is the world's x-z
+plane, X = x (right), Y = 0, Z = y (up); Foxglove's camera looking along +Y then shows the
+paper's figures (x to the right, y up). A plant with one position (the integrator) moves along
+X. Frame ``vehicle`` is at the vehicle's position, turned by its attitude theta (PVTOL: roll;
+unicycle: heading; both counterclockwise from x toward y) about the out-of-plane axis -Y, the
+quaternion (x, y, z, w) = (0, -sin(theta/2), 0, cos(theta/2)): the body x axis points along
 (cos theta, 0, sin theta) and body z, the PVTOL's thrust axis, along (-sin theta, 0, cos theta)
 (the model's m x'' = -sin(theta) T, m y'' = cos(theta) T - m g). Without a ``theta`` state the
 rotation is the identity.
@@ -133,6 +142,42 @@ def attitude_quaternion(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.n
     return zero, -np.sin(half), zero, np.cos(half)
 
 
+def is_3d(plant: Any) -> bool:
+    """Whether ``plant`` gives its own world pose (``world_pose``), a vehicle in 3D."""
+    return callable(getattr(plant, "world_pose", None))
+
+
+def world_points(plant: Any, positions: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """World (X, Y, Z) of points of the path (arrays of the plant's ``position_names``), m."""
+    if is_3d(plant) and callable(getattr(plant, "world_point", None)):
+        shape = np.broadcast(*positions).shape
+        return tuple(np.array(np.broadcast_to(np.asarray(v, dtype=float), shape))  # type: ignore[return-value]
+                     for v in plant.world_point(tuple(np.asarray(p, dtype=float) for p in positions)))
+    return world_position(positions)
+
+
+def vehicle_pose(plant: Any, cols: dict[str, np.ndarray], idx: np.ndarray) -> list[np.ndarray] | None:
+    """[X, Y, Z, qx, qy, qz, qw] of the vehicle at the samples ``idx`` (world frame, m; unit
+    quaternion body -> world), from the plant's ``world_pose`` or the planar mapping; None when
+    the columns lack what it needs."""
+    if is_3d(plant):
+        if not all(n in cols for n in plant.state_names):
+            return None
+        q = tuple(np.asarray(cols[n], dtype=float)[idx] for n in plant.state_names)
+        with np.errstate(all="ignore"):
+            position, quat = plant.world_pose(q)
+            out = [np.array(np.broadcast_to(np.asarray(v, dtype=float), idx.shape)) for v in (*position, *quat)]
+            norm = np.sqrt(sum(v * v for v in out[3:]))
+            norm = np.where(norm > 0.0, norm, np.nan)
+            return out[:3] + [v / norm for v in out[3:]]
+    pos = _positions(plant, cols)
+    if pos is None:
+        return None
+    X, Y, Z = (v[idx] for v in world_position(pos))
+    theta = np.asarray(cols["theta"], dtype=float)[idx] if "theta" in cols else np.zeros(len(idx))
+    return [X, Y, Z, *attitude_quaternion(theta)]
+
+
 def scene_samples(n: int, output_dt: float, rate: float = SCENE_RATE_HZ) -> np.ndarray:
     """Indices of the samples that get /tf and /scene messages: every k-th, k = round(1/(rate dt)) >= 1,
     and the last one."""
@@ -162,12 +207,12 @@ def _entity(entity_id: str, frame: str, what: str, frame_locked: bool, **primiti
     return entity
 
 
-def _vehicle_primitives(plant_type: str) -> dict[str, list[Any]]:
+def _vehicle_primitives(plant_type: str, plant: Any = None) -> dict[str, list[Any]]:
     if plant_type == "unicycle":  # an arrow along the heading, its middle at the vehicle
         return {"arrows": [{"pose": {"position": {"x": -0.25, "y": 0.0, "z": 0.0}, "orientation": _IDENTITY},
                             "shaft_length": 0.35, "shaft_diameter": 0.06, "head_length": 0.15,
                             "head_diameter": 0.15, "color": _VEHICLE_COLOR}]}
-    sx, sy, sz = BOX_SIZE.get(plant_type, (0.2, 0.2, 0.2))
+    sx, sy, sz = (float(v) for v in getattr(plant, "vehicle_box", None) or BOX_SIZE.get(plant_type, (0.2, 0.2, 0.2)))
     return {"cubes": [{"pose": {"position": _ZERO, "orientation": _IDENTITY},
                        "size": {"x": sx, "y": sy, "z": sz}, "color": _VEHICLE_COLOR}]}
 
@@ -185,10 +230,10 @@ def _tf_template() -> bytes:
                                      "rotation": {"x": _V, "y": _V, "z": _V, "w": _V}}]})
 
 
-def _scene_template(plant_type: str) -> bytes:
+def _scene_template(plant_type: str, plant: Any = None) -> bytes:
     return _compile({"deletions": [], "entities": [
         _entity("vehicle", VEHICLE_FRAME, "the vehicle, oriented by its attitude (frame vehicle, from /tf)", True,
-                **_vehicle_primitives(plant_type)),
+                **_vehicle_primitives(plant_type, plant)),
         _entity("reference_r", WORLD_FRAME, "reference point p_des(r), the point the controller tracks", False,
                 spheres=[_sphere(_REF_R_COLOR)]),
         _entity("reference_t", WORLD_FRAME, "TT reference p_des(t) at the same time", False,
@@ -252,7 +297,7 @@ def _path_message(scenario: Any, plant: Any, cols: dict[str, np.ndarray], ns: in
         if logged is None:
             return None
         pos = tuple(logged)
-    X, Y, Z = world_position(list(pos[: len(plant.position_names)]))
+    X, Y, Z = world_points(plant, list(pos[: len(plant.position_names)]))
     ok = np.isfinite(X) & np.isfinite(Y) & np.isfinite(Z)
     if not ok.any():
         return None
@@ -296,24 +341,23 @@ def foxglove_messages(scenario: Any, plant: Any, cols: dict[str, np.ndarray],
             for sig, (a, b) in limits.items():
                 d[f"{sig}_lo"], d[f"{sig}_hi"] = a, b
             out.append((k, LIMITS_TOPIC, json.dumps(d, separators=(",", ":"), allow_nan=False).encode()))
-    pos, ref_r = _positions(plant, cols), _positions(plant, cols, "_des")
-    if pos is None:
-        return sorted(out, key=lambda m: m[0])
+    ref_r = _positions(plant, cols, "_des")
     idx = scene_samples(n, float(scenario.simulation.output_dt))
-    X, Y, Z = (v[idx] for v in world_position(pos))
-    theta = np.asarray(cols["theta"], dtype=float)[idx] if "theta" in cols else np.zeros(len(idx))
-    quat = attitude_quaternion(theta)
+    pose = vehicle_pose(plant, cols, idx)
+    if pose is None:
+        return sorted(out, key=lambda m: m[0])
     tt = np.asarray(cols["t"], dtype=float)[idx]
     at_t = path_positions(scenario.path, tt)
-    Rr = [v[idx] for v in world_position(ref_r)] if ref_r is not None else [np.full(len(idx), np.nan)] * 3
-    Rt = (world_position(list(at_t[: len(plant.position_names)])) if at_t is not None
+    Rr = (list(world_points(plant, [v[idx] for v in ref_r])) if ref_r is not None
           else [np.full(len(idx), np.nan)] * 3)
-    tf_table = np.column_stack([X, Y, Z, *quat])
+    Rt = (world_points(plant, list(at_t[: len(plant.position_names)])) if at_t is not None
+          else [np.full(len(idx), np.nan)] * 3)
+    tf_table = np.column_stack(pose)
     scene_table = np.column_stack([*Rr, *Rt])
     tf_ok = np.isfinite(tf_table).all(axis=1)
     scene_ok = tf_ok & np.isfinite(scene_table).all(axis=1)
     tf_text, scene_text = _texts(tf_table), _texts(scene_table)
-    tf_tmpl, scene_tmpl = _tf_template(), _scene_template(scenario.plant.type)
+    tf_tmpl, scene_tmpl = _tf_template(), _scene_template(scenario.plant.type, plant)
     for j, k in enumerate(idx.tolist()):
         sec, nsec = divmod(int(lt[k]), 10**9)
         if tf_ok[j]:
