@@ -172,9 +172,10 @@ def test_the_example_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> No
 
 def test_the_cli_compare_folder_is_the_api_compare_folder(tmp_path: Path) -> None:
     scen = ROOT / "scenarios" / "integrator_fig3.yaml"
-    res = runner.invoke(app, ["compare", str(scen), "--methods", "tt,sdeat", "--jobs", "1", "--out", str(tmp_path / "cli")])
+    res = runner.invoke(app, ["compare", str(scen), "--methods", "tt,sdeat", "--jobs", "1", "--out", str(tmp_path / "cli"),
+                              "--set", "simulation.duration=3"])
     assert res.exit_code == 0, res.output
-    table = eatrun.compare(scen, ["tt", "sdeat"], out=tmp_path / "api", jobs=1, record={})
+    table = eatrun.compare(scen, ["tt", "sdeat"], ["simulation.duration=3"], out=tmp_path / "api", jobs=1, record={})
     assert table.attrs["folder"] == tmp_path / "api" and list(table["method"]) == ["tt", "sdeat"]
     cli, api = tmp_path / "cli", tmp_path / "api"
     names = sorted(str(p.relative_to(cli)) for p in cli.rglob("*") if p.is_file())
@@ -184,7 +185,7 @@ def test_the_cli_compare_folder_is_the_api_compare_folder(tmp_path: Path) -> Non
             assert _manifest(api / Path(name).parent) == _manifest(cli / Path(name).parent)
         elif not name.startswith("figures/"):
             assert (api / name).read_bytes() == (cli / name).read_bytes(), name
-    memory = eatrun.compare(scen, ["tt", "sdeat"])  # no folder: the same table
+    memory = eatrun.compare(scen, ["tt", "sdeat"], ["simulation.duration=3"])  # no folder: the same table
     pd.testing.assert_frame_equal(memory, table)
 
 

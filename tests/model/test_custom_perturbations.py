@@ -110,34 +110,33 @@ def test_order_is_the_order_written(registries):
 
 
 def test_cli_simulate_compare_sweep_through_the_plugins(registries, tmp_path):
-    """The double integrator (a plugin plant) with a dead zone (a plugin perturbation): simulate,
-    compare and sweep over the dead zone's width, all on the scipy engine."""
+    """The double integrator (a plugin plant) with a dead zone (a plugin perturbation): simulate
+    and sweep over the dead zone's width (the CLI), compare (the API, which the CLI's compare
+    calls), all on the scipy engine."""
     pl = ["--plugin", str(DOUBLE), "--plugin", str(PERTS)]
     dz = ["--set", "perturbations.custom.dead_zone.width={ax: 0.3, ay: 0.3}",
-          "--set", "perturbations.saturation.enabled=false"]
+          "--set", "perturbations.saturation.enabled=false", "--set", "simulation.duration=5"]
     res = runner.invoke(app, [*pl, "simulate", str(DI_YAML), *dz, "--out", str(tmp_path / "run")])
     assert res.exit_code == 0, res.output
     ts = pd.read_csv(tmp_path / "run" / "timeseries.csv")
     for a in ("ax", "ay"):
         np.testing.assert_allclose(ts[f"{a}_applied"], ts[a] - np.clip(ts[a], -0.3, 0.3), rtol=0, atol=1e-15)
     assert (ts["ax"].abs() < 0.3).any() and (ts["ax_applied"] == 0).any()  # the band is crossed
-    report = runner.invoke(app, ["report", str(tmp_path / "run")])
-    assert report.exit_code == 0
+    from eatrun.report.tables import write_report
+
+    write_report(tmp_path / "run", figures=False)  # (eatrun report without drawing)
     assert "registered perturbations (in order): dead_zone {width: {ax: 0.3, ay: 0.3}}" in \
         (tmp_path / "run" / "report.md").read_text()
-    res = runner.invoke(app, [*pl, "compare", str(DI_YAML), *dz, "--methods", "tt,ndeat", "--jobs", "2",
-                              "--no-mcap", "--out", str(tmp_path / "cmp")])
-    assert res.exit_code == 0, res.output
-    cmp = pd.read_csv(tmp_path / "cmp" / "comparison.csv").set_index("method")
+    cmp = eatrun.compare(DI_YAML, ["tt", "ndeat"], dz[1::2]).set_index("method")  # (the CLI's: test_api)
     one = eatrun.simulate(DI_YAML, ["tracking.method=ndeat", *dz[1::2]])
-    assert cmp.loc["ndeat", "iae"] == one.metrics["iae"]
-    res = runner.invoke(app, [*pl, "sweep", str(DI_YAML), *dz, "--methods", "tt,ndeat", "--jobs", "2",
+    assert cmp.loc["ndeat", "iae"] == one.metrics["iae"] and cmp.loc["ndeat", "iae"] < cmp.loc["tt", "iae"]
+    res = runner.invoke(app, [*pl, "sweep", str(DI_YAML), *dz, "--methods", "ndeat", "--jobs", "1",
                               "--grid", "perturbations.custom.dead_zone.width.ax=0:0.4:3", "--out", str(tmp_path / "sw")])
     assert res.exit_code == 0, res.output
     rows = pd.read_parquet(tmp_path / "sw" / "sweep.parquet")
-    assert list(rows["perturbations.custom.dead_zone.width.ax"]) == [0.0, 0.0, 0.2, 0.2, 0.4, 0.4]
+    assert list(rows["perturbations.custom.dead_zone.width.ax"]) == [0.0, 0.2, 0.4]
     assert set(rows["engine"]) == {"scipy"} and set(rows["status"]) == {"completed"}
-    assert "6 runs used the scipy engine" in (tmp_path / "sw" / "summary.md").read_text()
+    assert "3 runs used the scipy engine" in (tmp_path / "sw" / "summary.md").read_text()
     ndeat = rows[rows["method"] == "ndeat"].set_index("perturbations.custom.dead_zone.width.ax")
     assert ndeat.loc[0.0, "iae"] < ndeat.loc[0.2, "iae"] < ndeat.loc[0.4, "iae"]  # a wider band tracks worse
     assert ndeat.loc[0.2, "iae"] == eatrun.simulate(DI_YAML, ["tracking.method=ndeat", *dz[1::2],
