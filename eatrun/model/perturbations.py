@@ -13,6 +13,10 @@ scenario's ``perturbations`` section (delta first, then saturation):
   (PVTOL: u1 is zeroed while T_d > hi and u1 > 0, or T_d < lo and u1 < 0).
 
 The controller never sees these: it computes z from the measured state with its nominal model.
+
+Below them: the dynamic perturbations (lag, delay, sensor noise, wind), and the registry of
+*registered* perturbations (:data:`PERTURBATIONS`, :class:`RegisteredPerturbation`) that plugins
+add and scenarios name under ``perturbations.custom``.
 """
 
 from __future__ import annotations

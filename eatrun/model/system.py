@@ -91,7 +91,12 @@ class StateHistory:
 @dataclass(frozen=True)
 class ClosedLoop:
     """Plant, controller, path, rate law and perturbations, with y = (q, w, r): the plant's
-    state q, the perturbations' own states w (actuator lags), and the path parameter r."""
+    state q, the perturbations' own states w (actuator lags), and the path parameter r.
+
+    The chain: measured state q_m = q (+ sensor noise, then each registered measurement
+    perturbation); u from the controller at q_m; actuator signals, delta (``pre``), each
+    registered actuator perturbation; the delays; the lags; saturation (``sat``); q' from the
+    plant, + wind, + each registered force perturbation's term."""
 
     plant: Any
     controller: Any
