@@ -79,7 +79,8 @@ def _override_texts(overrides: Overrides) -> list[str]:
     if isinstance(overrides, Mapping):
         out = []
         for key, value in overrides.items():
-            text = yaml.safe_dump(value, default_flow_style=True, width=10**9).strip()
+            # (mappings in their order: perturbations.custom applies its entries in the order given)
+            text = yaml.safe_dump(value, default_flow_style=True, width=10**9, sort_keys=False).strip()
             if text.endswith("\n...") or text.endswith("..."):  # a plain scalar's document end marker
                 text = text[: text.rfind("...")].strip()
             out.append(f"{key}={text}")
@@ -305,8 +306,8 @@ def compare(scenario: str | Path | LoadedScenario, methods: Sequence[str] = ("tt
 def _grid_text(key: str, values: Any) -> str:
     if isinstance(values, str):
         return f"{key}={values}"  # the CLI's forms: a:b:n or v1,v2
-    items = [yaml.safe_dump(v, default_flow_style=True, width=10**9).strip().removesuffix("...").strip()
-             for v in values]
+    items = [yaml.safe_dump(v, default_flow_style=True, width=10**9, sort_keys=False)
+             .strip().removesuffix("...").strip() for v in values]
     return f"{key}=" + ",".join(items)
 
 

@@ -39,6 +39,7 @@ def test_import_eatrun_is_light() -> None:
 @pytest.mark.parametrize("value, text", [
     ("ndeat", "k=ndeat"), (0.001, "k=0.001"), (1e-12, "k=1.0e-12"), (True, "k=true"), (None, "k=null"),
     (3, "k=3"), ([0.5, 0], "k=[0.5, 0]"), ({"T_d": [0, 20]}, "k={T_d: [0, 20]}"),
+    ({"u2": 1, "T_d": 2}, "k={u2: 1, T_d: 2}"),  # in the order given, not sorted
 ])
 def test_override_values_become_the_cli_texts(value: object, text: str) -> None:
     assert _override_texts({"k": value}) == [text]

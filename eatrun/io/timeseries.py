@@ -54,10 +54,10 @@ def perturbation_columns(res: SimulationResult) -> dict[str, np.ndarray]:
         for i in loop.delay.index:
             cols[f"{act[i]}_delayed"] = _full(s.a_delayed[i], n)
     if s.q_measured is not None:
-        measured = set(loop.noise.index) if loop.noise is not None else set()
+        measured = list(loop.noise.index) if loop.noise is not None else []  # noise's order, then the others'
         for m in loop.custom_measurement:
-            measured.update(_named_or_all(m, "state", plant.state_names))
-        for i in sorted(measured):
+            measured += [i for i in _named_or_all(m, "state", plant.state_names) if i not in measured]
+        for i in measured:
             cols[f"{plant.state_names[i]}_measured"] = _full(s.q_measured[i], n)
     for f, terms in zip(loop.custom_force, s.custom_forces or ()):
         for i in _named_or_all(f, "state", plant.state_names):

@@ -107,6 +107,11 @@ def test_order_is_the_order_written(registries):
     np.testing.assert_array_equal(first.columns["u_applied"], 2.0 * (u1 - np.clip(u1, -0.2, 0.2)))
     np.testing.assert_array_equal(second.columns["u_applied"], 2.0 * u2 - np.clip(2.0 * u2, -0.2, 0.2))
     assert list(first.scenario.perturbations.custom) == ["dead_zone", "gain"]
+    api = eatrun.simulate(INTEGRATOR, {"simulation.duration": 1.0, "perturbations.custom": {
+        "gain": {}, "dead_zone": {"width": {"u": 0.2}}}})  # a mapping override keeps its order
+    assert list(api.scenario.perturbations.custom) == ["gain", "dead_zone"]
+    np.testing.assert_array_equal(api.columns["u_applied"], 2.0 * api.columns["u"]
+                                  - np.clip(2.0 * api.columns["u"], -0.2, 0.2))
 
 
 def test_cli_simulate_compare_sweep_through_the_plugins(registries, tmp_path):
