@@ -147,7 +147,7 @@ def part_a(C, spec, y0, workdir: Path) -> float:  # type: ignore[no-untyped-def]
     n = 1000
     per_run = best(lambda: [lib.run(*args) for _ in range(n)], 3) / n
     M, yk = np.zeros(C.N_M), np.zeros(9)
-    C.run_one(y0, spec.I, spec.F, 0.0, 1e-3, 7500, 1, 0.05, M, yk, C.SCHEME_RK4)
+    C.run_one(spec, y0, spec.F, 0.0, 1e-3, 7500, 1, 0.05, M, yk, C.SCHEME_RK4)
     diff = float(np.max(np.abs(yc - yk)))
     print(f"(a) C RK4 loop (cc -O2), PVTOL 7.5 s at dt = 1 ms: {per_run * 1e3:.2f} ms per run on one core "
           f"(best of 3 x {n}); final state vs the numba RK4 kernel: max |diff| = {diff:.2e}")
@@ -156,12 +156,12 @@ def part_a(C, spec, y0, workdir: Path) -> float:  # type: ignore[no-untyped-def]
 
     G = np.array([np.inf])
     t = np.round(np.arange(7501) * 1e-3, 12)
-    ref = solve_ivp(lambda tt, y: C.rhs(tt, y, spec.I, spec.F, G), (0.0, 7.5), y0, method="DOP853", rtol=1e-12,
+    ref = solve_ivp(lambda tt, y: C.rhs(spec, tt, y, spec.F, G), (0.0, 7.5), y0, method="DOP853", rtol=1e-12,
                     atol=1e-14, t_eval=t).y
     for name, scheme in C.SCHEMES.items():
-        one = best(lambda: C.run_one(y0, spec.I, spec.F, 0.0, 1e-3, 7500, 1, 0.05, M, yk, scheme), 20)
+        one = best(lambda: C.run_one(spec, y0, spec.F, 0.0, 1e-3, 7500, 1, 0.05, M, yk, scheme), 20)
         Ys = np.zeros((9, t.size))
-        C.run_one_samples(y0, spec.I, spec.F, 0.0, 1e-3, 7500, 1, Ys, scheme)
+        C.run_one_samples(spec, y0, spec.F, 0.0, 1e-3, 7500, 1, Ys, scheme)
         err = float(np.max(np.hypot(Ys[0] - ref[0], Ys[2] - ref[2])))
         print(f"    numba {name} kernel, one run on one core (run_one, metrics on): {one * 1e3:.2f} ms = "
               f"{one / per_run:.2f}x C; {int(M[C.M_NFEV])} right-hand-side calls; position error {err:.1e} m")
@@ -176,9 +176,9 @@ def part_b_kernel(C, spec, y0, c_per_run: float, scheme: str) -> None:  # type: 
     tol = np.full(N_BIG, 0.05)
     M, Yout = np.zeros((N_BIG, C.N_M)), np.zeros_like(Y0)
     code = C.SCHEMES[scheme]
-    C.run_batch(Y0[:4], spec.I, F[:4], 0.0, 1e-3, 10, 1, tol[:4], M[:4], Yout[:4], code)
+    C.run_batch(spec, Y0[:4], F[:4], 0.0, 1e-3, 10, 1, tol[:4], M[:4], Yout[:4], code)
     t0, c0 = time.perf_counter(), time.process_time()
-    C.run_batch(Y0, spec.I, F, 0.0, 1e-3, 7500, 1, tol, M, Yout, code)
+    C.run_batch(spec, Y0, F, 0.0, 1e-3, 7500, 1, tol, M, Yout, code)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     per_core = wall * CORES / N_BIG
     print(f"(b) {N_BIG} runs through run_batch alone, {scheme} ({CORES} cores, numba threads): {wall:.1f} s wall, "

@@ -9,6 +9,8 @@ from eatrun.scenario.sections import LoadedScenario
 
 PVTOL = "name: t\nplant: {type: pvtol}\n"
 INTEGRATOR = "name: t\nplant: {type: integrator}\n"
+UNICYCLE = ("name: t\nplant: {type: unicycle}\npath: {type: circle, radius: 2.0, speed: 1.0}\n"
+            "initial: {error: {x: -0.5, theta: 0.3}}\nperturbations: {saturation: {enabled: false}}\n")
 
 
 def scenario(text: str, *overrides: str) -> LoadedScenario:

@@ -52,18 +52,12 @@ import numpy as np
 
 from eatrun.engine.simulate import SimulationResult
 from eatrun.model.paths import CornerPath, LinePath, default_path_search, path_end
+from eatrun.model.paths.extent import COARSE_POINTS, COARSE_STEP, NEWTON_STEPS, REFINED
 from eatrun.util.xp import ARRAY
 
 DEFAULT_HOLD_TIME = 0.5
 """s: ``metrics.hold_time`` when not given."""
 
-COARSE_STEP = 0.1
-"""Spacing (units of r) of the coarse grid of :func:`closest_point`, within its point limits."""
-COARSE_POINTS = (101, 513)
-"""Fewest and most points of that grid over the search window."""
-REFINED = 3
-"""The lowest coarse local minima refined (so a near-tie between two parts of the path is
-decided on the refined distances, not on the grid's)."""
 _CHUNK = 1 << 18
 """Grid points evaluated per batch (bounds the memory of long runs)."""
 
@@ -237,8 +231,6 @@ def closest_point(path: Any, pos: tuple[np.ndarray, ...] | list[np.ndarray], r: 
     return dist, r_path
 
 
-NEWTON_STEPS = 60
-"""Most refinement steps (each sample stops once its step or its bracket is below 1e-14 s)."""
 
 
 def _newton(path: Any, pos: list[np.ndarray], lo: np.ndarray, hi: np.ndarray, s: np.ndarray,

@@ -256,13 +256,13 @@ def _odeint_rhs(loop: ClosedLoop, settings: SolverSettings) -> tuple[Any, tuple[
     the same guard.
     """
     guard = np.array([math.inf])
-    warm = getattr(sys.modules.get("eatrun.engine.compiled.jit"), "WARM", False)
-    if settings.rhs == "compiled" or (settings.rhs == "auto" and warm):
+    if settings.rhs in ("compiled", "auto") and not (settings.rhs == "auto" and "eatrun.engine.compiled" not in
+                                                     sys.modules):
         from eatrun.engine import compiled
 
         spec = compiled.kernel_spec(loop, settings.divergence_bound) if compiled.HAVE_NUMBA else None
-        if spec is not None:
-            return compiled.rhs, (spec.I, spec.F, guard), guard
+        if spec is not None and (settings.rhs == "compiled" or compiled.jit.WARM or compiled.is_loaded(spec.key)):
+            return compiled.rhs_function(spec), (spec.F, guard), guard
     rhs = loop.scalar_rhs()
     bound = settings.divergence_bound
     isfinite = math.isfinite

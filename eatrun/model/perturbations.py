@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from eatrun.model.base import Plant
+from eatrun.util.xp import kernel_helper
 
 
 @dataclass(frozen=True)
@@ -109,6 +110,43 @@ def build_wrappers(plant: Plant, delta: float | dict[str, float], limits: dict[s
 # continuous function of t, so adaptive steps and reruns give the same result bit for bit.
 
 
+# ----------------------------------------------------------------------------------- kernel functions
+# Written once for the scipy engine (floats) and the compiled one (convention:
+# eatrun.model.paths.analytic); the array forms over samples (post-processing) use np.interp on
+# the same samples, which tests hold equal.
+
+
+@kernel_helper
+def profile_value(p: Any, o: int, t: float, j: int) -> float:
+    """Channel j at time t (s) of a sampled profile, linear between samples and constant
+    outside: p[o:o + 4] = (t0 s, dt s, n samples, n channels), then the samples row by row."""
+    n, nch = int(p[o + 2]), int(p[o + 3])
+    x = (t - p[o]) / p[o + 1]
+    v = o + 4 + j
+    if x <= 0.0:
+        return p[v]
+    if x >= n - 1:
+        return p[v + (n - 1) * nch]
+    k = int(x)
+    f = x - k
+    a = p[v + k * nch]
+    return a + f * (p[v + (k + 1) * nch] - a)
+
+
+@kernel_helper
+def wind_force_value(p: Any, o: int, t: float, j: int, nf: int) -> float:
+    """Component j (N) of the wind force at time t (s): constant + gust amplitude
+    sin(2 pi t / period) + the sampled random profile. p[o:o + 4] = (1 / mass, gust period s,
+    gusts on, random on), then nf constants, nf gust amplitudes, and the random profile
+    (:func:`profile_value`'s layout)."""
+    F = p[o + 4 + j]
+    if p[o + 2] != 0.0:
+        F += p[o + 4 + nf + j] * math.sin(2.0 * math.pi * t / p[o + 1])
+    if p[o + 3] != 0.0:
+        F += profile_value(p, o + 4 + 2 * nf, t, j)
+    return F
+
+
 @dataclass(frozen=True)
 class ActuatorLag:
     """First-order lag a_out = w, w' = (a_in - w) / tau on the named actuator signals.
@@ -164,15 +202,17 @@ class Profile:
             t = np.asarray(t, dtype=float)
             x = np.clip((t - self.t0) / self.dt, 0.0, self.n - 1.0)
             return tuple(np.interp(x, np.arange(self.n), self.values[:, j]) for j in range(self.values.shape[1]))
-        x = (t - self.t0) / self.dt
-        if x <= 0.0:
-            return self._rows[0]
-        if x >= self.n - 1:
-            return self._rows[-1]
-        k = int(x)
-        f = x - k
-        lo, hi = self._rows[k], self._rows[k + 1]
-        return tuple(a + f * (b - a) for a, b in zip(lo, hi))
+        return tuple(profile_value(self.params, 0, t, j) for j in range(self.values.shape[1]))
+
+    @property
+    def params(self) -> tuple[float, ...]:
+        """The profile as a kernel parameter vector: (t0, dt, n samples, n channels, the samples
+        row by row); :func:`profile_value` reads it."""
+        p = self.__dict__.get("_params")
+        if p is None:
+            p = (self.t0, self.dt, float(self.n), float(self.values.shape[1]), *self.values.ravel().tolist())
+            self.__dict__["_params"] = p
+        return p
 
 
 @dataclass(frozen=True)
@@ -207,12 +247,26 @@ class Wind:
     period: float
     random: Profile | None
 
+    @property
+    def params(self) -> tuple[float, ...]:
+        """The wind as a kernel parameter vector (see :func:`wind_force_value`)."""
+        nf = len(self.force_index)
+        rnd = self.random.params if self.random is not None else ()
+        return (1.0 / self.mass, self.period, 1.0 if any(self.amplitude) else 0.0, 1.0 if rnd else 0.0,
+                *self.constant[:nf], *self.amplitude[:nf], *rnd)
+
     def force(self, t: Any, xp: Any) -> tuple[Any, ...]:
         """F(t), N: one component per entry of ``force_index``."""
+        nf = len(self.force_index)
+        if not xp.is_array:
+            p = self.__dict__.get("_params")
+            if p is None:
+                p = self.__dict__["_params"] = self.params
+            return tuple(wind_force_value(p, 0, t, j, nf) for j in range(nf))
         s = xp.sin(2.0 * math.pi * t / self.period) if any(self.amplitude) else 0.0
         rnd = self.random(t, xp) if self.random is not None else None
         out = []
-        for j in range(len(self.force_index)):
+        for j in range(nf):
             F = self.constant[j] + self.amplitude[j] * s
             if rnd is not None:
                 F = F + rnd[j]

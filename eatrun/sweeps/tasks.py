@@ -31,6 +31,8 @@ class Naming:
     pvtol_like: bool
     output_dt: float
     bound: float
+    has_y: bool = False
+    """The plant has a state y (``min_y``)."""
 
 
 @dataclass
@@ -45,10 +47,10 @@ class CompiledBlock:
     """(n,) run indices."""
     Y0: np.ndarray
     """(n, n_y) initial states."""
-    I: np.ndarray
-    """Kernel codes (shared by the block)."""
+    kernel: Any
+    """The loop structure (:class:`eatrun.engine.compiled.generate.KernelKey`, shared by the block)."""
     F: np.ndarray
-    """(n, N_F) kernel parameters."""
+    """(n, n_F) kernel parameters."""
     tol: np.ndarray
     """(n,) metrics.tolerance, m."""
     dt: float
@@ -117,7 +119,7 @@ def run_task(task: CompiledBlock | ScipyChunk) -> TaskResult:
         n = len(task.indices)
         M = np.zeros((n, C.N_M))
         Yout = np.zeros_like(task.Y0)
-        C.run_batch(task.Y0, task.I, task.F, 0.0, task.dt, task.n_steps, task.sample_every, task.tol, M, Yout,
+        C.run_batch(task.kernel, task.Y0, task.F, 0.0, task.dt, task.n_steps, task.sample_every, task.tol, M, Yout,
                     C.SCHEMES[task.scheme])
         rows = [{**kernel_metrics(M[k], task.naming[k], task.dt, task.scheme), **C.view_metrics(M[k], task.F[k])}
                 for k in range(n)]
@@ -203,8 +205,9 @@ def kernel_metrics(m: np.ndarray, naming: Naming, dt: float, scheme: str = "dp5"
         row[f"saturation_time_by_signal.{naming.actuator_names[i]}"] = float(m[C.M_CLIP + i] * sample_dt)
     for i, name in enumerate(naming.input_names):
         row[f"peak_inputs.{name}"] = _fin(m[C.M_PEAK_U + i])
-    if naming.pvtol_like:
+    if naming.has_y or naming.pvtol_like:
         row["min_y"] = _fin(m[C.M_MIN_Y])
+    if naming.pvtol_like:
         row["max_T_d"] = _fin(m[C.M_MAX_TD])
         row["min_T_d"] = _fin(m[C.M_MIN_TD])
     row["nfev"] = int(m[C.M_NFEV])
@@ -228,14 +231,16 @@ def flatten_metrics(m: dict[str, Any]) -> dict[str, Any]:
 
 def _naming(loop: Any, spec: Any, s: Any) -> Naming:
     return Naming(tuple(loop.plant.input_names), spec.actuator_names, spec.clipped_signals,
-                  "T_d" in loop.plant.state_names, float(s.simulation.output_dt), float(s.simulation.divergence_bound))
+                  "T_d" in loop.plant.state_names, float(s.simulation.output_dt), float(s.simulation.divergence_bound),
+                  "y" in loop.plant.state_names)
 
 
 def plan_tasks(runs: Iterable[RunDef], loaded: LoadedScenario, block: int = DEFAULT_BLOCK,
                keep_logs: Path | None = None, scheme: str = SCHEMES[0]) -> Iterator[CompiledBlock | ScipyChunk]:
     """Build every run's kernel arrays in order and yield the tasks as they fill.
 
-    Runs are grouped by kernel structure (``I``, RK4 step, number of steps and samples);
+    Runs are grouped by kernel structure (key and parameter-row length, RK4 step, number of
+    steps and samples);
     a group's pending runs are emitted as a :class:`CompiledBlock` when they reach
     :data:`FIRST_BLOCK` (the group's first block) or ``block`` runs, and the remainders at the
     end (in group order). Runs the
@@ -252,7 +257,7 @@ def plan_tasks(runs: Iterable[RunDef], loaded: LoadedScenario, block: int = DEFA
         take = g["rows"][:n]
         del g["rows"][:n]
         return CompiledBlock(np.array([r[0] for r in take], dtype=np.int64), np.stack([r[1] for r in take]),
-                             g["I"], np.stack([r[2] for r in take]), np.array([r[3] for r in take]),
+                             g["kernel"], np.stack([r[2] for r in take]), np.array([r[3] for r in take]),
                              g["dt"], g["n_steps"], g["every"], [r[4] for r in take], scheme)
 
     def scipy_chunk(rs: list[RunDef]) -> ScipyChunk:
@@ -274,7 +279,8 @@ def plan_tasks(runs: Iterable[RunDef], loaded: LoadedScenario, block: int = DEFA
                     built.clear()
                 loop = build_loop(s)
                 sim = s.simulation
-                spec = C.kernel_spec(loop, sim.divergence_bound, sim.rtol, sim.atol, sim.max_step, sim.max_steps)
+                spec = C.kernel_spec(loop, sim.divergence_bound, sim.rtol, sim.atol, sim.max_step, sim.max_steps,
+                                     sim.duration, s.initial.r0)
                 built[key] = (loop, spec, _naming(loop, spec, s) if spec is not None else None)
             loop, spec, naming = built[key]
         if spec is None:
@@ -284,10 +290,10 @@ def plan_tasks(runs: Iterable[RunDef], loaded: LoadedScenario, block: int = DEFA
                 scipy = []
             continue
         dt, n_steps, every = step_grid(s.simulation.duration, s.simulation.output_dt, scheme)
-        key = (spec.I.tobytes(), spec.n_y, dt, n_steps, every)
+        key = (spec.key, spec.F.shape[0], dt, n_steps, every)
         g = groups.get(key)
         if g is None:
-            g = groups[key] = {"I": spec.I, "dt": dt, "n_steps": n_steps, "every": every, "rows": [], "emitted": 0}
+            g = groups[key] = {"kernel": spec.key, "dt": dt, "n_steps": n_steps, "every": every, "rows": [], "emitted": 0}
         y0 = r.y0 if r.y0 is not None else initial_state(s, loop)
         g["rows"].append((r.index, y0, C.with_metrics(spec.F, s.metrics), float(s.metrics.tolerance), naming))
         want = min(FIRST_BLOCK if g["emitted"] == 0 else block, block)

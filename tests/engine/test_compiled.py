@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from helpers import INTEGRATOR, PVTOL, scenario, simulate
+from helpers import INTEGRATOR, PVTOL, UNICYCLE, scenario, simulate
 
 from eatrun.analysis.metrics import compute_metrics
 from eatrun.engine import compiled as C
@@ -26,6 +26,20 @@ COVERED = [
     (PVTOL, ("path.type=sine", "path.axis=y", "path.offset=[0.5, -0.2]", "path.amplitude=1")),  # (feasible)
     (INTEGRATOR, ("tracking.method=ndeat", "perturbations.delta=0.2")),
     (INTEGRATOR, ("tracking.method=sdeat", "path.type=sine")),
+    (INTEGRATOR, ("tracking.form=section1", "tracking.method=sdeat")),
+    (INTEGRATOR, ("tracking.form=section1", "tracking.method=ndeat")),
+    (UNICYCLE, ("tracking.method=ndeat",)),
+    (UNICYCLE.replace("{type: circle, radius: 2.0, speed: 1.0}", "{type: lemniscate, size: 2.0, period: 20.0}"),
+     ("tracking.method=sdeat",)),
+    (PVTOL, ("tracking.method=ndeat", "perturbations.actuator_lag={u2: 0.05, T_d: 0.02}")),
+    (PVTOL, ("tracking.method=sdeat", "perturbations.wind={force: [0.5, -0.2], gust_amplitude: [0.3, 0.1], "
+             "random_std: [0.2, 0.2]}", "seed=3")),
+    (PVTOL, ("tracking.method=ndeat", "perturbations.sensor_noise={std: {x: 0.01, theta: 0.002}}", "seed=4")),
+    (PVTOL, ("tracking.method=ndeat", "perturbations.parameter_mismatch={m: 0.1}")),
+    (PVTOL, ("path.type=arc", "path.radius=3", "path.speed=0.5", "path.sweep=3")),
+    (PVTOL, ("path.type=corner", "path.points=[[0, 0], [1, 0], [1, 1]]", "path.speed=0.3",
+             "perturbations.saturation.require_feasible=false")),
+    (PVTOL, ("path.type=waypoints", "path.points=[[0, 0], [1, 0.5], [2, 0]]", "path.speed=0.5")),
 ]
 
 
@@ -46,14 +60,15 @@ def test_compiled_rhs_equals_the_python_rhs(text: str, overrides: tuple[str, ...
         y = y0 + rng.normal(scale=0.5, size=y0.shape)
         t = float(rng.uniform(0, 5))
         ref = np.array(loop.rhs(t, y))
-        got = C.rhs(t, y, spec.I, spec.F, G)
+        got = C.rhs(spec, t, y, spec.F, G)
         assert np.allclose(got, ref, rtol=1e-12, atol=1e-10)
     assert G[0] == math.inf
 
 
 def test_uncovered_loops_have_no_kernel() -> None:
-    _, _, spec = _loop(INTEGRATOR, "tracking.form=section1", "tracking.method=sdeat")
-    assert spec is None
+    for overrides in (("perturbations.delay={u2: 0.02}",), ("tracking.method=pf",)):
+        _, _, spec = _loop(PVTOL, *overrides)
+        assert spec is None, overrides
 
 
 def test_guard_freezes_and_records_the_time() -> None:
@@ -61,7 +76,7 @@ def test_guard_freezes_and_records_the_time() -> None:
     G = np.array([math.inf])
     y = initial_state(s, loop)
     y[0] = np.nan
-    assert np.all(C.rhs(2.5, y, spec.I, spec.F, G) == 0.0)
+    assert np.all(C.rhs(spec, 2.5, y, spec.F, G) == 0.0)
     assert G[0] == 2.5
 
 
@@ -75,7 +90,7 @@ def test_batch_schemes_agree_with_lsoda_on_table1_to_1e5_m(method: str, case: st
     s, loop, spec = _loop(PVTOL, *over)
     y0 = initial_state(s, loop)
     Ys = np.zeros((spec.n_y, ref.t.size))
-    n = C.run_one_samples(y0, spec.I, spec.F, 0.0, 1e-3, ref.t.size - 1, 1, Ys, C.SCHEMES[scheme])
+    n = C.run_one_samples(spec, y0, spec.F, 0.0, 1e-3, ref.t.size - 1, 1, Ys, C.SCHEMES[scheme])
     assert n == ref.t.size
     assert np.max(np.abs(Ys[[0, 2]] - ref.y[[0, 2]])) < 1e-5
 
@@ -128,12 +143,12 @@ def test_dp5_takes_the_steps_of_scipys_rk45() -> None:
     y0 = initial_state(s, loop)
     G = np.array([math.inf])
     t = np.round(np.arange(3001) * 1e-3, 12)
-    sol = solve_ivp(lambda tt, y: C.rhs(tt, y, spec.I, spec.F, G), (0.0, 3.0), y0, method="RK45",
+    sol = solve_ivp(lambda tt, y: C.rhs(spec, tt, y, spec.F, G), (0.0, 3.0), y0, method="RK45",
                     rtol=s.simulation.rtol, atol=s.simulation.atol, t_eval=t)
     Ys = np.zeros((spec.n_y, t.size))
     M, Yout = np.zeros(C.N_M), np.zeros(spec.n_y)
-    C.run_one(y0, spec.I, spec.F, 0.0, 1e-3, 3000, 1, 0.05, M, Yout, C.SCHEME_DP5)
-    assert C.run_one_samples(y0, spec.I, spec.F, 0.0, 1e-3, 3000, 1, Ys, C.SCHEME_DP5) == t.size
+    C.run_one(spec, y0, spec.F, 0.0, 1e-3, 3000, 1, 0.05, M, Yout, C.SCHEME_DP5)
+    assert C.run_one_samples(spec, y0, spec.F, 0.0, 1e-3, 3000, 1, Ys, C.SCHEME_DP5) == t.size
     # same steps (the call counts match exactly); the states differ only by the order of the sums
     # (numpy's dot there, written-out stages here), accumulated over about 600 steps
     assert M[C.M_NFEV] == sol.nfev + t.size - 1
@@ -149,14 +164,14 @@ def test_dp5_follows_its_tolerance() -> None:
     y0 = initial_state(s, loop)
     G = np.array([math.inf])
     t = np.round(np.arange(4001) * 1e-3, 12)
-    ref = solve_ivp(lambda tt, y: C.rhs(tt, y, spec0.I, spec0.F, G), (0.0, 4.0), y0, method="DOP853",
+    ref = solve_ivp(lambda tt, y: C.rhs(spec0, tt, y, spec0.F, G), (0.0, 4.0), y0, method="DOP853",
                     rtol=1e-12, atol=1e-14, t_eval=t).y
     out = []
     for rtol in (1e-5, 1e-7, 1e-9):
         spec = C.kernel_spec(loop, 1e6, rtol=rtol, atol=rtol * 1e-2)
         Ys, M, Yout = np.zeros((spec.n_y, t.size)), np.zeros(C.N_M), np.zeros(spec.n_y)
-        C.run_one_samples(y0, spec.I, spec.F, 0.0, 1e-3, 4000, 1, Ys, C.SCHEME_DP5)
-        C.run_one(y0, spec.I, spec.F, 0.0, 1e-3, 4000, 1, 0.05, M, Yout, C.SCHEME_DP5)
+        C.run_one_samples(spec, y0, spec.F, 0.0, 1e-3, 4000, 1, Ys, C.SCHEME_DP5)
+        C.run_one(spec, y0, spec.F, 0.0, 1e-3, 4000, 1, 0.05, M, Yout, C.SCHEME_DP5)
         out.append((M[C.M_N_STEPS], float(np.max(np.abs(Ys[[0, 2]] - ref[[0, 2]])))))
     steps, errs = zip(*out)
     assert steps[0] < steps[1] < steps[2]
@@ -168,7 +183,7 @@ def test_dp5_max_steps_and_divergence_end_the_run_with_a_reason() -> None:
     y0 = initial_state(s, loop)
     few = C.kernel_spec(loop, 1e6, max_steps=50)
     M, Yout = np.zeros(C.N_M), np.zeros(spec.n_y)
-    C.run_one(y0, few.I, few.F, 0.0, 1e-3, 7500, 1, 0.05, M, Yout, C.SCHEME_DP5)
+    C.run_one(few, y0, few.F, 0.0, 1e-3, 7500, 1, 0.05, M, Yout, C.SCHEME_DP5)
     assert M[C.M_STATUS] == 1 and M[C.M_REASON] == C.REASON_MAX_STEPS
     assert M[C.M_N_STEPS] + M[C.M_N_REJECTED] == 50 and 0 < M[C.M_T_EVENT] < 7.5
     # the samples before the stop are in the metrics, and the stop is at the last step reached
@@ -184,13 +199,13 @@ def test_batch_metrics_equal_compute_metrics_on_the_same_samples(text: str, over
     y0 = initial_state(s, loop)
     n_steps = 4000
     Ys = np.zeros((spec.n_y, n_steps + 1))
-    n = C.run_one_samples(y0, spec.I, spec.F, 0.0, 1e-3, n_steps, 1, Ys, C.SCHEMES[scheme])
+    n = C.run_one_samples(spec, y0, spec.F, 0.0, 1e-3, n_steps, 1, Ys, C.SCHEMES[scheme])
     t = np.round(np.arange(n) * 1e-3, 12)
     res = SimulationResult(loop=loop, t=t, y=Ys[:, :n], signals=loop.signals(t, Ys[:, :n]), status="completed",
                            message="", t_event=None, duration=4.0, nfev=0, n_steps=0, wall_time=0.0)
     m = compute_metrics(res, s.metrics.tolerance)
     M, Yout = np.zeros(C.N_M), np.zeros(spec.n_y)
-    C.run_one(y0, spec.I, spec.F, 0.0, 1e-3, n_steps, 1, s.metrics.tolerance, M, Yout, C.SCHEMES[scheme])
+    C.run_one(spec, y0, spec.F, 0.0, 1e-3, n_steps, 1, s.metrics.tolerance, M, Yout, C.SCHEMES[scheme])
     assert M[C.M_STATUS] == 0
     assert np.array_equal(Yout, Ys[:, n - 1])
     for key, col in [("iae", C.M_IAE), ("ise", C.M_ISE), ("max_error", C.M_MAX_ERR), ("final_error", C.M_FINAL_ERR),
@@ -206,6 +221,7 @@ def test_batch_metrics_equal_compute_metrics_on_the_same_samples(text: str, over
         assert M[C.M_PEAK_U + i] == pytest.approx(m["peak_inputs"][name], rel=1e-12)
     if "min_y" in m:
         assert M[C.M_MIN_Y] == pytest.approx(m["min_y"], rel=1e-12)
+    if "max_T_d" in m:
         assert M[C.M_MAX_TD] == pytest.approx(m["max_T_d"], rel=1e-12)
 
 
@@ -216,7 +232,7 @@ def test_batch_failure_has_status_and_time(scheme: str) -> None:
     s, loop, spec = _loop(PVTOL, *over)
     M, Yout = np.zeros((2, C.N_M)), np.zeros((2, spec.n_y))
     y0 = initial_state(s, loop)
-    C.run_batch(np.stack([y0, y0]), spec.I, np.stack([spec.F, spec.F]), 0.0, 1e-3, 7500, 1,
+    C.run_batch(spec, np.stack([y0, y0]), np.stack([spec.F, spec.F]), 0.0, 1e-3, 7500, 1,
                 np.array([0.05, 0.05]), M, Yout, C.SCHEMES[scheme])
     assert np.all(M[:, C.M_STATUS] == 1) and np.all(M[:, C.M_REASON] == C.REASON_BOUND)
     assert M[0, C.M_T_EVENT] == pytest.approx(ref.t_event, abs=2e-3)
@@ -256,13 +272,13 @@ def test_batch_path_and_schedule_metrics_equal_compute_metrics(text: str, overri
     y0 = initial_state(s, loop)
     n_steps = 4000
     Ys = np.zeros((spec.n_y, n_steps + 1))
-    n = C.run_one_samples(y0, spec.I, F, 0.0, 1e-3, n_steps, 1, Ys, C.SCHEMES[scheme])
+    n = C.run_one_samples(spec, y0, F, 0.0, 1e-3, n_steps, 1, Ys, C.SCHEMES[scheme])
     t = np.round(np.arange(n) * 1e-3, 12)
     res = SimulationResult(loop=loop, t=t, y=Ys[:, :n], signals=loop.signals(t, Ys[:, :n]), status="completed",
                            message="", t_event=None, duration=4.0, nfev=0, n_steps=0, wall_time=0.0)
     m = compute_metrics(res, s.metrics)
     M, Yout = np.zeros(C.N_M), np.zeros(spec.n_y)
-    C.run_one(y0, spec.I, F, 0.0, 1e-3, n_steps, 1, s.metrics.tolerance, M, Yout, C.SCHEMES[scheme])
+    C.run_one(spec, y0, F, 0.0, 1e-3, n_steps, 1, s.metrics.tolerance, M, Yout, C.SCHEMES[scheme])
     got = C.view_metrics(M, F)
     keys = [k for k in m if k.startswith(("path_", "schedule_", "window_")) or k in
             ("max_abs_r_minus_t", "time_to_complete", "settled")]

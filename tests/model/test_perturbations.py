@@ -64,7 +64,7 @@ def test_parameter_mismatch_changes_the_true_plant_only() -> None:
     if compiled.HAVE_NUMBA:  # the kernels carry the true plant and the controller's model apart
         spec = compiled.kernel_spec(loop, 1e6)
         y = initial_state(s, loop)
-        assert np.allclose(compiled.rhs(0.1, y, spec.I, spec.F, np.array([math.inf])), loop.rhs(0.1, y),
+        assert np.allclose(compiled.rhs(spec, 0.1, y, spec.F, np.array([math.inf])), loop.rhs(0.1, y),
                            rtol=1e-12, atol=1e-10)
 
 
@@ -90,7 +90,10 @@ def test_wind_adds_the_force_over_the_true_mass() -> None:
     assert d[1] == pytest.approx((0.4 + 0.1 * math.sin(2 * math.pi * t / 2.0)) / m, rel=1e-12)
     assert d[3] == pytest.approx(-0.2 / m, rel=1e-12)
     assert np.count_nonzero(d) == 2
-    assert compiled.kernel_spec(l1, 1e6) is None  # dynamic perturbations use the Python engine
+    if compiled.HAVE_NUMBA:  # the compiled engine adds the same force (its one definition is wind_force_value)
+        spec = compiled.kernel_spec(l1, 1e6)
+        got = compiled.rhs(spec, t, y, spec.F, np.array([math.inf]))
+        assert np.allclose(got, l1.rhs(t, y), rtol=1e-12, atol=1e-12)
 
 
 def test_random_profiles_have_their_statistics_and_are_seeded() -> None:

@@ -205,7 +205,7 @@ def test_grid_sweep_writes_rows_and_matches_both_engines(tmp_path: Path) -> None
     loop = build_loop(s)
     spec = C.kernel_spec(loop, s.simulation.divergence_bound)
     M, Yout = np.zeros(C.N_M), np.zeros(spec.n_y)
-    C.run_one(initial_state(s, loop), spec.I, spec.F, 0.0, 1e-3, 2500, 1, s.metrics.tolerance, M, Yout,
+    C.run_one(spec, initial_state(s, loop), spec.F, 0.0, 1e-3, 2500, 1, s.metrics.tolerance, M, Yout,
               C.SCHEME_DP5)
     assert row["iae"] == M[C.M_IAE] and row["max_T_d"] == M[C.M_MAX_TD]
     assert row["convergence_time"] == round(M[C.M_CONV], 12)
@@ -317,7 +317,8 @@ def test_monte_carlo_sweep_and_divergence_rows(tmp_path: Path) -> None:
 
 
 def test_uncovered_loop_falls_back_to_scipy(tmp_path: Path) -> None:
-    f = _write(tmp_path, INTEGRATOR + "tracking: {form: section1}\nsimulation: {duration: 2}\n")
+    text = INTEGRATOR + "perturbations: {delay: {u: 0.05}}\nsimulation: {duration: 2}\n"  # a delay: no kernel
+    f = _write(tmp_path, text)
     out = tmp_path / "fb"
     code, _, stderr = _sweep(str(f), "--methods", "ndeat,sdeat", "--grid", "initial.error.x=-1,1", "--jobs", "2",
                              "--out", str(out))
@@ -325,9 +326,8 @@ def test_uncovered_loop_falls_back_to_scipy(tmp_path: Path) -> None:
     df = pd.read_parquet(out / "sweep.parquet")
     assert len(df) == 4 and set(df["engine"]) == {"scipy"}
     assert "used the scipy engine" in (out / "summary.md").read_text()
-    ref = compute_metrics(run(with_overrides(scenario(INTEGRATOR + "tracking: {form: section1}\n"
-                                                      "simulation: {duration: 2}\n"),
-                                             ["initial.error.x=1", "tracking.method=sdeat"]).scenario), 0.05)
+    ref = compute_metrics(run(with_overrides(scenario(text), ["initial.error.x=1", "tracking.method=sdeat"]).scenario),
+                          0.05)
     assert df.iloc[3]["iae"] == ref["iae"]
     assert "saturation_time" in df.columns and json.loads((out / "manifest.json").read_text())["engine"].startswith(
         "scipy")

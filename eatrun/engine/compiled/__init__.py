@@ -1,26 +1,30 @@
 """Compiled (numba) kernels of the closed loop: the engine behind sweeps and ``simulation.rhs: compiled``.
 
-The reference implementation of every model is the namespace-generic Python code in
-:mod:`eatrun.model`. This package is a second implementation of the same equations for the
-combinations that sweeps run thousands of times, compiled with numba and cached on disk
-(``cache=True``: the first use on a machine compiles, later processes load the machine code).
-Tests hold it against the reference to 1e-12 (right-hand side) and 1e-5 m (whole Table 1 runs).
+There is one definition of every equation: the components' kernel functions in
+:mod:`eatrun.model` (plants, controllers, paths, rate laws, perturbation profiles). This
+package compiles them; it holds no model of its own.
 
-- :mod:`~eatrun.engine.compiled.spec`: which loops are covered, and a loop as the kernel
-  arrays ``I`` (codes and counts) and ``F`` (parameters at fixed offsets), :func:`kernel_spec`;
-- :mod:`~eatrun.engine.compiled.loop`: the right-hand side (``_eval``) and the LSODA ``rhs``;
-- :mod:`~eatrun.engine.compiled.integrate`: the batch engine (DP5 with error control, RK4),
-  metrics folded in at the output samples, :func:`run_batch` on numba threads;
+- :mod:`~eatrun.engine.compiled.generate`: per loop structure, a generated module composing the
+  components' kernel functions into the loop's evaluation ``ev``, its path views ``vw`` and its
+  LSODA right-hand side, compiled and cached on disk;
+- :mod:`~eatrun.engine.compiled.spec`: a loop as its structure key, structure ints ``I`` and
+  parameter row ``F`` (:func:`kernel_spec`);
+- :mod:`~eatrun.engine.compiled.integrate`: the integrators (DP5 with error control, RK4) and
+  the metrics folded in at the output samples, compiled once for every loop (``ev`` and ``vw``
+  are first-class function arguments);
+- :mod:`~eatrun.engine.compiled.batch`: :func:`run_batch` (threads over runs), :func:`run_one`,
+  :func:`run_one_samples`, :func:`rhs`;
 - :mod:`~eatrun.engine.compiled.views`: the path error, schedule error, mission end, settling
-  and window metrics of those samples (:func:`view_metrics` names them), in closed form;
+  and window metrics of those samples (:func:`view_metrics` names them);
+- :mod:`~eatrun.engine.compiled.primitives`: numba forms of :mod:`eatrun.util.xp`;
 - :mod:`~eatrun.engine.compiled.columns`: the columns of the metrics array;
 - :mod:`~eatrun.engine.compiled.jit`: numba or its stand-ins, and the ``WARM`` flag.
 
-Covered: plants ``integrator`` (controller ``proportional``) and ``pvtol`` (``flat_linear``);
-paths ``sine``, ``circle``, ``line``; methods ``tt``, ``ndeat``, ``sdeat`` in the Lyapunov form;
-perturbations ``delta``, ``saturation`` (with anti-windup) and ``parameter_mismatch``.
-:func:`kernel_spec` returns None for anything else, and callers fall back to the Python
-right-hand side (single runs) or to the scipy engine run by run (sweeps).
+Covered: every plant, controller, path and rate law with kernel functions (all built-in
+ones; the Section 1 forms included) and the perturbations delta, saturation (with
+anti-windup), parameter_mismatch, actuator_lag, sensor_noise and wind. Not covered (the
+callers fall back to the scipy engine): a transport delay, the PF projection, plugin
+controllers without a ``kernel``.
 """
 
 from __future__ import annotations
@@ -95,61 +99,52 @@ from eatrun.engine.compiled.integrate import (
     SCHEME_DP5,
     SCHEME_RK4,
     SCHEMES,
+    rows_kernel,
+    samples_kernel,
+)
+from eatrun.engine.compiled.batch import (
+    rhs,
+    rhs_function,
     run_batch,
     run_one,
     run_one_samples,
 )
+from eatrun.engine.compiled.generate import (
+    F_ATOL,
+    F_BOUND,
+    F_END_X,
+    F_END_Y,
+    F_HMAX,
+    F_HOLD,
+    F_MAXSTEPS,
+    F_PATH_END,
+    F_PATH_OFFSET,
+    F_PATH_W,
+    F_RTOL,
+    F_SEARCH,
+    F_WIN0,
+    F_WIN1,
+    H_NAMES,
+    MAX_ACT,
+    MAX_IN,
+    N_HEAD,
+    N_I,
+    KernelKey,
+    cache_root,
+    is_loaded,
+    kernel_source,
+)
+from eatrun.engine.compiled import jit
 from eatrun.engine.compiled.jit import (
     HAVE_NUMBA,
-)
-from eatrun.engine.compiled.loop import (
-    rhs,
 )
 from eatrun.engine.compiled.sincos import (
     SINCOS_MAX_ARG,
 )
 from eatrun.engine.compiled.spec import (
-    F_ATOL,
-    F_AW,
-    F_BOUND,
-    F_CTRL,
-    F_GAIN,
-    F_HI,
-    F_END_X,
-    F_END_Y,
-    F_HMAX,
-    F_HOLD,
-    F_LO,
-    F_MAXSTEPS,
-    F_METHOD,
-    F_PATH,
-    F_PATH_END,
-    F_PATH_W,
-    F_PLANT,
-    F_RTOL,
-    F_SEARCH,
-    F_WIN0,
-    F_WIN1,
-    I_METHOD,
-    I_NACT,
-    I_NAW,
-    I_NIN,
-    I_NQ,
-    I_PATH,
-    I_PLANT,
-    MAX_ACT,
-    METHOD_NDEAT,
-    METHOD_SDEAT,
-    METHOD_TT,
-    N_F,
-    N_I,
-    PATH_CIRCLE,
-    PATH_LINE,
-    PATH_SINE,
-    PLANT_INTEGRATOR,
-    PLANT_PVTOL,
     KernelSpec,
     kernel_spec,
+    structure_ints,
     with_metrics,
 )
 from eatrun.engine.compiled.views import (
@@ -167,39 +162,25 @@ __all__ = [
     "DP_P",
     "DP_SAFETY",
     "F_ATOL",
-    "F_AW",
     "F_BOUND",
-    "F_CTRL",
     "F_END_X",
     "F_END_Y",
-    "F_GAIN",
-    "F_HI",
     "F_HMAX",
     "F_HOLD",
-    "F_LO",
     "F_MAXSTEPS",
-    "F_METHOD",
-    "F_PATH",
     "F_PATH_END",
+    "F_PATH_OFFSET",
     "F_PATH_W",
-    "F_PLANT",
     "F_RTOL",
     "F_SEARCH",
     "F_WIN0",
     "F_WIN1",
     "HAVE_NUMBA",
-    "I_METHOD",
-    "I_NACT",
-    "I_NAW",
-    "I_NIN",
-    "I_NQ",
-    "I_PATH",
-    "I_PLANT",
+    "H_NAMES",
+    "KernelKey",
     "KernelSpec",
     "MAX_ACT",
-    "METHOD_NDEAT",
-    "METHOD_SDEAT",
-    "METHOD_TT",
+    "MAX_IN",
     "M_CLIP",
     "M_CLIP_ANY",
     "M_CONV",
@@ -249,14 +230,9 @@ __all__ = [
     "M_WIN_N",
     "M_WIN_T0",
     "M_WIN_TL",
-    "N_F",
+    "N_HEAD",
     "N_I",
     "N_M",
-    "PATH_CIRCLE",
-    "PATH_LINE",
-    "PATH_SINE",
-    "PLANT_INTEGRATOR",
-    "PLANT_PVTOL",
     "REASON_BOUND",
     "REASON_MAX_STEPS",
     "REASON_NONFINITE",
@@ -266,11 +242,18 @@ __all__ = [
     "SCHEME_DP5",
     "SCHEME_RK4",
     "SINCOS_MAX_ARG",
+    "cache_root",
+    "is_loaded",
+    "kernel_source",
     "kernel_spec",
     "rhs",
+    "rhs_function",
     "run_batch",
     "run_one",
     "run_one_samples",
+    "rows_kernel",
+    "samples_kernel",
+    "structure_ints",
     "view_metrics",
     "with_metrics",
 ]

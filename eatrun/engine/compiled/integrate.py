@@ -1,10 +1,18 @@
 """The batch engine's integrators (DP5 with error control, fixed-step RK4) and the metrics
-they fold in at the output samples; ``run_batch`` runs many runs on numba threads.
+they fold in at the output samples, for every loop.
+
+Compiled once, with explicit signatures: the loop enters as the first-class functions ``ev``
+and ``vw`` of its generated module (:mod:`eatrun.engine.compiled.generate`), so these
+functions are cached on disk once for every plant, path and perturbation (the first import on
+a machine compiles them, about 15 s; later processes load them). :func:`run_rows` integrates
+rows of a block, :func:`run_samples` one run keeping its samples.
 """
 
 from __future__ import annotations
 
+import functools
 import math
+from typing import Any
 
 import numpy as np
 
@@ -45,23 +53,33 @@ from eatrun.engine.compiled.columns import (
     REASON_SINGULAR,
     REASON_STEP_SMALL,
 )
-from eatrun.engine.compiled.jit import njit, prange
-from eatrun.engine.compiled.loop import _eval_fast, _eval_libm
-from eatrun.engine.compiled.views import _fold_views
-from eatrun.engine.compiled.spec import (
+from eatrun.engine.compiled.generate import (
+    EV_TYPE,
     F_ATOL,
     F_BOUND,
     F_HMAX,
     F_HOLD,
     F_MAXSTEPS,
     F_RTOL,
+    I_ALT,
     I_NACT,
     I_NIN,
-    I_NQ,
-    I_PLANT,
-    MAX_ACT,
-    PLANT_PVTOL,
+    I_PX,
+    I_PY,
+    I_R,
+    I_TD,
+    N_S,
+    S_A,
+    S_APRE,
+    S_RX,
+    S_RY,
+    S_SIGMA,
+    S_U,
+    S_V,
+    VW_TYPE,
 )
+from eatrun.engine.compiled.jit import njit
+from eatrun.engine.compiled.views import _fold_views
 
 SCHEME_RK4, SCHEME_DP5 = 0, 1
 """Schemes of the batch engine: fixed-step classical RK4 (:func:`_integrate`), or the
@@ -112,62 +130,22 @@ def _bad(y: np.ndarray, bound: float) -> int:
     return 0
 
 
-@njit(cache=True, error_model="numpy")
-def run_one(y0: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float, dt: float, n_steps: int,
-            sample_every: int, tol: float, M: np.ndarray, Yout: np.ndarray, scheme: int) -> None:
-    """Integrate from y0 with ``scheme`` and fold the samples into the metrics M (columns M_*,
-    definitions as eatrun.analysis.metrics); final state into Yout.
-
-    The samples are at t0 + k dt sample_every, k = 0 .. n_steps / sample_every (the output
-    grid of :func:`eatrun.engine.simulate.simulate`). :data:`SCHEME_RK4` steps by dt;
-    :data:`SCHEME_DP5` chooses its own steps (tolerances F[F_RTOL], F[F_ATOL], largest step
-    F[F_HMAX]) and evaluates the samples on its dense output.
-
-    A state that is non-finite, beyond F[F_BOUND], or where the controller is singular ends
-    the run: status 1 and the time of that sample (RK4: of that step); metrics cover the
-    samples before it.
-
-    This allocates the scratch arrays and hands them to :func:`_integrate` or
-    :func:`_integrate_dp5`, which do the work without reference counting (see there).
-    """
-    n = y0.shape[0]
-    Ys = np.empty((n, 1))
-    keep = n_steps < 0  # False, as a run-time value: a literal False would compile _run a second time
-    _run(y0, I, F, t0, dt, n_steps, sample_every, tol, M, Yout, scheme, Ys, keep)
-
-
-@njit(cache=True, error_model="numpy")
-def _run(y0: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float, dt: float, n_steps: int, sample_every: int,
-         tol: float, M: np.ndarray, Yout: np.ndarray, scheme: int, Ys: np.ndarray, keep: bool) -> None:
-    n = y0.shape[0]
-    y = y0.copy()
-    yt, dy, acc = np.empty(n), np.empty(n), np.empty(n)
-    X, Y, u = np.empty(5), np.empty(5), np.empty(2)
-    a_pre, a = np.empty(MAX_ACT), np.empty(MAX_ACT)
-    if scheme == SCHEME_DP5:
-        K, Q, ynew = np.empty((7, n)), np.empty((n, 4)), np.empty(n)
-        _integrate_dp5(y, ynew, yt, dy, K, Q, X, Y, u, a_pre, a, I, F, t0, dt * sample_every,
-                       n_steps // sample_every, tol, M, Ys, keep, DP_P)
-    else:
-        _integrate(y, yt, dy, acc, X, Y, u, a_pre, a, I, F, t0, dt, n_steps, sample_every, tol, M, Ys, keep)
-    for i in range(n):
-        Yout[i] = y[i]
-
-
 @njit(cache=True, error_model="numpy", inline="always")
-def _sample(t: float, y: np.ndarray, X: np.ndarray, Y: np.ndarray, u: np.ndarray, a_pre: np.ndarray,
-            a: np.ndarray, V: float, sigma: float, tol: float, pvtol: bool, nq: int, n_act: int, n_in: int,
-            M: np.ndarray, I: np.ndarray, F: np.ndarray) -> None:
-    """Fold the sample at time t (state y, with X, Y, u, a_pre, a, V, sigma of its evaluation)
-    into the running metrics M (definitions as :func:`eatrun.analysis.metrics.compute_metrics`: IAE and
-    ISE by the trapezoid rule over the samples, convergence time = first sample of the final
-    stretch below ``tol``, clipping counted per sample)."""
-    if pvtol:
-        e = math.sqrt((y[0] - X[0]) ** 2 + (y[2] - Y[0]) ** 2)
+def _sample(t: float, y: np.ndarray, s: np.ndarray, tol: float, I: np.ndarray, F: np.ndarray, M: np.ndarray,
+            vw: object) -> None:
+    """Fold the sample at time t (state y, signals s of its evaluation) into the running
+    metrics M (definitions as :func:`eatrun.analysis.metrics.compute_metrics`: IAE and ISE by
+    the trapezoid rule over the samples, convergence time = first sample of the final stretch
+    below ``tol``, clipping counted per sample)."""
+    ex = y[I[I_PX]] - s[S_RX]
+    if I[I_PY] >= 0:
+        ey = y[I[I_PY]] - s[S_RY]
+        e = math.sqrt(ex * ex + ey * ey)
     else:
-        e = abs(y[0] - X[0])
+        e = abs(ex)
+    V, sigma = s[S_V], s[S_SIGMA]
     k = int(M[M_N_SAMPLES])
-    _fold_views(t, y, I, F, tol, e, k, pvtol, M)  # before the previous sample's values are replaced
+    _fold_views(t, y, I, F, tol, e, k, M, vw)  # before the previous sample's values are replaced
     if k == 0:
         M[M_V0] = V
         M[M_MAX_ERR] = e
@@ -188,31 +166,33 @@ def _sample(t: float, y: np.ndarray, X: np.ndarray, Y: np.ndarray, u: np.ndarray
     M[M_SIG_MIN] = min(M[M_SIG_MIN], sigma)
     M[M_SIG_MAX] = max(M[M_SIG_MAX], sigma)
     any_clip = False
-    for i in range(n_act):
-        if a_pre[i] != a[i]:
+    for i in range(I[I_NACT]):
+        if s[S_APRE + i] != s[S_A + i]:
             M[M_CLIP + i] += 1.0
             any_clip = True
     if any_clip:
         M[M_CLIP_ANY] += 1.0
-    for i in range(n_in):
-        M[M_PEAK_U + i] = max(M[M_PEAK_U + i], abs(u[i]))
-    if pvtol:
-        M[M_MIN_Y] = min(M[M_MIN_Y], y[2])
-        M[M_MAX_TD] = max(M[M_MAX_TD], y[7])
-        M[M_MIN_TD] = min(M[M_MIN_TD], y[7])
+    for i in range(I[I_NIN]):
+        M[M_PEAK_U + i] = max(M[M_PEAK_U + i], abs(s[S_U + i]))
+    if I[I_ALT] >= 0:
+        M[M_MIN_Y] = min(M[M_MIN_Y], y[I[I_ALT]])
+    if I[I_TD] >= 0:
+        td = y[I[I_TD]]
+        M[M_MAX_TD] = max(M[M_MAX_TD], td)
+        M[M_MIN_TD] = min(M[M_MIN_TD], td)
+    r = y[I[I_R]]
     M[M_VF] = V
     M[M_FINAL_ERR] = e
-    M[M_FINAL_R] = y[nq]
-    M[M_FINAL_RMT] = y[nq] - t
+    M[M_FINAL_R] = r
+    M[M_FINAL_RMT] = r - t
     M[M_T_END] = t
     M[M_N_SAMPLES] = k + 1
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
-def _integrate(y: np.ndarray, yt: np.ndarray, dy: np.ndarray, acc: np.ndarray, X: np.ndarray,
-               Y: np.ndarray, u: np.ndarray, a_pre: np.ndarray, a: np.ndarray, I: np.ndarray, F: np.ndarray,
-               t0: float, dt: float, n_steps: int, sample_every: int, tol: float, M: np.ndarray,
-               Ys: np.ndarray, keep: bool) -> None:
+def _integrate(ev: object, vw: object, y: np.ndarray, yt: np.ndarray, dy: np.ndarray, acc: np.ndarray,
+               s: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float, dt: float, n_steps: int, sample_every: int,
+               tol: float, M: np.ndarray, Ys: np.ndarray, keep: bool) -> None:
     """The fixed-step RK4 loop on caller-owned arrays (y is advanced in place): metrics into
     M, and with ``keep`` every ``sample_every``-th state into the columns of Ys as well (the
     number written is M[M_N_SAMPLES]).
@@ -224,17 +204,12 @@ def _integrate(y: np.ndarray, yt: np.ndarray, dy: np.ndarray, acc: np.ndarray, X
 
     Speed: compiled without numba's reference counting (``_nrt=False``: this function
     allocates nothing, and every array it touches is owned by the caller for the whole call).
-    With reference counting, each inlined call of :func:`_eval` increments and decrements
-    the count of each of its ten array arguments (atomic operations, and in
-    :func:`run_batch` on counts shared by every thread), which cost four times the right-hand
-    side itself.
+    With reference counting, each call of ``ev`` would increment and decrement the count of
+    each of its array arguments (atomic operations on counts shared by every thread).
     """
     n = y.shape[0]
-    nq = I[I_NQ]
-    n_act, n_in = I[I_NACT], I[I_NIN]
-    pvtol = I[I_PLANT] == PLANT_PVTOL
     bound = F[F_BOUND]
-    _init_metrics(M, pvtol)
+    _init_metrics(M, I)
     h2 = 0.5 * dt
     status, t_event, reason = 0, np.nan, 0
     nfev = 0
@@ -246,11 +221,9 @@ def _integrate(y: np.ndarray, yt: np.ndarray, dy: np.ndarray, acc: np.ndarray, X
             break
         for i in range(n):
             yt[i] = y[i]
-        # one call site of the (inlined) right-hand side for the four stages: the function stays
-        # small, so numba compiles it in seconds
         for stage in range(4):
             ts = t if stage == 0 else (t + dt if stage == 3 else t + h2)
-            V, _, sigma, singular = _eval_libm(ts, yt, I, F, X, Y, u, a_pre, a, dy)
+            singular = ev(ts, yt, F, dy, s) != 0
             nfev += 1
             if stage == 0:
                 if singular:
@@ -262,7 +235,7 @@ def _integrate(y: np.ndarray, yt: np.ndarray, dy: np.ndarray, acc: np.ndarray, X
                         k = int(M[M_N_SAMPLES])
                         for i in range(n):
                             Ys[i, k] = y[i]
-                    _sample(t, y, X, Y, u, a_pre, a, V, sigma, tol, pvtol, nq, n_act, n_in, M, I, F)
+                    _sample(t, y, s, tol, I, F, M, vw)
                 if step == n_steps:
                     break
             _rk4_stage(stage, dt, y, yt, dy, acc)
@@ -270,15 +243,6 @@ def _integrate(y: np.ndarray, yt: np.ndarray, dy: np.ndarray, acc: np.ndarray, X
             break
         M[M_N_STEPS] += 1.0
     _finish(M, status, t_event, reason, nfev, F[F_HOLD])
-
-
-@njit(cache=True, error_model="numpy", _nrt=False)
-def _eval_call(t: float, y: np.ndarray, I: np.ndarray, F: np.ndarray, X: np.ndarray, Y: np.ndarray,
-               u: np.ndarray, a_pre: np.ndarray, a: np.ndarray, dy: np.ndarray) -> tuple[float, float, float, bool]:
-    """:func:`_eval` as a called (not inlined) function without reference counting, for the DP5
-    loop's two one-off evaluations (the first sample, the first-step probe): its stages and its
-    samples each inline one copy, and every further inlined copy costs seconds of first compile."""
-    return _eval_fast(t, y, I, F, X, Y, u, a_pre, a, dy)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -298,16 +262,16 @@ def _finish(M: np.ndarray, status: int, t_event: float, reason: int, nfev: int, 
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _init_metrics(M: np.ndarray, pvtol: bool) -> None:
+def _init_metrics(M: np.ndarray, I: np.ndarray) -> None:
     for j in range(N_M):
         M[j] = 0.0
     M[M_CONV] = np.nan
     M[M_T1PCT] = np.nan
     M[M_SIG_MIN] = np.inf
     M[M_SIG_MAX] = -np.inf
-    M[M_MIN_Y] = np.inf if pvtol else np.nan
-    M[M_MAX_TD] = -np.inf if pvtol else np.nan
-    M[M_MIN_TD] = np.inf if pvtol else np.nan
+    M[M_MIN_Y] = np.inf if I[I_ALT] >= 0 else np.nan
+    M[M_MAX_TD] = -np.inf if I[I_TD] >= 0 else np.nan
+    M[M_MIN_TD] = np.inf if I[I_TD] >= 0 else np.nan
     M[M_LAST_ABOVE] = -1.0
     M[M_T_COMPLETE] = np.nan
 
@@ -321,10 +285,10 @@ def _rms(v: np.ndarray, n: int) -> float:
 
 
 @njit(cache=True, error_model="numpy", _nrt=False, fastmath=DP5_FASTMATH)
-def _integrate_dp5(y: np.ndarray, ynew: np.ndarray, yt: np.ndarray, dy: np.ndarray, K: np.ndarray, Q: np.ndarray,
-                   X: np.ndarray, Y: np.ndarray, u: np.ndarray, a_pre: np.ndarray, a: np.ndarray, I: np.ndarray,
-                   F: np.ndarray, t0: float, out_dt: float, n_out: int, tol: float, M: np.ndarray,
-                   Ys: np.ndarray, keep: bool, P: np.ndarray) -> None:
+def _integrate_dp5(ev: object, vw: object, y: np.ndarray, ynew: np.ndarray, yt: np.ndarray, dy: np.ndarray,
+                   K: np.ndarray, Q: np.ndarray, s: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float,
+                   out_dt: float, n_out: int, tol: float, M: np.ndarray, Ys: np.ndarray, keep: bool,
+                   P: np.ndarray) -> None:
     """Dormand-Prince 5(4) with error control on caller-owned arrays (y is advanced in place);
     samples at t0 + k out_dt, k = 0..n_out, from the dense output, each evaluated once for
     the metrics (and kept in Ys with ``keep``).
@@ -342,13 +306,10 @@ def _integrate_dp5(y: np.ndarray, ynew: np.ndarray, yt: np.ndarray, dy: np.ndarr
     grid, as :func:`eatrun.engine.simulate.simulate` samples them.
     """
     n = y.shape[0]
-    nq = I[I_NQ]
-    n_act, n_in = I[I_NACT], I[I_NIN]
-    pvtol = I[I_PLANT] == PLANT_PVTOL
     bound = F[F_BOUND]
     rtol, atol, hmax = F[F_RTOL], F[F_ATOL], F[F_HMAX]
     max_steps = F[F_MAXSTEPS]
-    _init_metrics(M, pvtol)
+    _init_metrics(M, I)
     status, t_event, reason = 0, np.nan, 0
     nfev, n_acc, n_rej = 0, 0, 0
     t_end = t0 + n_out * out_dt
@@ -356,7 +317,7 @@ def _integrate_dp5(y: np.ndarray, ynew: np.ndarray, yt: np.ndarray, dy: np.ndarr
     # sample 0 and f(t0, y0)
     reason = _bad(y, bound)
     if reason == 0:
-        V, _, sigma, singular = _eval_call(t, y, I, F, X, Y, u, a_pre, a, dy)
+        singular = ev(t, y, F, dy, s) != 0
         nfev += 1
         if singular:
             reason = REASON_SINGULAR
@@ -364,7 +325,7 @@ def _integrate_dp5(y: np.ndarray, ynew: np.ndarray, yt: np.ndarray, dy: np.ndarr
             if keep:
                 for i in range(n):
                     Ys[i, 0] = y[i]
-            _sample(t, y, X, Y, u, a_pre, a, V, sigma, tol, pvtol, nq, n_act, n_in, M, I, F)
+            _sample(t, y, s, tol, I, F, M, vw)
     if reason != 0:
         status, t_event = 1, t
     k_next = 1
@@ -381,7 +342,7 @@ def _integrate_dp5(y: np.ndarray, ynew: np.ndarray, yt: np.ndarray, dy: np.ndarr
         h0 = min(h0, t_end - t0)
         for i in range(n):
             yt[i] = y[i] + h0 * K[0, i]
-        _eval_call(t0 + h0, yt, I, F, X, Y, u, a_pre, a, dy)
+        ev(t0 + h0, yt, F, dy, s)
         nfev += 1
         for i in range(n):
             ynew[i] = (dy[i] - K[0, i]) / (atol + abs(y[i]) * rtol)
@@ -411,27 +372,27 @@ def _integrate_dp5(y: np.ndarray, ynew: np.ndarray, yt: np.ndarray, dy: np.ndarr
                     t_new = t_end
                 h = t_new - t
                 h_abs = abs(h)
-                # stages 2-7 through one call site of the inlined right-hand side (one copy keeps
-                # numba's compile short); the coefficients are written out as compile-time constants
-                for s in range(1, 7):
-                    if s == 1:
+                # stages 2-7 through one call site of the loop's evaluation; the coefficients are
+                # written out as compile-time constants
+                for st in range(1, 7):
+                    if st == 1:
                         for i in range(n):
                             yt[i] = y[i] + h * (0.2 * K[0, i])
                         ts = t + 0.2 * h
-                    elif s == 2:
+                    elif st == 2:
                         for i in range(n):
                             yt[i] = y[i] + h * (3 / 40 * K[0, i] + 9 / 40 * K[1, i])
                         ts = t + 0.3 * h
-                    elif s == 3:
+                    elif st == 3:
                         for i in range(n):
                             yt[i] = y[i] + h * (44 / 45 * K[0, i] - 56 / 15 * K[1, i] + 32 / 9 * K[2, i])
                         ts = t + 0.8 * h
-                    elif s == 4:
+                    elif st == 4:
                         for i in range(n):
                             yt[i] = y[i] + h * (19372 / 6561 * K[0, i] - 25360 / 2187 * K[1, i]
                                                 + 64448 / 6561 * K[2, i] - 212 / 729 * K[3, i])
                         ts = t + 8 / 9 * h
-                    elif s == 5:
+                    elif st == 5:
                         for i in range(n):
                             yt[i] = y[i] + h * (9017 / 3168 * K[0, i] - 355 / 33 * K[1, i] + 46732 / 5247 * K[2, i]
                                                 + 49 / 176 * K[3, i] - 5103 / 18656 * K[4, i])
@@ -442,9 +403,9 @@ def _integrate_dp5(y: np.ndarray, ynew: np.ndarray, yt: np.ndarray, dy: np.ndarr
                                                 - 2187 / 6784 * K[4, i] + 11 / 84 * K[5, i])
                             ynew[i] = yt[i]
                         ts = t + h
-                    _eval_fast(ts, yt, I, F, X, Y, u, a_pre, a, dy)
+                    ev(ts, yt, F, dy, s)
                     for i in range(n):
-                        K[s, i] = dy[i]
+                        K[st, i] = dy[i]
                 nfev += 6
                 err = 0.0
                 for i in range(n):
@@ -504,7 +465,7 @@ def _integrate_dp5(y: np.ndarray, ynew: np.ndarray, yt: np.ndarray, dy: np.ndarr
                 if reason != 0:
                     status, t_event = 1, tk
                     break
-                V, _, sigma, singular = _eval_fast(tk, yt, I, F, X, Y, u, a_pre, a, dy)
+                singular = ev(tk, yt, F, dy, s) != 0
                 nfev += 1
                 if singular:
                     reason = REASON_SINGULAR
@@ -513,7 +474,7 @@ def _integrate_dp5(y: np.ndarray, ynew: np.ndarray, yt: np.ndarray, dy: np.ndarr
                 if keep:
                     for i in range(n):
                         Ys[i, k_next] = yt[i]
-                _sample(tk, yt, X, Y, u, a_pre, a, V, sigma, tol, pvtol, nq, n_act, n_in, M, I, F)
+                _sample(tk, yt, s, tol, I, F, M, vw)
                 k_next += 1
             if status != 0:
                 break
@@ -553,24 +514,72 @@ def _rk4_stage(stage: int, dt: float, y: np.ndarray, yt: np.ndarray, dy: np.ndar
             y[i] = y[i] + dt / 6.0 * (acc[i] + dy[i])
 
 
-@njit(cache=True, parallel=True, nogil=True, error_model="numpy")
-def run_batch(Y0: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float, dt: float, n_steps: int,
-              sample_every: int, tol: np.ndarray, M: np.ndarray, Yout: np.ndarray, scheme: int) -> None:
-    """:func:`run_one` for every row of Y0 / F / tol, in parallel threads over runs.
+def _one(ev: object, vw: object, y: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float, dt: float, n_steps: int,
+         sample_every: int, tol: float, M: np.ndarray, Ys: np.ndarray, keep: bool, scheme: int) -> None:
+    n = y.shape[0]
+    yt, dy, acc = np.empty(n), np.empty(n), np.empty(n)
+    s = np.zeros(N_S)
+    if scheme == SCHEME_DP5:
+        K, Q, ynew = np.empty((7, n)), np.empty((n, 4)), np.empty(n)
+        _integrate_dp5(ev, vw, y, ynew, yt, dy, K, Q, s, I, F, t0, dt * sample_every, n_steps // sample_every, tol,
+                       M, Ys, keep, DP_P)
+    else:
+        _integrate(ev, vw, y, yt, dy, acc, s, I, F, t0, dt, n_steps, sample_every, tol, M, Ys, keep)
 
-    Releases the GIL (``nogil``): :mod:`eatrun.sweeps` calls it from a worker thread while its
-    main thread builds the next block and saves the rows of the last one. Call it from one
-    thread at a time (numba's default threading layer is not re-entrant)."""
-    for k in prange(Y0.shape[0]):
-        run_one(Y0[k], I, F[k], t0, dt, n_steps, sample_every, tol[k], M[k], Yout[k], scheme)
+
+_one_jit = njit(cache=True, error_model="numpy", inline="always")(_one)
 
 
-@njit(cache=True, error_model="numpy")
-def run_one_samples(y0: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float, dt: float, n_steps: int,
-                    sample_every: int, Ys: np.ndarray, scheme: int) -> int:
-    """:func:`run_one` keeping every sample's state in Ys (n_y, n_samples); returns the number
-    of samples written (fewer if the run failed)."""
-    M, Yout = np.empty(N_M), np.empty(y0.shape[0])
-    keep = n_steps >= 0  # True, as a run-time value (see run_one): one compiled _run serves both
-    _run(y0, I, F, t0, dt, n_steps, sample_every, math.inf, M, Yout, scheme, Ys, keep)
+def _run_rows(ev: object, vw: object, Y0: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float, dt: float,
+              n_steps: int, sample_every: int, tol: np.ndarray, M: np.ndarray, Yout: np.ndarray, scheme: int) -> None:
+    n = Y0.shape[1]
+    y = np.empty(n)
+    Ys = np.empty((n, 1))
+    for k in range(Y0.shape[0]):
+        for i in range(n):
+            y[i] = Y0[k, i]
+        _one_jit(ev, vw, y, I, F[k], t0, dt, n_steps, sample_every, tol[k], M[k], Ys, False, scheme)
+        for i in range(n):
+            Yout[k, i] = y[i]
+
+
+def _run_samples(ev: object, vw: object, y0: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float, dt: float,
+                 n_steps: int, sample_every: int, Ys: np.ndarray, scheme: int) -> int:
+    M = np.empty(N_M)
+    y = y0.copy()
+    _one_jit(ev, vw, y, I, F, t0, dt, n_steps, sample_every, math.inf, M, Ys, True, scheme)
     return int(M[M_N_SAMPLES])
+
+
+@functools.cache
+def rows_kernel() -> Any:
+    """``run_rows(ev, vw, Y0, I, F, t0, dt, n_steps, sample_every, tol, M, Yout, scheme)``: integrate
+    every row of Y0 / F / tol with ``scheme`` and fold the samples into the rows of the metrics M
+    (columns M_*, definitions as eatrun.analysis.metrics); final states into Yout.
+
+    The samples are at t0 + k dt sample_every, k = 0 .. n_steps / sample_every (the output
+    grid of :func:`eatrun.engine.simulate.simulate`). :data:`SCHEME_RK4` steps by dt;
+    :data:`SCHEME_DP5` chooses its own steps (tolerances F[F_RTOL], F[F_ATOL], largest step
+    F[F_HMAX]) and evaluates the samples on its dense output. A state that is non-finite,
+    beyond F[F_BOUND], or where the controller is singular ends a run: status 1 and the time
+    of that sample (RK4: of that step); metrics cover the samples before it. Releases the GIL.
+
+    Compiled (or loaded from numba's cache) on the first call in a process, for every loop at
+    once: ``ev`` and ``vw`` are first-class functions of fixed signatures."""
+    from numba import types as nt
+
+    f1, f2, i1 = nt.float64[::1], nt.float64[:, ::1], nt.int64[::1]
+    sig = nt.void(EV_TYPE, VW_TYPE, f2, i1, f2, nt.float64, nt.float64, nt.int64, nt.int64, f1, f2, f2, nt.int64)
+    return njit(sig, cache=True, nogil=True, error_model="numpy")(_run_rows)
+
+
+@functools.cache
+def samples_kernel() -> Any:
+    """``run_samples(ev, vw, y0, I, F, t0, dt, n_steps, sample_every, Ys, scheme)``: one run keeping
+    every sample's state in Ys (n_y, n_samples); returns the number of samples written (fewer if
+    the run failed). Compiled on first use, as :func:`rows_kernel`."""
+    from numba import types as nt
+
+    f1, f2, i1 = nt.float64[::1], nt.float64[:, ::1], nt.int64[::1]
+    sig = nt.int64(EV_TYPE, VW_TYPE, f1, i1, f1, nt.float64, nt.float64, nt.int64, nt.int64, f2, nt.int64)
+    return njit(sig, cache=True, nogil=True, error_model="numpy")(_run_samples)

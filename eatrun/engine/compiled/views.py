@@ -1,13 +1,9 @@
 """The path error, schedule error, mission end, settling and window metrics of the batch
 engine, folded in at each output sample (definitions as :mod:`eatrun.analysis.metrics`,
-which is the reference: its closest point is a grid search with Newton refinement, this one
-the closed forms of the covered paths).
-
-Line: the clamped projection. Sine: the distance to the segment it flies back and forth when
-the search window holds a period (the default, half a period each way), else the roots or
-turning points inside the window, else its ends. Circle: |rho - R| when the window holds a
-lap (the default) or the closest angle lies in it, else its ends. No transcendental call on
-the default windows; the schedule position costs one sine and cosine per sample.
+which is the reference). The distance to the path comes from the loop's ``vw``: the path's
+closed-form ``distance_kernel`` (line, sine, circle, arc, corner: see
+:mod:`eatrun.model.paths.analytic`) or a grid search with Newton refinement
+(:mod:`eatrun.engine.compiled.generate`).
 """
 
 from __future__ import annotations
@@ -44,121 +40,40 @@ from eatrun.engine.compiled.columns import (
     M_WIN_T0,
     M_WIN_TL,
 )
-from eatrun.engine.compiled.jit import njit
-from eatrun.engine.compiled.loop import _sincos
-from eatrun.engine.compiled.spec import (
+from eatrun.engine.compiled.generate import (
     F_END_X,
     F_END_Y,
-    F_PATH,
     F_PATH_END,
     F_PATH_W,
     F_SEARCH,
     F_WIN0,
     F_WIN1,
-    I_NQ,
-    I_PATH,
-    PATH_LINE,
-    PATH_CIRCLE,
-    PATH_SINE,
+    I_PX,
+    I_PY,
+    I_R,
 )
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _sinusoid_dist(u: float, v: float, A: float, w: float, ph: float, r: float, W: float) -> float:
-    """min over s in [r - W, r + W] of sqrt((u - A sin(w s + ph))^2 + v^2), exactly.
-
-    The interior minima are where sin(w s + ph) = clip(u / A, -1, 1) (the roots, or the nearer
-    turning point beyond the segment); the value there is the global one. When no such point
-    is in the window (a window shorter than a period), the minimum is at a window end."""
-    if A == 0.0:
-        return math.sqrt(u * u + v * v)
-    c = min(max(u / A, -1.0), 1.0)
-    m = u - A * c
-    best = math.sqrt(m * m + v * v)
-    if 2.0 * W * abs(w) >= 2.0 * math.pi:
-        return best
-    th_a, th_b = w * (r - W) + ph, w * (r + W) + ph
-    lo, hi = min(th_a, th_b), max(th_a, th_b)
-    b1 = math.asin(c)
-    for b in (b1, math.pi - b1):
-        if b + 2.0 * math.pi * math.ceil((lo - b) / (2.0 * math.pi)) <= hi:
-            return best
-    d1 = u - A * math.sin(lo)
-    d2 = u - A * math.sin(hi)
-    return math.sqrt(min(d1 * d1, d2 * d2) + v * v)
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _path_dist(I: np.ndarray, F: np.ndarray, px: float, py: float, r: float, W: float, planar: bool) -> float:
-    """Distance from (px, py) (planar; else px against the path's x) to the path over
-    s in [r - W, r + W], in closed form (eatrun.analysis.metrics.closest_point is the reference)."""
-    kind = I[I_PATH]
-    if kind == PATH_LINE:
-        x0, y0, vx, vy = F[F_PATH], F[F_PATH + 1], F[F_PATH + 2], F[F_PATH + 3]
-        if not planar:
-            vy = 0.0
-        v2 = vx * vx + vy * vy
-        s = r
-        if v2 > 0.0:
-            s = ((px - x0) * vx + ((py - y0) * vy if planar else 0.0)) / v2
-            s = min(max(s, r - W), r + W)
-        dx = x0 + vx * s - px
-        dy = (y0 + vy * s - py) if planar else 0.0
-        return math.sqrt(dx * dx + dy * dy)
-    if kind == PATH_SINE:
-        A, w, x0, y0 = F[F_PATH], F[F_PATH + 1], F[F_PATH + 2], F[F_PATH + 3]
-        if F[F_PATH + 4] == 0.0:
-            return _sinusoid_dist(px - x0, (py - y0) if planar else 0.0, A, w, 0.0, r, W)
-        if not planar:  # the path's x is the constant x0
-            return abs(px - x0)
-        return _sinusoid_dist(py - y0, px - x0, A, w, 0.0, r, W)
-    cx, cy, R, w, phi0 = F[F_PATH], F[F_PATH + 1], F[F_PATH + 2], F[F_PATH + 3], F[F_PATH + 4]
-    if not planar:  # x = cx + R cos(phi) = cx + R sin(phi + pi/2)
-        return _sinusoid_dist(px - cx, 0.0, R, w, phi0 + 0.5 * math.pi, r, W)
-    dx, dy = px - cx, py - cy
-    rho = math.sqrt(dx * dx + dy * dy)
-    best = abs(rho - R)
-    if 2.0 * W * abs(w) >= 2.0 * math.pi:
-        return best
-    th_a, th_b = phi0 + w * (r - W), phi0 + w * (r + W)
-    lo, hi = min(th_a, th_b), max(th_a, th_b)
-    psi = math.atan2(dy, dx)
-    if psi + 2.0 * math.pi * math.ceil((lo - psi) / (2.0 * math.pi)) <= hi:
-        return best
-    ax, ay = dx - R * math.cos(lo), dy - R * math.sin(lo)
-    bx, by = dx - R * math.cos(hi), dy - R * math.sin(hi)
-    return math.sqrt(min(ax * ax + ay * ay, bx * bx + by * by))
+from eatrun.engine.compiled.jit import njit
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
 def _fold_views(t: float, y: np.ndarray, I: np.ndarray, F: np.ndarray, tol: float, e: float, k: int,
-                planar: bool, M: np.ndarray) -> None:
+                M: np.ndarray, vw: object) -> None:
     """Fold sample k's path error, schedule error, |r - t|, mission end and metrics.window
     statistics into M (definitions as eatrun.analysis.metrics; called by :func:`_sample` before it
     replaces the previous sample's error and time, which the trapezoids here read).
 
-    A called function, not inlined: :func:`_sample` is inlined at three sites, and this code
-    compiled once keeps the first compile short."""
-    nq = I[I_NQ]
-    r = y[nq]
-    px = y[0]
-    py = y[2] if planar else 0.0
+    The loop's ``vw`` gives the distance to the path over the search window and the schedule
+    reference p_des(r0 + t - t_start). A called function, not inlined (the first compile stays short)."""
+    r = y[I[I_R]]
+    planar = I[I_PY] >= 0
+    px = y[I[I_PX]]
+    py = y[I[I_PY]] if planar else 0.0
     W = F[F_SEARCH] if not math.isnan(F[F_SEARCH]) else F[F_PATH_W]
-    dp = _path_dist(I, F, px, py, r, W, planar)
     if k == 0:
         M[M_R0] = r
         M[M_T_START] = t
     rs = M[M_R0] + (t - M[M_T_START])
-    kind = I[I_PATH]
-    if kind == PATH_SINE:
-        sn, _ = _sincos(F[F_PATH + 1] * rs)
-        mv = F[F_PATH] * sn
-        xs, ys = (F[F_PATH + 2] + mv, F[F_PATH + 3]) if F[F_PATH + 4] == 0.0 else (F[F_PATH + 2], F[F_PATH + 3] + mv)
-    elif kind == PATH_CIRCLE:
-        sn, cs = _sincos(F[F_PATH + 4] + F[F_PATH + 3] * rs)
-        xs, ys = F[F_PATH] + F[F_PATH + 2] * cs, F[F_PATH + 1] + F[F_PATH + 2] * sn
-    else:
-        xs, ys = F[F_PATH] + F[F_PATH + 2] * rs, F[F_PATH + 1] + F[F_PATH + 3] * rs
+    dp, xs, ys = vw(F, px, py, r, W, rs)
     ex, ey = px - xs, (py - ys) if planar else 0.0
     ds = math.sqrt(ex * ex + ey * ey)
     rmt = abs(r - t)

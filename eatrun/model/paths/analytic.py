@@ -37,7 +37,7 @@ import numpy as np
 from pydantic import Field, field_validator, model_validator
 
 from eatrun.util.strict import Strict
-from eatrun.util.xp import sincos
+from eatrun.util.xp import kernel_helper, sincos
 
 Flat = tuple[tuple[Any, ...], tuple[Any, ...]]
 Terms = tuple[tuple[float, bool], ...]
@@ -86,6 +86,9 @@ class KernelPath:
     """``flat`` through the class's kernel function (``kernel(params, 0, r)``)."""
 
     kernel: ClassVar[Any]
+    distance_kernel: ClassVar[Any] = None
+    """The closed-form distance to the path over a search window (the compiled engine's path
+    error), or None: the compiled engine searches a grid (see ``line_distance``)."""
     params: tuple[float, ...]
 
     def flat(self, r: Any, order: int, xp: Any) -> Flat:
@@ -159,6 +162,89 @@ def lemniscate_flat(p: Any, o: int, r: Any) -> Flat:
 # ----------------------------------------------------------------------------------- sine, circle
 
 
+# --------------------------------------------------------------------------- closest-point distances
+# The compiled engine's path error: the distance from a position to the path over the search
+# window s in [r - W, r + W], in closed form (eatrun.analysis.metrics.closest_point, a grid
+# search with Newton refinement, is the reference; tests hold them together). Signature
+# ``<name>_distance(p, o, px, py, r, W, planar)``: with ``planar`` False the position is px
+# alone, against the path's x. Scalar code (the compiled engine's), declared by a path class
+# as ``distance_kernel``; a path without one is searched on a grid (eatrun.engine.compiled.generate).
+
+
+@kernel_helper
+def _sinusoid_dist(u: float, v: float, A: float, w: float, ph: float, r: float, W: float) -> float:
+    """min over s in [r - W, r + W] of sqrt((u - A sin(w s + ph))^2 + v^2), exactly.
+
+    The interior minima are where sin(w s + ph) = clip(u / A, -1, 1) (the roots, or the nearer
+    turning point beyond the segment); the value there is the global one. When no such point
+    is in the window (a window shorter than a period), the minimum is at a window end."""
+    if A == 0.0:
+        return math.sqrt(u * u + v * v)
+    c = min(max(u / A, -1.0), 1.0)
+    m = u - A * c
+    best = math.sqrt(m * m + v * v)
+    if 2.0 * W * abs(w) >= 2.0 * math.pi:
+        return best
+    th_a, th_b = w * (r - W) + ph, w * (r + W) + ph
+    lo, hi = min(th_a, th_b), max(th_a, th_b)
+    b1 = math.asin(c)
+    if b1 + 2.0 * math.pi * math.ceil((lo - b1) / (2.0 * math.pi)) <= hi:
+        return best
+    b2 = math.pi - b1
+    if b2 + 2.0 * math.pi * math.ceil((lo - b2) / (2.0 * math.pi)) <= hi:
+        return best
+    d1 = u - A * math.sin(lo)
+    d2 = u - A * math.sin(hi)
+    return math.sqrt(min(d1 * d1, d2 * d2) + v * v)
+
+
+def sine_distance(p: Any, o: int, px: float, py: float, r: float, W: float, planar: bool) -> float:
+    """The sine path: the segment it flies back and forth (a window holding a period), else
+    the roots or turning points inside the window, else its ends."""
+    A, w, x0, y0 = p[o], p[o + 1], p[o + 2], p[o + 3]
+    if p[o + 4] == 0.0:
+        return _sinusoid_dist(px - x0, (py - y0) if planar else 0.0, A, w, 0.0, r, W)
+    if not planar:  # the path's x is the constant x0
+        return abs(px - x0)
+    return _sinusoid_dist(py - y0, px - x0, A, w, 0.0, r, W)
+
+
+def circle_distance(p: Any, o: int, px: float, py: float, r: float, W: float, planar: bool) -> float:
+    """Circle and arc (on its circle): |rho - R| when the window holds a lap or the closest
+    angle lies in it, else its ends."""
+    cx, cy, R, w, phi0 = p[o], p[o + 1], p[o + 2], p[o + 3], p[o + 4]
+    if not planar:  # x = cx + R cos(phi) = cx + R sin(phi + pi/2)
+        return _sinusoid_dist(px - cx, 0.0, R, w, phi0 + 0.5 * math.pi, r, W)
+    dx, dy = px - cx, py - cy
+    rho = math.sqrt(dx * dx + dy * dy)
+    best = abs(rho - R)
+    if 2.0 * W * abs(w) >= 2.0 * math.pi:
+        return best
+    th_a, th_b = phi0 + w * (r - W), phi0 + w * (r + W)
+    lo, hi = min(th_a, th_b), max(th_a, th_b)
+    psi = math.atan2(dy, dx)
+    if psi + 2.0 * math.pi * math.ceil((lo - psi) / (2.0 * math.pi)) <= hi:
+        return best
+    ax, ay = dx - R * math.cos(lo), dy - R * math.sin(lo)
+    bx, by = dx - R * math.cos(hi), dy - R * math.sin(hi)
+    return math.sqrt(min(ax * ax + ay * ay, bx * bx + by * by))
+
+
+def line_distance(p: Any, o: int, px: float, py: float, r: float, W: float, planar: bool) -> float:
+    """The line: the projection, clamped to the window."""
+    x0, y0, vx, vy = p[o], p[o + 1], p[o + 2], p[o + 3]
+    if not planar:
+        vy = 0.0
+    v2 = vx * vx + vy * vy
+    s = r
+    if v2 > 0.0:
+        s = ((px - x0) * vx + ((py - y0) * vy if planar else 0.0)) / v2
+        s = min(max(s, r - W), r + W)
+    dx = x0 + vx * s - px
+    dy = (y0 + vy * s - py) if planar else 0.0
+    return math.sqrt(dx * dx + dy * dy)
+
+
 @dataclass(frozen=True)
 class SinePath(KernelPath):
     """x_des(r) = x0 + A sin(omega r), y_des(r) = y0 (the paper's Test 1 path, Figures 4-6).
@@ -168,6 +254,7 @@ class SinePath(KernelPath):
 
     name: ClassVar[str] = "sine"
     kernel: ClassVar[Any] = staticmethod(sine_flat)
+    distance_kernel: ClassVar[Any] = staticmethod(sine_distance)
 
     class Config(Strict):
         type: Literal["sine"] = "sine"
@@ -219,6 +306,7 @@ class CirclePath(KernelPath):
 
     name: ClassVar[str] = "circle"
     kernel: ClassVar[Any] = staticmethod(circle_flat)
+    distance_kernel: ClassVar[Any] = staticmethod(circle_distance)
 
     class Config(Strict):
         type: Literal["circle"] = "circle"
@@ -255,6 +343,7 @@ class LinePath(KernelPath):
 
     name: ClassVar[str] = "line"
     kernel: ClassVar[Any] = staticmethod(line_flat)
+    distance_kernel: ClassVar[Any] = staticmethod(line_distance)
 
     class Config(Strict):
         type: Literal["line"] = "line"
@@ -302,6 +391,7 @@ class ArcPath(KernelPath):
 
     name: ClassVar[str] = "arc"
     kernel: ClassVar[Any] = staticmethod(circle_flat)
+    distance_kernel: ClassVar[Any] = staticmethod(circle_distance)
 
     class Config(Strict):
         type: Literal["arc"] = "arc"

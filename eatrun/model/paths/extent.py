@@ -12,6 +12,17 @@ from typing import Any
 from eatrun.model.paths.analytic import ArcPath, CirclePath, LemniscatePath, LinePath, SinePath
 from eatrun.util.xp import SCALAR
 
+COARSE_STEP = 0.1
+"""Spacing (units of r) of the coarse grid of the closest-point search
+(:func:`eatrun.analysis.metrics.closest_point`, and the compiled engine's), within its point limits."""
+COARSE_POINTS = (101, 513)
+"""Fewest and most points of that grid over the search window."""
+REFINED = 3
+"""The lowest coarse local minima refined (so a near-tie between two parts of the path is
+decided on the refined distances, not on the grid's)."""
+NEWTON_STEPS = 60
+"""Most refinement steps (each sample stops once its step or its bracket is below 1e-14 s)."""
+
 OTHER_PATH_SEARCH = 5.0
 """Half-width (units of r) for a path type with neither a period nor an end."""
 

@@ -61,6 +61,33 @@ def corner_flat(p: Any, o: int, r: Any) -> Flat:
     return (p[k] + vx * s, vx, 0.0, 0.0, 0.0), (p[k + 1] + vy * s, vy, 0.0, 0.0, 0.0)
 
 
+def corner_distance(p: Any, o: int, px: float, py: float, r: float, W: float, planar: bool) -> float:
+    """The distance to the corner path over s in [r - W, r + W], exactly: the best clamped
+    projection onto its straight pieces (the first and the last extended as lines), as
+    eatrun.analysis.metrics projects it (layout of :func:`corner_flat`)."""
+    n = int(p[o])
+    best = math.inf
+    for i in range(n):
+        t0 = p[o + 1 + i]
+        lo = max(-math.inf if i == 0 else t0, r - W)
+        hi = min(math.inf if i == n - 1 else p[o + 2 + i], r + W)
+        if lo > hi:
+            continue
+        k = o + n + 2 + 4 * i
+        x0, y0, vx, vy = p[k], p[k + 1], p[k + 2], p[k + 3]
+        if not planar:
+            vy = 0.0
+        v2 = vx * vx + vy * vy
+        s = t0 + (((px - x0) * vx + ((py - y0) * vy if planar else 0.0)) / v2 if v2 > 0.0 else 0.0)
+        s = min(max(s, lo), hi)
+        dx = x0 + vx * (s - t0) - px
+        dy = (y0 + vy * (s - t0) - py) if planar else 0.0
+        d = dx * dx + dy * dy
+        if d < best:
+            best = d
+    return math.sqrt(best)
+
+
 @dataclass(frozen=True)
 class CornerPath(KernelPath):
     """Straight segments between corner points at a constant speed, with NO smoothing.
@@ -75,6 +102,7 @@ class CornerPath(KernelPath):
 
     name: ClassVar[str] = "corner"
     kernel: ClassVar[Any] = staticmethod(corner_flat)
+    distance_kernel: ClassVar[Any] = staticmethod(corner_distance)
 
     class Config(Strict):
         type: Literal["corner"] = "corner"

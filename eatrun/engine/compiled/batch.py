@@ -1,0 +1,78 @@
+"""Running kernels from Python: a loop's generated module and the shared integrators together.
+
+Every function takes the loop's :class:`~eatrun.engine.compiled.generate.KernelKey` (or its
+:class:`~eatrun.engine.compiled.spec.KernelSpec`) and the parameter rows ``F``; the structure
+ints ``I`` come from the key.
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any
+
+import numpy as np
+
+from eatrun.engine.compiled import integrate
+from eatrun.engine.compiled.generate import KernelKey, load
+from eatrun.engine.compiled.spec import KernelSpec, structure_ints
+
+
+def _key(k: KernelKey | KernelSpec) -> KernelKey:
+    return k.key if isinstance(k, KernelSpec) else k
+
+
+def run_batch(kernel: KernelKey | KernelSpec, Y0: np.ndarray, F: np.ndarray, t0: float, dt: float, n_steps: int,
+              sample_every: int, tol: np.ndarray, M: np.ndarray, Yout: np.ndarray, scheme: int,
+              threads: int | None = None) -> None:
+    """Integrate every row of Y0 / F / tol into the rows of M and Yout (see
+    :func:`eatrun.engine.compiled.integrate.run_rows`), on ``threads`` threads (default: one per
+    core), each running a contiguous slice of the rows (the compiled loop releases the GIL)."""
+    key = _key(kernel)
+    mod = load(key)
+    I = structure_ints(key)
+    Y0, F, tol = (np.ascontiguousarray(a, dtype=np.float64) for a in (Y0, F, tol))
+    n = Y0.shape[0]
+    k = max(1, min(threads or os.cpu_count() or 1, n))
+    if k == 1:
+        integrate.rows_kernel()(mod.ev, mod.vw, Y0, I, F, t0, dt, n_steps, sample_every, tol, M, Yout, scheme)
+        return
+    rows = integrate.rows_kernel()
+    cuts = np.linspace(0, n, k + 1).astype(int)
+    with ThreadPoolExecutor(max_workers=k) as pool:
+        jobs = [pool.submit(rows, mod.ev, mod.vw, Y0[a:b], I, F[a:b], t0, dt, n_steps, sample_every,
+                            tol[a:b], M[a:b], Yout[a:b], scheme) for a, b in zip(cuts[:-1], cuts[1:]) if b > a]
+        for j in jobs:
+            j.result()
+
+
+def run_one(kernel: KernelKey | KernelSpec, y0: np.ndarray, F: np.ndarray, t0: float, dt: float, n_steps: int,
+            sample_every: int, tol: float, M: np.ndarray, Yout: np.ndarray, scheme: int) -> None:
+    """One run into the metrics row M and the final state Yout, in this thread."""
+    key = _key(kernel)
+    mod = load(key)
+    M2, Y2 = M.reshape(1, -1), Yout.reshape(1, -1)
+    integrate.rows_kernel()(mod.ev, mod.vw, np.ascontiguousarray(y0, dtype=np.float64).reshape(1, -1), structure_ints(key),
+                       np.ascontiguousarray(F, dtype=np.float64).reshape(1, -1), t0, dt, n_steps, sample_every,
+                       np.array([tol], dtype=np.float64), M2, Y2, scheme)
+
+
+def run_one_samples(kernel: KernelKey | KernelSpec, y0: np.ndarray, F: np.ndarray, t0: float, dt: float,
+                    n_steps: int, sample_every: int, Ys: np.ndarray, scheme: int) -> int:
+    """One run keeping every sample's state in Ys (n_y, n_samples); returns the number of
+    samples written (fewer if the run failed)."""
+    key = _key(kernel)
+    mod = load(key)
+    return int(integrate.samples_kernel()(mod.ev, mod.vw, np.ascontiguousarray(y0, dtype=np.float64), structure_ints(key),
+                                     np.ascontiguousarray(F, dtype=np.float64), t0, dt, n_steps, sample_every, Ys,
+                                     scheme))
+
+
+def rhs_function(kernel: KernelKey | KernelSpec) -> Any:
+    """The loop's compiled LSODA right-hand side ``rhs(t, y, F, G)`` (see the generated module)."""
+    return load(_key(kernel)).rhs
+
+
+def rhs(kernel: KernelKey | KernelSpec, t: float, y: np.ndarray, F: np.ndarray, G: np.ndarray) -> np.ndarray:
+    """dy/dt of the loop at (t, y) through its compiled right-hand side (with its guard)."""
+    return rhs_function(kernel)(t, np.ascontiguousarray(y, dtype=np.float64), F, G)
