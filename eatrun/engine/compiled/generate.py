@@ -66,6 +66,8 @@ N_I = 8
 # --------------------------------------------------------------------------- s: the signals slots
 S_V, S_G, S_SIGMA, S_RX, S_RY = range(5)
 MAX_IN = MAX_ACT = 8
+MAX_RATE_PARAMS = 4
+"""Parameters a rate law may have (after its code in F)."""
 S_U = 8
 S_APRE = S_U + MAX_IN
 S_A = S_APRE + MAX_ACT
@@ -102,10 +104,11 @@ class KernelKey:
     path: str
     distance: str | None
     """The path's closed-form distance kernel, or None (grid search on the table in F)."""
-    rate: str
+    rates: tuple[str, ...]
+    """The rate laws the module can run, chosen at run time by the code in F (so runs that
+    differ only in their tracking method share a module)."""
     n_ctrl: int
     n_plant: int
-    n_rate: int
     nq: int
     n_act: int
     n_in: int
@@ -132,7 +135,7 @@ class KernelKey:
         run-dependent length, and the path are addressed through header slots)."""
         o: dict[str, int] = {}
         k = N_HEAD
-        for name, n in (("ctrl", self.n_ctrl), ("plant", self.n_plant), ("rate", self.n_rate),
+        for name, n in (("ctrl", self.n_ctrl), ("plant", self.n_plant), ("rate", 1 + MAX_RATE_PARAMS),
                         ("gain", self.n_act if self.scaled else 0), ("lo", len(self.limited)),
                         ("hi", len(self.limited)), ("lag", len(self.lag)), ("ptr", 2)):
             o[name] = k
@@ -288,7 +291,7 @@ def kernel_source(key: KernelKey) -> str:
     """The text of the generated module of a loop structure."""
     o = key.offsets()
     refs = {"_plant": key.plant, "_actuators": key.actuators, "_control": key.control, "_path": key.path,
-            "_rate": key.rate}
+            **{f"_rate{i}": r for i, r in enumerate(key.rates)}}
     if key.distance is not None:
         refs["_distance"] = key.distance
     mods = sorted({_split(r)[0] for r in refs.values()} | {
@@ -313,14 +316,20 @@ def kernel_source(key: KernelKey) -> str:
         "from eatrun.util.xp import clip",
         *(f"from {_split(r)[0]} import {_split(r)[1]} as {alias}_py" for alias, r in refs.items()),
         f"PLANAR = {key.planar}",
-        *(f'{a} = njit(error_model="numpy", _nrt=False)({a}_py)' for a in refs),
+        'FASTMATH = {"contract", "arcp"}  # as the DP5 loop (eatrun.engine.compiled.integrate.DP5_FASTMATH)',
+        *(f'{a} = njit(error_model="numpy", _nrt=False, inline="always")({a}_py)' for a in refs),
         "",
     ]
     if key.distance is None:
         L.append(_SEARCH.format(coarse=(COARSE_STEP, COARSE_POINTS[0], COARSE_POINTS[1], REFINED, NEWTON_STEPS)))
+    L += ['@njit(error_model="numpy", _nrt=False, inline="always")', "def _rate(F, o, g, r, t, X, Y):",
+          '    """The rate law whose code is F[o] (its parameters follow)."""', "    c = F[o]"]
+    for i in range(len(key.rates) - 1):
+        L += [f"    if c == {i}.0:", f"        return _rate{i}(F, o + 1, g, r, t, X, Y)"]
+    L += [f"    return _rate{len(key.rates) - 1}(F, o + 1, g, r, t, X, Y)", "", ""]
     ptr = o["ptr"]
     L += [
-        '@njit(EV_SIG, cache=True, error_model="numpy", _nrt=False)',
+        '@njit(EV_SIG, cache=True, error_model="numpy", _nrt=False, fastmath=FASTMATH)',
         "def ev(t, y, F, dy, s):",
         f"    q = ({''.join(f'y[{i}], ' for i in range(nq))})",
         f"    r = y[{nq + len(key.lag)}]",

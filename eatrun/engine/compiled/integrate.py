@@ -551,6 +551,39 @@ def _run_samples(ev: object, vw: object, y0: np.ndarray, I: np.ndarray, F: np.nd
     return int(M[M_N_SAMPLES])
 
 
+_DEPENDENCIES = ("integrate", "views", "columns", "generate", "sincos", "jit")
+"""The modules whose code the compiled integrators contain (this one and what it inlines)."""
+
+
+@functools.cache
+def _fresh_cache() -> None:
+    """Drop numba's cached integrators when any module they are compiled from changed.
+
+    numba checks only the modification time of this file; a change in views.py or columns.py
+    alone would otherwise load machine code built from the old text."""
+    import hashlib
+    import importlib
+    import inspect
+    from pathlib import Path
+
+    digest = hashlib.sha256(b"".join(inspect.getsource(importlib.import_module(f"eatrun.engine.compiled.{m}")).encode()
+                                     for m in _DEPENDENCIES)).hexdigest()
+    folder = Path(__file__).parent / "__pycache__"
+    stamp = folder / "integrate.sources.sha256"
+    try:
+        if stamp.read_text() == digest:
+            return
+    except OSError:
+        pass
+    try:
+        folder.mkdir(exist_ok=True)
+        for f in folder.glob("integrate.*.nb[ic]"):
+            f.unlink()
+        stamp.write_text(digest)
+    except OSError:  # a read-only install: numba then falls back to its own cache location
+        pass
+
+
 @functools.cache
 def rows_kernel() -> Any:
     """``run_rows(ev, vw, Y0, I, F, t0, dt, n_steps, sample_every, tol, M, Yout, scheme)``: integrate
@@ -568,6 +601,7 @@ def rows_kernel() -> Any:
     once: ``ev`` and ``vw`` are first-class functions of fixed signatures."""
     from numba import types as nt
 
+    _fresh_cache()
     f1, f2, i1 = nt.float64[::1], nt.float64[:, ::1], nt.int64[::1]
     sig = nt.void(EV_TYPE, VW_TYPE, f2, i1, f2, nt.float64, nt.float64, nt.int64, nt.int64, f1, f2, f2, nt.int64)
     return njit(sig, cache=True, nogil=True, error_model="numpy")(_run_rows)
@@ -580,6 +614,7 @@ def samples_kernel() -> Any:
     the run failed). Compiled on first use, as :func:`rows_kernel`."""
     from numba import types as nt
 
+    _fresh_cache()
     f1, f2, i1 = nt.float64[::1], nt.float64[:, ::1], nt.int64[::1]
     sig = nt.int64(EV_TYPE, VW_TYPE, f1, i1, f1, nt.float64, nt.float64, nt.int64, nt.int64, f2, nt.int64)
     return njit(sig, cache=True, nogil=True, error_model="numpy")(_run_samples)

@@ -46,6 +46,7 @@ from eatrun.engine.compiled.generate import (
     I_TD,
     MAX_ACT,
     MAX_IN,
+    MAX_RATE_PARAMS,
     N_HEAD,
     N_I,
     KernelKey,
@@ -53,7 +54,11 @@ from eatrun.engine.compiled.generate import (
 )
 from eatrun.model.paths.extent import COARSE_POINTS, COARSE_STEP, default_path_search, path_end
 from eatrun.model.perturbations import InputScale, Saturation
+from eatrun.model.tracking import ndeat_sigma, sdeat_sigma, tt_sigma
 from eatrun.util.xp import ARRAY
+
+STANDARD_RATES = tuple(_ref(f) for f in (tt_sigma, ndeat_sigma, sdeat_sigma))
+"""The rate laws every kernel module carries (a loop's own, e.g. a Section 1 form, is added)."""
 
 DEFAULT_HOLD_TIME = 0.5
 """s: ``metrics.hold_time`` when not given (as :data:`eatrun.analysis.metrics.DEFAULT_HOLD_TIME`)."""
@@ -107,8 +112,9 @@ def kernel_spec(loop: Any, divergence_bound: float, rtol: float = 1e-8, atol: fl
         return None
     names = tuple(plant.actuator_names)
     n_act, n_in, nq = len(names), len(plant.input_names), len(plant.state_names)
-    if n_act > MAX_ACT or n_in > MAX_IN or len(loop.sat) > 1:
+    if n_act > MAX_ACT or n_in > MAX_IN or len(loop.sat) > 1 or len(rate.params) > MAX_RATE_PARAMS:
         return None
+    rates = tuple(dict.fromkeys([*STANDARD_RATES, _ref(fns[4])]))
     gains = np.ones(n_act)
     for w in loop.pre:
         gains *= np.asarray(w.gains, dtype=float)
@@ -129,7 +135,7 @@ def kernel_spec(loop: Any, divergence_bound: float, rtol: float = 1e-8, atol: fl
     key = KernelKey(
         plant=_ref(fns[0]), actuators=_ref(fns[1]), control=_ref(fns[2]), path=_ref(fns[3]),
         distance=_ref(path.distance_kernel) if getattr(type(path), "distance_kernel", None) is not None else None,
-        rate=_ref(fns[4]), n_ctrl=len(ctrl.params), n_plant=len(plant.params), n_rate=len(rate.params),
+        rates=rates, n_ctrl=len(ctrl.params), n_plant=len(plant.params),
         nq=nq, n_act=n_act, n_in=n_in, scaled=bool(np.any(gains != 1.0)), limited=tuple(limits),
         anti_windup=tuple(aw), lag=tuple(lag.index) if lag is not None else (),
         noise=tuple(noise.index) if noise is not None else (),
@@ -145,7 +151,7 @@ def kernel_spec(loop: Any, divergence_bound: float, rtol: float = 1e-8, atol: fl
 
     put(o["ctrl"], ctrl.params)
     put(o["plant"], plant.params)
-    put(o["rate"], rate.params)
+    put(o["rate"], (float(rates.index(_ref(fns[4]))), *rate.params))
     if key.scaled:
         put(o["gain"], gains)
     put(o["lo"], [limits[i][0] for i in key.limited])
