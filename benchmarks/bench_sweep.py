@@ -16,9 +16,16 @@ Prints:
     to C (goals: under 15 s, at most 2x C per core);
 (c) the peak memory of that sweep process (goal < 2 GiB);
 (d) the time from starting ``eatrun sweep`` (1,000 runs, warm numba cache) to its first saved
-    rows (goal < 2 s), and where that time goes.
+    rows (goal < 2 s), and where that time goes;
+(e) 10,000-run sweeps of ``unicycle_circle`` and of ``pvtol_delayed`` with gusts and random wind,
+    with ``actuator_lag`` and with ``delay`` (this one on the scipy engine: 1,000 runs), each per
+    simulated second against the Table 1 sweep (goal <= 3x); also the C DP5 program of
+    ``../shared/perf`` next to the DP5 kernel (goal: kernel <= 1.5x);
+(f) first use: a 1,000-run Table 1 sweep with empty kernel and numba caches (goal < 15 s);
+(g) ``eatrun simulate scenarios/pvtol_delayed.yaml`` as a whole process (goal <= 0.67 s).
 
-Run: ``python benchmarks/bench_sweep.py`` (about 1.5 minutes). Timings are the best of a few
+Run: ``python benchmarks/bench_sweep.py`` (about 6 minutes; ``BENCH_PERTURBED_RUNS`` and
+``BENCH_SCIPY_RUNS`` change the run counts of (e)). Timings are the best of a few
 repeats where cheap; other work on the machine inflates all of them.
 """
 
@@ -120,10 +127,39 @@ def kernel_case():  # type: ignore[no-untyped-def]
     s = load_scenario(SCENARIO).scenario
     assert s.tracking.method == "ndeat" and s.path.type == "sine"
     loop = build_loop(s)
-    spec = C.kernel_spec(loop, s.simulation.divergence_bound)
+    sim = s.simulation
+    spec = C.kernel_spec(loop, sim.divergence_bound, sim.rtol, sim.atol, sim.max_step, sim.max_steps, sim.duration,
+                         s.initial.r0)
     P = lyapunov_P(tuple(s.controller.K_o), s.controller.q_scale)
-    assert np.allclose(spec.F[C.F_CTRL + 9:C.F_CTRL + 25], P.ravel(), rtol=0, atol=0)
-    return C, s, spec, initial_state(s, loop)
+    assert np.allclose(np.asarray(loop.controller.params[9:25]), P.ravel(), rtol=0, atol=0)
+    return C, s, spec, initial_state(s, loop), loop
+
+
+def c_parameters(loop) -> np.ndarray:  # type: ignore[no-untyped-def]
+    """The C loop's Par struct from the components' own parameter vectors."""
+    gains = np.ones(3)
+    for w in loop.pre:
+        gains *= np.asarray(w.gains, dtype=float)
+    lo, hi = np.full(3, -np.inf), np.full(3, np.inf)
+    for w in loop.sat:
+        for i, a, b in w.limits:
+            lo[i], hi[i] = a, b
+    assert loop.path.params[4] == 0.0  # sine on the x axis, as the C code assumes
+    return np.concatenate([loop.path.params[:4], loop.controller.params[:25], loop.plant.params,
+                           [loop.rate.k_sigma], gains, lo, hi]).astype(float)
+
+
+def c_dp5(workdir: Path) -> tuple[float, int]:
+    """Seconds per run and right-hand-side calls of ../shared/perf/pvtol_dp5.c (scipy RK45's
+    algorithm in C, the Table 1 NDEAT case), built here with cc -O2."""
+    src = ROOT.parent / "shared" / "perf" / "pvtol_dp5.c"
+    exe = workdir / "pvtol_dp5"
+    subprocess.run(["cc", "-O2", f"-I{src.parent}", "-o", str(exe), str(src), "-lm"], check=True)
+    runs = []
+    for _ in range(3):
+        out = subprocess.run([str(exe), "500", "1"], capture_output=True, text=True, check=True).stdout.split("\n")
+        runs.append((float(out[1].split()[0]), int(out[1].split()[1])))
+    return min(runs)
 
 
 def c_library(workdir: Path) -> ctypes.CDLL:
@@ -133,11 +169,8 @@ def c_library(workdir: Path) -> ctypes.CDLL:
     return ctypes.CDLL(str(lib))
 
 
-def part_a(C, spec, y0, workdir: Path) -> float:  # type: ignore[no-untyped-def]
-    F = spec.F
-    par = np.concatenate([F[C.F_PATH:C.F_PATH + 4], F[C.F_CTRL:C.F_CTRL + 25], F[C.F_PLANT:C.F_PLANT + 5],
-                          [F[C.F_METHOD]], F[C.F_GAIN:C.F_GAIN + 3], F[C.F_LO:C.F_LO + 3], F[C.F_HI:C.F_HI + 3]])
-    assert F[C.F_PATH + 4] == 0.0  # sine on the x axis, as the C code assumes
+def part_a(C, spec, y0, loop, workdir: Path) -> float:  # type: ignore[no-untyped-def]
+    par = c_parameters(loop)
     lib = c_library(workdir)
     dp = ctypes.POINTER(ctypes.c_double)
     lib.run.argtypes = [dp, dp, ctypes.c_double, ctypes.c_long, dp]
@@ -150,7 +183,11 @@ def part_a(C, spec, y0, workdir: Path) -> float:  # type: ignore[no-untyped-def]
     C.run_one(spec, y0, spec.F, 0.0, 1e-3, 7500, 1, 0.05, M, yk, C.SCHEME_RK4)
     diff = float(np.max(np.abs(yc - yk)))
     print(f"(a) C RK4 loop (cc -O2), PVTOL 7.5 s at dt = 1 ms: {per_run * 1e3:.2f} ms per run on one core "
-          f"(best of 3 x {n}); final state vs the numba RK4 kernel: max |diff| = {diff:.2e}")
+          f"(best of 3 x {n}); final state vs the numba RK4 kernel: max |diff| = {diff:.2e} (the kernel's sin and "
+          f"cos are fdlibm's, within 2 ulp of libm's)")
+    c5, c5_calls = c_dp5(workdir)
+    print(f"    C DP5 (../shared/perf/pvtol_dp5.c, scipy RK45's algorithm, cc -O2): {c5 * 1e3:.2f} ms per run, "
+          f"{c5_calls} right-hand-side calls (it interpolates the samples without evaluating the loop there)")
     assert diff < 1e-9, "the C loop and the kernel disagree"
     from scipy.integrate import solve_ivp
 
@@ -163,8 +200,9 @@ def part_a(C, spec, y0, workdir: Path) -> float:  # type: ignore[no-untyped-def]
         Ys = np.zeros((9, t.size))
         C.run_one_samples(spec, y0, spec.F, 0.0, 1e-3, 7500, 1, Ys, scheme)
         err = float(np.max(np.hypot(Ys[0] - ref[0], Ys[2] - ref[2])))
+        vs = f"{one / per_run:.2f}x C RK4" + (f", {one / c5:.2f}x C DP5 (goal <= 1.5x)" if name == "dp5" else "")
         print(f"    numba {name} kernel, one run on one core (run_one, metrics on): {one * 1e3:.2f} ms = "
-              f"{one / per_run:.2f}x C; {int(M[C.M_NFEV])} right-hand-side calls; position error {err:.1e} m")
+              f"{vs}; {int(M[C.M_NFEV])} loop evaluations (steps and samples); position error {err:.1e} m")
     return per_run
 
 
@@ -189,11 +227,15 @@ def part_b_kernel(C, spec, y0, c_per_run: float, scheme: str) -> None:  # type: 
           f"(wall x cores / CPU = {wall * CORES / cpu:.2f}: above 1, other processes had the cores)")
 
 
-def run_sweep_cli(n: int, out: Path, watch_first: bool = False) -> tuple[float, float | None, int, dict]:
-    cmd = ["eatrun", "sweep", str(SCENARIO), "--methods", "ndeat", "--monte-carlo", str(n), "--seed", "1",
-           "--draw", "initial.error.x=uniform(-2,2)", "--draw", "initial.error.y=uniform(-0.5,0.5)", "--out", str(out)]
+def run_sweep_cli(n: int, out: Path, watch_first: bool = False, scenario: Path = SCENARIO,
+                  extra: tuple[str, ...] = (), env: dict[str, str] | None = None,
+                  draws: tuple[str, ...] = ("initial.error.x=uniform(-2,2)", "initial.error.y=uniform(-0.5,0.5)"),
+                  ) -> tuple[float, float | None, int, dict]:
+    cmd = ["eatrun", "sweep", str(scenario), "--methods", "ndeat", "--monte-carlo", str(n), "--seed", "1",
+           *(a for d in draws for a in ("--draw", d)), *extra, "--out", str(out)]
     t0 = time.perf_counter()
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            env={**os.environ, **env} if env else None)
     first = None
     partial = out / ".partial"
     while proc.poll() is None:
@@ -211,11 +253,11 @@ def run_sweep_cli(n: int, out: Path, watch_first: bool = False) -> tuple[float, 
 def main() -> None:
     from eatrun.scenario.warmup import warm_up
 
-    C, _, spec, y0 = kernel_case()
+    C, _, spec, y0, loop = kernel_case()
     warm_up()
     with tempfile.TemporaryDirectory() as d:
         work = Path(d)
-        c_per_run = part_a(C, spec, y0, work)
+        c_per_run = part_a(C, spec, y0, loop, work)
         for scheme in C.SCHEMES:
             part_b_kernel(C, spec, y0, c_per_run, scheme)
 
@@ -243,7 +285,74 @@ def main() -> None:
         print(f"(d) eatrun sweep of {N_FIRST} runs, fresh process, warm numba cache: first rows saved after "
               f"{first:.2f} s (best of 2; goal < 2 s); of which validating every run {t1['validate']:.2f} s; "
               f"whole sweep {man1['wall_time_s']:.1f} s")
+        part_e(work, per_core)
+        part_f(work)
+    part_g()
     print(f"machine: {CORES} cores; load average now {os.getloadavg()[0]:.2f} (other work inflates every figure)")
+
+
+PERTURBED = [
+    ("unicycle_circle", ROOT / "scenarios" / "unicycle_circle.yaml", (),
+     ("initial.error.x=uniform(-1,1)", "initial.error.y=uniform(-0.5,0.5)")),
+    ("pvtol_delayed + gusts and random wind", SCENARIO,
+     ("--set", "perturbations.wind={force: [0.3, 0], gust_amplitude: [0.5, 0.2], random_std: [0.3, 0.3]}"),
+     ("initial.error.x=uniform(-2,2)", "initial.error.y=uniform(-0.5,0.5)")),
+    ("pvtol_delayed + actuator_lag", SCENARIO, ("--set", "perturbations.actuator_lag={u2: 0.05, T_d: 0.02}"),
+     ("initial.error.x=uniform(-2,2)", "initial.error.y=uniform(-0.5,0.5)")),
+    ("pvtol_delayed + delay", SCENARIO, ("--set", "perturbations.delay={u2: 0.02}"),
+     ("initial.error.x=uniform(-2,2)", "initial.error.y=uniform(-0.5,0.5)")),
+]
+N_PERTURBED = int(os.environ.get("BENCH_PERTURBED_RUNS", "10000"))
+N_SCIPY = int(os.environ.get("BENCH_SCIPY_RUNS", "1000"))
+
+
+def part_e(work: Path, table1_per_core: float) -> None:
+    """(e) 10,000-run sweeps of perturbed loops, per simulated second against the Table 1 sweep."""
+    from eatrun.scenario.load import load_scenario
+
+    t1 = table1_per_core / 7.5
+    for name, scen, extra, draws in PERTURBED:
+        sets = [extra[i + 1] for i in range(0, len(extra), 2)]
+        s = load_scenario(scen, sets).scenario
+        run_sweep_cli(8, work / "e-warm", scenario=scen, extra=extra, draws=draws)  # compiles its kernel once
+        import shutil
+
+        shutil.rmtree(work / "e-warm", ignore_errors=True)
+        n = N_PERTURBED
+        wall, _, _, man = run_sweep_cli(n, work / "e-big", scenario=scen, extra=extra, draws=draws)
+        engine = man.get("engine", "?")
+        if not str(engine).startswith("compiled"):  # scipy runs: fewer, the cost per run is what matters
+            shutil.rmtree(work / "e-big", ignore_errors=True)
+            n = N_SCIPY
+            wall, _, _, man = run_sweep_cli(n, work / "e-big", scenario=scen, extra=extra, draws=draws)
+        shutil.rmtree(work / "e-big", ignore_errors=True)
+        per_core = man["timings_s"]["tasks"] * CORES / n
+        per_sim_s = per_core / s.simulation.duration
+        print(f"(e) {name}: {n} runs of {s.simulation.duration:g} s, {wall:.1f} s wall, engine {engine}: "
+              f"{per_core * 1e3:.2f} ms per run per core = {per_sim_s * 1e3:.3f} ms per simulated second = "
+              f"{per_sim_s / t1:.2f}x the Table 1 sweep's (goal <= 3x)")
+
+
+def part_f(work: Path) -> None:
+    """(f) first use on a fresh machine: empty kernel and numba caches."""
+    fresh = work / "fresh-cache"
+    env = {"EATRUN_KERNEL_CACHE": str(fresh / "kernels"), "NUMBA_CACHE_DIR": str(fresh / "numba")}
+    wall, _, _, man = run_sweep_cli(N_FIRST, work / "fresh", env=env)
+    print(f"(f) eatrun sweep of {N_FIRST} Table 1 runs with empty caches (every compile included): {wall:.1f} s wall "
+          f"(goal < 15 s); the same with warm caches: see (d)")
+
+
+def part_g() -> None:
+    """(g) ``eatrun simulate scenarios/pvtol_delayed.yaml`` as a whole process (median of 5)."""
+    walls = []
+    with tempfile.TemporaryDirectory() as d:
+        for k in range(5):
+            t0 = time.perf_counter()
+            subprocess.run(["eatrun", "simulate", str(SCENARIO), "--out", f"{d}/s{k}"], check=True,
+                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            walls.append(time.perf_counter() - t0)
+    print(f"(g) eatrun simulate scenarios/pvtol_delayed.yaml, whole process: median {sorted(walls)[2]:.2f} s of 5 "
+          f"(goal: no slower than 0.67 s; it runs on the scipy engine and never waits for a compile)")
 
 
 if __name__ == "__main__":

@@ -72,11 +72,11 @@ class SolverSettings:
     """Steps of the stepped engine after which the run ends ``solver_failed`` (a solver crawling
     with tiny steps, e.g. at a discontinuity it cannot resolve, ends instead of hanging)."""
     rhs: str = "auto"
-    """Right-hand side inside ``LSODA``: ``python``; ``compiled`` (numba kernels, where the loop
-    is covered); ``auto``: compiled once this process has loaded the kernels
-    (:func:`eatrun.scenario.warmup.warm_up`; loading them costs about 1 s, so a single ``eatrun
-    simulate`` stays with Python, while sweeps and benchmarks warm up once and then run
-    3-4x faster)."""
+    """Right-hand side inside ``LSODA``: ``python``; ``compiled`` (the loop's generated kernel,
+    where the loop has one; the first use of a loop structure on a machine compiles it, a few
+    seconds); ``auto``: compiled once this process has loaded that loop's kernel (or
+    :func:`eatrun.scenario.warmup.warm_up` ran), else Python, so a single ``eatrun simulate``
+    never waits for a compile."""
 
 
 @dataclass

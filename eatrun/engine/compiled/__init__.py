@@ -99,6 +99,8 @@ from eatrun.engine.compiled.integrate import (
     SCHEME_DP5,
     SCHEME_RK4,
     SCHEMES,
+)
+from eatrun.engine.compiled.rows import (
     rows_kernel,
     samples_kernel,
 )
@@ -152,6 +154,7 @@ from eatrun.engine.compiled.views import (
 )
 
 __all__ = [
+    "jit",
     "DP5_FASTMATH",
     "DP_A",
     "DP_B",

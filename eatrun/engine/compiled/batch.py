@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from eatrun.engine.compiled import integrate
+from eatrun.engine.compiled import rows as integrate
 from eatrun.engine.compiled.generate import KernelKey, load
 from eatrun.engine.compiled.spec import KernelSpec, structure_ints
 

@@ -380,7 +380,7 @@ def kernel_source(key: KernelKey) -> str:
         '@njit(VW_SIG, cache=True, error_model="numpy", _nrt=False)',
         "def vw(F, px, py, r, W, rs):",
         "    op = int(F[F_PATH_OFFSET])",
-        (f"    dp = _distance(F, op, px, py, r, W, PLANAR)" if key.distance is not None
+        ("    dp = _distance(F, op, px, py, r, W, PLANAR)" if key.distance is not None
          else "    dp = _grid_distance(F, px, py, r, W)"),
         "    X, Y = _path(F, op, rs)",
         "    return dp, X[0], Y[0]",

@@ -10,9 +10,7 @@ rows of a block, :func:`run_samples` one run keeping its samples.
 
 from __future__ import annotations
 
-import functools
 import math
-from typing import Any
 
 import numpy as np
 
@@ -54,7 +52,6 @@ from eatrun.engine.compiled.columns import (
     REASON_STEP_SMALL,
 )
 from eatrun.engine.compiled.generate import (
-    EV_TYPE,
     F_ATOL,
     F_BOUND,
     F_HMAX,
@@ -68,7 +65,6 @@ from eatrun.engine.compiled.generate import (
     I_PY,
     I_R,
     I_TD,
-    N_S,
     S_A,
     S_APRE,
     S_RX,
@@ -76,7 +72,6 @@ from eatrun.engine.compiled.generate import (
     S_SIGMA,
     S_U,
     S_V,
-    VW_TYPE,
 )
 from eatrun.engine.compiled.jit import njit
 from eatrun.engine.compiled.views import _fold_views
@@ -512,109 +507,3 @@ def _rk4_stage(stage: int, dt: float, y: np.ndarray, yt: np.ndarray, dy: np.ndar
     else:
         for i in range(n):
             y[i] = y[i] + dt / 6.0 * (acc[i] + dy[i])
-
-
-def _one(ev: object, vw: object, y: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float, dt: float, n_steps: int,
-         sample_every: int, tol: float, M: np.ndarray, Ys: np.ndarray, keep: bool, scheme: int) -> None:
-    n = y.shape[0]
-    yt, dy, acc = np.empty(n), np.empty(n), np.empty(n)
-    s = np.zeros(N_S)
-    if scheme == SCHEME_DP5:
-        K, Q, ynew = np.empty((7, n)), np.empty((n, 4)), np.empty(n)
-        _integrate_dp5(ev, vw, y, ynew, yt, dy, K, Q, s, I, F, t0, dt * sample_every, n_steps // sample_every, tol,
-                       M, Ys, keep, DP_P)
-    else:
-        _integrate(ev, vw, y, yt, dy, acc, s, I, F, t0, dt, n_steps, sample_every, tol, M, Ys, keep)
-
-
-_one_jit = njit(cache=True, error_model="numpy", inline="always")(_one)
-
-
-def _run_rows(ev: object, vw: object, Y0: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float, dt: float,
-              n_steps: int, sample_every: int, tol: np.ndarray, M: np.ndarray, Yout: np.ndarray, scheme: int) -> None:
-    n = Y0.shape[1]
-    y = np.empty(n)
-    Ys = np.empty((n, 1))
-    for k in range(Y0.shape[0]):
-        for i in range(n):
-            y[i] = Y0[k, i]
-        _one_jit(ev, vw, y, I, F[k], t0, dt, n_steps, sample_every, tol[k], M[k], Ys, False, scheme)
-        for i in range(n):
-            Yout[k, i] = y[i]
-
-
-def _run_samples(ev: object, vw: object, y0: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float, dt: float,
-                 n_steps: int, sample_every: int, Ys: np.ndarray, scheme: int) -> int:
-    M = np.empty(N_M)
-    y = y0.copy()
-    _one_jit(ev, vw, y, I, F, t0, dt, n_steps, sample_every, math.inf, M, Ys, True, scheme)
-    return int(M[M_N_SAMPLES])
-
-
-_DEPENDENCIES = ("integrate", "views", "columns", "generate", "sincos", "jit")
-"""The modules whose code the compiled integrators contain (this one and what it inlines)."""
-
-
-@functools.cache
-def _fresh_cache() -> None:
-    """Drop numba's cached integrators when any module they are compiled from changed.
-
-    numba checks only the modification time of this file; a change in views.py or columns.py
-    alone would otherwise load machine code built from the old text."""
-    import hashlib
-    import importlib
-    import inspect
-    from pathlib import Path
-
-    digest = hashlib.sha256(b"".join(inspect.getsource(importlib.import_module(f"eatrun.engine.compiled.{m}")).encode()
-                                     for m in _DEPENDENCIES)).hexdigest()
-    folder = Path(__file__).parent / "__pycache__"
-    stamp = folder / "integrate.sources.sha256"
-    try:
-        if stamp.read_text() == digest:
-            return
-    except OSError:
-        pass
-    try:
-        folder.mkdir(exist_ok=True)
-        for f in folder.glob("integrate.*.nb[ic]"):
-            f.unlink()
-        stamp.write_text(digest)
-    except OSError:  # a read-only install: numba then falls back to its own cache location
-        pass
-
-
-@functools.cache
-def rows_kernel() -> Any:
-    """``run_rows(ev, vw, Y0, I, F, t0, dt, n_steps, sample_every, tol, M, Yout, scheme)``: integrate
-    every row of Y0 / F / tol with ``scheme`` and fold the samples into the rows of the metrics M
-    (columns M_*, definitions as eatrun.analysis.metrics); final states into Yout.
-
-    The samples are at t0 + k dt sample_every, k = 0 .. n_steps / sample_every (the output
-    grid of :func:`eatrun.engine.simulate.simulate`). :data:`SCHEME_RK4` steps by dt;
-    :data:`SCHEME_DP5` chooses its own steps (tolerances F[F_RTOL], F[F_ATOL], largest step
-    F[F_HMAX]) and evaluates the samples on its dense output. A state that is non-finite,
-    beyond F[F_BOUND], or where the controller is singular ends a run: status 1 and the time
-    of that sample (RK4: of that step); metrics cover the samples before it. Releases the GIL.
-
-    Compiled (or loaded from numba's cache) on the first call in a process, for every loop at
-    once: ``ev`` and ``vw`` are first-class functions of fixed signatures."""
-    from numba import types as nt
-
-    _fresh_cache()
-    f1, f2, i1 = nt.float64[::1], nt.float64[:, ::1], nt.int64[::1]
-    sig = nt.void(EV_TYPE, VW_TYPE, f2, i1, f2, nt.float64, nt.float64, nt.int64, nt.int64, f1, f2, f2, nt.int64)
-    return njit(sig, cache=True, nogil=True, error_model="numpy")(_run_rows)
-
-
-@functools.cache
-def samples_kernel() -> Any:
-    """``run_samples(ev, vw, y0, I, F, t0, dt, n_steps, sample_every, Ys, scheme)``: one run keeping
-    every sample's state in Ys (n_y, n_samples); returns the number of samples written (fewer if
-    the run failed). Compiled on first use, as :func:`rows_kernel`."""
-    from numba import types as nt
-
-    _fresh_cache()
-    f1, f2, i1 = nt.float64[::1], nt.float64[:, ::1], nt.int64[::1]
-    sig = nt.int64(EV_TYPE, VW_TYPE, f1, i1, f1, nt.float64, nt.float64, nt.int64, nt.int64, f2, nt.int64)
-    return njit(sig, cache=True, nogil=True, error_model="numpy")(_run_samples)
