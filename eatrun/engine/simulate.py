@@ -74,9 +74,9 @@ class SolverSettings:
     rhs: str = "auto"
     """Right-hand side inside ``LSODA``: ``python``; ``compiled`` (the loop's generated kernel,
     where the loop has one; the first use of a loop structure on a machine compiles it, a few
-    seconds); ``auto``: compiled once this process has loaded that loop's kernel (or
-    :func:`eatrun.scenario.warmup.warm_up` ran), else Python, so a single ``eatrun simulate``
-    never waits for a compile."""
+    seconds); ``auto``: compiled once :func:`eatrun.scenario.warmup.warm_up` ran in this process
+    (benchmarks), else Python: a single ``eatrun simulate`` never waits for a compile, and a
+    run's numbers never depend on what the process did before."""
 
 
 @dataclass
@@ -261,7 +261,7 @@ def _odeint_rhs(loop: ClosedLoop, settings: SolverSettings) -> tuple[Any, tuple[
         from eatrun.engine import compiled
 
         spec = compiled.kernel_spec(loop, settings.divergence_bound) if compiled.HAVE_NUMBA else None
-        if spec is not None and (settings.rhs == "compiled" or compiled.jit.WARM or compiled.is_loaded(spec.key)):
+        if spec is not None and (settings.rhs == "compiled" or compiled.jit.WARM):
             return compiled.rhs_function(spec), (spec.F, guard), guard
     rhs = loop.scalar_rhs()
     bound = settings.divergence_bound

@@ -37,8 +37,6 @@ COVERED = [
     (PVTOL, ("tracking.method=ndeat", "perturbations.sensor_noise={std: {x: 0.01, theta: 0.002}}", "seed=4")),
     (PVTOL, ("tracking.method=ndeat", "perturbations.parameter_mismatch={m: 0.1}")),
     (PVTOL, ("path.type=arc", "path.radius=3", "path.speed=0.5", "path.sweep=3")),
-    (PVTOL, ("path.type=corner", "path.points=[[0, 0], [1, 0], [1, 1]]", "path.speed=0.3",
-             "perturbations.saturation.require_feasible=false")),
     (PVTOL, ("path.type=waypoints", "path.points=[[0, 0], [1, 0.5], [2, 0]]", "path.speed=0.5")),
 ]
 
@@ -66,7 +64,9 @@ def test_compiled_rhs_equals_the_python_rhs(text: str, overrides: tuple[str, ...
 
 
 def test_uncovered_loops_have_no_kernel() -> None:
-    for overrides in (("perturbations.delay={u2: 0.02}",), ("tracking.method=pf",)):
+    for overrides in (("perturbations.delay={u2: 0.02}",), ("tracking.method=pf",),
+                      ("path.type=corner", "path.points=[[0, 0], [1, 0], [1, 1]]", "path.speed=0.3",
+                       "perturbations.saturation.require_feasible=false")):
         _, _, spec = _loop(PVTOL, *overrides)
         assert spec is None, overrides
 

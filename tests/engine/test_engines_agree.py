@@ -39,7 +39,10 @@ def test_compiled_engine_equals_scipy_engine(path: Path, method: str) -> None:
     loop = build_loop(s)
     spec = C.kernel_spec(loop, sim.divergence_bound, sim.rtol, sim.atol, sim.max_step, sim.max_steps, duration,
                          s.initial.r0)
-    assert spec is not None, "every shipped scenario has a kernel"
+    if path.stem == "pvtol_corner":  # velocity jumps: the scipy engine's Filippov hold (spec.py)
+        assert spec is None
+        return
+    assert spec is not None, "every other shipped scenario has a kernel"
     y0 = initial_state(s, loop)
     dt = sim.output_dt
     n_steps = int(round(duration / dt))

@@ -139,7 +139,8 @@ def test_compare_and_sweep_reuse_the_bytes_the_scenario_read(mission: Path, cmd:
     else:
         res = run_sweep(loaded, make_spec(["tt", "pf"], ["initial.error.x=-0.5,0.5"]), Path("c"), jobs=2,
                         formats=("png",))
-        assert sum(res.status_counts.values()) == 4 and res.engines == {"scipy": 4}  # (a PF run may end projection_undefined)
+        # TT compiles (the waypoint path is in F); PF runs on scipy in worker processes, from the bytes
+        assert sum(res.status_counts.values()) == 4 and res.engines == {"compiled": 2, "scipy": 2}
         man = json.loads((res.folder / "manifest.json").read_text())
         assert man["scenario_sha256"] == loaded.sha256() and man["inputs"][0]["key"] == "path.file"
         assert (res.folder / "inputs" / "path.file" / "wp.csv").read_bytes() == MISSION.encode()

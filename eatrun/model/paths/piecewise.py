@@ -103,6 +103,10 @@ class CornerPath(KernelPath):
     name: ClassVar[str] = "corner"
     kernel: ClassVar[Any] = staticmethod(corner_flat)
     distance_kernel: ClassVar[Any] = staticmethod(corner_distance)
+    velocity_jumps: ClassVar[bool] = True
+    """The reference velocity jumps at the corners: a rate law can trap r there (sigma > 0
+    before, < 0 after); the scipy engine then holds r (Filippov sliding), the compiled engine
+    has no such rule, so corner loops run on the scipy engine."""
 
     class Config(Strict):
         type: Literal["corner"] = "corner"
