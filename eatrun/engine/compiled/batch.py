@@ -35,13 +35,13 @@ def run_batch(kernel: KernelKey | KernelSpec, Y0: np.ndarray, F: np.ndarray, t0:
     n = Y0.shape[0]
     k = max(1, min(threads or os.cpu_count() or 1, n))
     if k == 1:
-        integrate.rows_kernel()(mod.ev, mod.vw, Y0, I, F, t0, dt, n_steps, sample_every, tol, M, Yout, scheme)
+        integrate.rows_kernel(scheme)(mod.ev, mod.vw, Y0, I, F, t0, dt, n_steps, sample_every, tol, M, Yout)
         return
-    rows = integrate.rows_kernel()
+    rows = integrate.rows_kernel(scheme)
     cuts = np.linspace(0, n, k + 1).astype(int)
     with ThreadPoolExecutor(max_workers=k) as pool:
         jobs = [pool.submit(rows, mod.ev, mod.vw, Y0[a:b], I, F[a:b], t0, dt, n_steps, sample_every,
-                            tol[a:b], M[a:b], Yout[a:b], scheme) for a, b in zip(cuts[:-1], cuts[1:]) if b > a]
+                            tol[a:b], M[a:b], Yout[a:b]) for a, b in zip(cuts[:-1], cuts[1:]) if b > a]
         for j in jobs:
             j.result()
 
@@ -52,9 +52,9 @@ def run_one(kernel: KernelKey | KernelSpec, y0: np.ndarray, F: np.ndarray, t0: f
     key = _key(kernel)
     mod = load(key)
     M2, Y2 = M.reshape(1, -1), Yout.reshape(1, -1)
-    integrate.rows_kernel()(mod.ev, mod.vw, np.ascontiguousarray(y0, dtype=np.float64).reshape(1, -1), structure_ints(key),
-                       np.ascontiguousarray(F, dtype=np.float64).reshape(1, -1), t0, dt, n_steps, sample_every,
-                       np.array([tol], dtype=np.float64), M2, Y2, scheme)
+    integrate.rows_kernel(scheme)(mod.ev, mod.vw, np.ascontiguousarray(y0, dtype=np.float64).reshape(1, -1),
+                                  structure_ints(key), np.ascontiguousarray(F, dtype=np.float64).reshape(1, -1), t0, dt,
+                                  n_steps, sample_every, np.array([tol], dtype=np.float64), M2, Y2)
 
 
 def run_one_samples(kernel: KernelKey | KernelSpec, y0: np.ndarray, F: np.ndarray, t0: float, dt: float,
@@ -63,9 +63,9 @@ def run_one_samples(kernel: KernelKey | KernelSpec, y0: np.ndarray, F: np.ndarra
     samples written (fewer if the run failed)."""
     key = _key(kernel)
     mod = load(key)
-    return int(integrate.samples_kernel()(mod.ev, mod.vw, np.ascontiguousarray(y0, dtype=np.float64), structure_ints(key),
-                                     np.ascontiguousarray(F, dtype=np.float64), t0, dt, n_steps, sample_every, Ys,
-                                     scheme))
+    return int(integrate.samples_kernel(scheme)(mod.ev, mod.vw, np.ascontiguousarray(y0, dtype=np.float64),
+                                                structure_ints(key), np.ascontiguousarray(F, dtype=np.float64), t0, dt,
+                                                n_steps, sample_every, Ys))
 
 
 def rhs_function(kernel: KernelKey | KernelSpec) -> Any:

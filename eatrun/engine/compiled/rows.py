@@ -19,40 +19,67 @@ from eatrun.engine.compiled.integrate import DP_P, SCHEME_DP5, _integrate, _inte
 from eatrun.engine.compiled.jit import njit
 
 
-def _one(ev: object, vw: object, y: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float, dt: float, n_steps: int,
-         sample_every: int, tol: float, M: np.ndarray, Ys: np.ndarray, keep: bool, scheme: int) -> None:
+def _one_dp5(ev: object, vw: object, y: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float, dt: float,
+             n_steps: int, sample_every: int, tol: float, M: np.ndarray, Ys: np.ndarray, keep: bool) -> None:
+    n = y.shape[0]
+    yt, dy = np.empty(n), np.empty(n)
+    s = np.zeros(N_S)
+    K, Q, ynew = np.empty((7, n)), np.empty((n, 4)), np.empty(n)
+    _integrate_dp5(ev, vw, y, ynew, yt, dy, K, Q, s, I, F, t0, dt * sample_every, n_steps // sample_every, tol,
+                   M, Ys, keep, DP_P)
+
+
+def _one_rk4(ev: object, vw: object, y: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float, dt: float,
+             n_steps: int, sample_every: int, tol: float, M: np.ndarray, Ys: np.ndarray, keep: bool) -> None:
     n = y.shape[0]
     yt, dy, acc = np.empty(n), np.empty(n), np.empty(n)
     s = np.zeros(N_S)
-    if scheme == SCHEME_DP5:
-        K, Q, ynew = np.empty((7, n)), np.empty((n, 4)), np.empty(n)
-        _integrate_dp5(ev, vw, y, ynew, yt, dy, K, Q, s, I, F, t0, dt * sample_every, n_steps // sample_every, tol,
-                       M, Ys, keep, DP_P)
-    else:
-        _integrate(ev, vw, y, yt, dy, acc, s, I, F, t0, dt, n_steps, sample_every, tol, M, Ys, keep)
+    _integrate(ev, vw, y, yt, dy, acc, s, I, F, t0, dt, n_steps, sample_every, tol, M, Ys, keep)
 
 
-_one_jit = njit(cache=True, error_model="numpy", inline="always")(_one)
+_dp5_jit = njit(cache=True, error_model="numpy", inline="always")(_one_dp5)
+_rk4_jit = njit(cache=True, error_model="numpy", inline="always")(_one_rk4)
 
 
-def _run_rows(ev: object, vw: object, Y0: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float, dt: float,
-              n_steps: int, sample_every: int, tol: np.ndarray, M: np.ndarray, Yout: np.ndarray, scheme: int) -> None:
+def _rows_dp5(ev: object, vw: object, Y0: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float, dt: float,
+              n_steps: int, sample_every: int, tol: np.ndarray, M: np.ndarray, Yout: np.ndarray) -> None:
     n = Y0.shape[1]
     y = np.empty(n)
     Ys = np.empty((n, 1))
     for k in range(Y0.shape[0]):
         for i in range(n):
             y[i] = Y0[k, i]
-        _one_jit(ev, vw, y, I, F[k], t0, dt, n_steps, sample_every, tol[k], M[k], Ys, False, scheme)
+        _dp5_jit(ev, vw, y, I, F[k], t0, dt, n_steps, sample_every, tol[k], M[k], Ys, False)
         for i in range(n):
             Yout[k, i] = y[i]
 
 
-def _run_samples(ev: object, vw: object, y0: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float, dt: float,
-                 n_steps: int, sample_every: int, Ys: np.ndarray, scheme: int) -> int:
+def _rows_rk4(ev: object, vw: object, Y0: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float, dt: float,
+              n_steps: int, sample_every: int, tol: np.ndarray, M: np.ndarray, Yout: np.ndarray) -> None:
+    n = Y0.shape[1]
+    y = np.empty(n)
+    Ys = np.empty((n, 1))
+    for k in range(Y0.shape[0]):
+        for i in range(n):
+            y[i] = Y0[k, i]
+        _rk4_jit(ev, vw, y, I, F[k], t0, dt, n_steps, sample_every, tol[k], M[k], Ys, False)
+        for i in range(n):
+            Yout[k, i] = y[i]
+
+
+def _samples_dp5(ev: object, vw: object, y0: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float, dt: float,
+                 n_steps: int, sample_every: int, Ys: np.ndarray) -> int:
     M = np.empty(N_M)
     y = y0.copy()
-    _one_jit(ev, vw, y, I, F, t0, dt, n_steps, sample_every, math.inf, M, Ys, True, scheme)
+    _dp5_jit(ev, vw, y, I, F, t0, dt, n_steps, sample_every, math.inf, M, Ys, True)
+    return int(M[M_N_SAMPLES])
+
+
+def _samples_rk4(ev: object, vw: object, y0: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float, dt: float,
+                 n_steps: int, sample_every: int, Ys: np.ndarray) -> int:
+    M = np.empty(N_M)
+    y = y0.copy()
+    _rk4_jit(ev, vw, y, I, F, t0, dt, n_steps, sample_every, math.inf, M, Ys, True)
     return int(M[M_N_SAMPLES])
 
 
@@ -91,9 +118,9 @@ def _fresh_cache() -> None:
 
 
 @functools.cache
-def rows_kernel() -> Any:
-    """``run_rows(ev, vw, Y0, I, F, t0, dt, n_steps, sample_every, tol, M, Yout, scheme)``: integrate
-    every row of Y0 / F / tol with ``scheme`` and fold the samples into the rows of the metrics M
+def rows_kernel(scheme: int) -> Any:
+    """``run_rows(ev, vw, Y0, I, F, t0, dt, n_steps, sample_every, tol, M, Yout)`` of ``scheme``:
+    integrate every row of Y0 / F / tol and fold the samples into the rows of the metrics M
     (columns M_*, definitions as eatrun.analysis.metrics); final states into Yout.
 
     The samples are at t0 + k dt sample_every, k = 0 .. n_steps / sample_every (the output
@@ -103,24 +130,25 @@ def rows_kernel() -> Any:
     beyond F[F_BOUND], or where the controller is singular ends a run: status 1 and the time
     of that sample (RK4: of that step); metrics cover the samples before it. Releases the GIL.
 
-    Compiled (or loaded from numba's cache) on the first call in a process, for every loop at
-    once: ``ev`` and ``vw`` are first-class functions of fixed signatures."""
+    Compiled (or loaded from numba's cache) on the first call in a process, one scheme at a
+    time (a sweep compiles only DP5), for every loop at once: ``ev`` and ``vw`` are first-class
+    functions of fixed signatures."""
     from numba import types as nt
 
     _fresh_cache()
     f1, f2, i1 = nt.float64[::1], nt.float64[:, ::1], nt.int64[::1]
-    sig = nt.void(EV_TYPE, VW_TYPE, f2, i1, f2, nt.float64, nt.float64, nt.int64, nt.int64, f1, f2, f2, nt.int64)
-    return njit(sig, cache=True, nogil=True, error_model="numpy")(_run_rows)
+    sig = nt.void(EV_TYPE, VW_TYPE, f2, i1, f2, nt.float64, nt.float64, nt.int64, nt.int64, f1, f2, f2)
+    return njit(sig, cache=True, nogil=True, error_model="numpy")(_rows_dp5 if scheme == SCHEME_DP5 else _rows_rk4)
 
 
 @functools.cache
-def samples_kernel() -> Any:
-    """``run_samples(ev, vw, y0, I, F, t0, dt, n_steps, sample_every, Ys, scheme)``: one run keeping
-    every sample's state in Ys (n_y, n_samples); returns the number of samples written (fewer if
-    the run failed). Compiled on first use, as :func:`rows_kernel`."""
+def samples_kernel(scheme: int) -> Any:
+    """``run_samples(ev, vw, y0, I, F, t0, dt, n_steps, sample_every, Ys)`` of ``scheme``: one run
+    keeping every sample's state in Ys (n_y, n_samples); returns the number of samples written
+    (fewer if the run failed). Compiled on first use, as :func:`rows_kernel`."""
     from numba import types as nt
 
     _fresh_cache()
     f1, f2, i1 = nt.float64[::1], nt.float64[:, ::1], nt.int64[::1]
-    sig = nt.int64(EV_TYPE, VW_TYPE, f1, i1, f1, nt.float64, nt.float64, nt.int64, nt.int64, f2, nt.int64)
-    return njit(sig, cache=True, nogil=True, error_model="numpy")(_run_samples)
+    sig = nt.int64(EV_TYPE, VW_TYPE, f1, i1, f1, nt.float64, nt.float64, nt.int64, nt.int64, f2)
+    return njit(sig, cache=True, nogil=True, error_model="numpy")(_samples_dp5 if scheme == SCHEME_DP5 else _samples_rk4)
