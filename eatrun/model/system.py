@@ -122,13 +122,20 @@ class ClosedLoop:
     n_extra: int = field(init=False, repr=False, compare=False)
     """Number of perturbation states w (between q and r in y)."""
 
-    uses_loop: bool = field(init=False, repr=False, compare=False)
+    rate_uses_loop: bool = field(init=False, repr=False, compare=False)
     """The rate law needs the loop (q', other (q, r)): see :mod:`eatrun.model.tracking`."""
+    uses_loop: bool = field(init=False, repr=False, compare=False)
+    """The loop is evaluated in Python as a whole: a rate law that reads the loop
+    (``rate_uses_loop``, PF) or a registered perturbation (``custom_*``). The compiled kernels
+    take neither: :func:`eatrun.engine.compiled.spec.kernel_spec` returns None for such a loop,
+    which then runs on the scipy engine with the Python right-hand side."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "n_states", len(self.plant.state_names))
         object.__setattr__(self, "n_extra", self.lag.n_states if self.lag is not None else 0)
-        object.__setattr__(self, "uses_loop", bool(getattr(self.rate, "uses_loop", False)))
+        object.__setattr__(self, "rate_uses_loop", bool(getattr(self.rate, "uses_loop", False)))
+        object.__setattr__(self, "uses_loop", self.rate_uses_loop or bool(
+            self.custom_actuator or self.custom_measurement or self.custom_force))
         if self.delay is not None and self.history is None:
             object.__setattr__(self, "history", StateHistory())
 
@@ -192,7 +199,7 @@ class ClosedLoop:
             dq = self.wind.add(dq, t, xp)
         for f in self.custom_force:
             dq = tuple(d + e for d, e in zip(dq, f.force(q, a, t)))
-        if self.uses_loop:  # a projection (PF) needs q' and evaluations at other (q, r)
+        if self.rate_uses_loop:  # a projection (PF) needs q' and evaluations at other (q, r)
             sigma = self.rate.sigma_loop(self, qm, r, t, ref, out, dq, xp)
         else:
             sigma = self.rate.sigma(out, r, t, ref, xp)
