@@ -1,0 +1,322 @@
+"""Controllers of the quadrotor (:mod:`eatrun.model.plants.quadrotor`) as kernel functions.
+
+Signature (the 3D extension of the planar ``fn(p, o, q, X, Y, r, t)``)::
+
+    fn(p, o, q, X, Y, Z, PSI, r, t) -> ((u1, u2, u3, u4), V, g, singular)
+
+X, Y, Z are the reference position's derivatives 0..4 with respect to r at r (X[k] = d^k x_d / dr^k;
+the controller reads X[1] as the desired velocity, as the planar controllers do), PSI the yaw
+reference's derivatives 0..2 (rad, rad/s, rad/s^2), u the commanded rotor speeds (rad/s), V the
+controller's Lyapunov function and g = dV/dr at the fixed state q, analytic.
+
+``se3``: Lee, Leok & McClamroch, "Geometric tracking control of a quadrotor UAV on SE(3)", CDC 2010
+(extended: arXiv:1003.2005), with RotorPy's mass- and inertia-normalised gains (RotorPy's
+``rotorpy/controllers/quadrotor_control.py``, ``SE3Control``: kp_pos = (6.5, 6.5, 15),
+kd_pos = (4, 4, 9), kp_att = 544, kd_att = 46.64, used for every vehicle). With e_3 = (0, 0, 1), z up::
+
+    e_x = x - x_d,  e_v = v - v_d
+    A   = -kp_pos e_x - kd_pos e_v + a_d + g e_3      (F_des / m, per axis products)
+    f   = m A . R e_3
+    b_3c = A / |A|,  b_2c = b_3c x b_1d / |b_3c x b_1d|,  b_1c = b_2c x b_3c,  b_1d = (cos psi, sin psi, 0)
+    R_c = [b_1c b_2c b_3c],  Omega_c = (R_c^T R_c')^v,  Omega_c' = d/dt Omega_c
+    e_R = 1/2 (R_c^T R - R^T R_c)^v,  e_Omega = Omega - R^T R_c Omega_c
+    M   = J (-kp_att e_R - kd_att e_Omega - Omega^ R^T R_c Omega_c + R^T R_c Omega_c') + Omega x J Omega
+
+R_c' and R_c'' need A' and A'': along the controller's model (thrust f as commanded, no motor lag,
+no drag) v' = (f/m) b_3 - g e_3 and b_3' = R (Omega x e_3), so
+
+    e_a  = (A . b_3) b_3 - g e_3 - a_d                    A'  = -kp_pos e_v - kd_pos e_a + j_d
+    (f/m)' = A' . b_3 + A . b_3'                          e_j = (f/m)' b_3 + (f/m) b_3' - j_d
+    A'' = -kp_pos e_a - kd_pos e_j + s_d
+
+(j_d = X[3], s_d = X[4]: the reference's jerk and snap). The unit-vector and cross-product
+derivatives are carried as second-order jets (:func:`_frame_jet`). RotorPy's ``SE3Control``
+simplifies this: it takes Omega_c = (0, 0, psi') in the body frame (e_Omega = Omega - (0, 0, psi'))
+and drops the feed-forward terms -Omega^ R^T R_c Omega_c + R^T R_c Omega_c'; the two agree at
+hover and differ along accelerating references (the full form tracks jerk and snap).
+
+V is the Lyapunov function of the paper's proof, V = V_1 + V_2 with the position part V_1 =
+1/2 k_x |e_x|^2 + 1/2 m |e_v|^2 + c_1 e_x . e_v and the attitude part V_2 = 1/2 e_Omega . J e_Omega +
+k_R Psi + c_2 e_R . e_Omega, Psi = 1/2 tr(I - R_c^T R). RotorPy's gains are Lee's divided by m
+(position) and by J (attitude): the closed-loop error dynamics are Lee's with m = 1, J = I,
+k_x = kp_pos, k_v = kd_pos, k_R = kp_att, k_Omega = kd_att, so::
+
+    V = sum_i (1/2 kp_pos_i e_x,i^2 + 1/2 e_v,i^2 + c_1 e_x,i e_v,i)
+        + 1/2 |e_Omega|^2 + kp_att Psi + c_2 e_R . e_Omega
+
+V is positive definite for c_1^2 < min kp_pos and c_2^2 < kp_att, and V' < 0 for the decoupled
+error dynamics when also c_1 < 4 kp kd / (kd^2 + 4 kp) on every axis and c_2 < 4 kp_att kd_att /
+(kd_att^2 + 4 kp_att) (Lee's bounds on c_1, c_2 in the limit of small attitude errors, alpha -> 0);
+the defaults are half these bounds. g = dV/dr at fixed state: the same jets with the second
+direction d/dr (dA/dr = kp_pos x_d' + kd_pos v_d' + a_d', dA'/dr = kp_pos a_d - kd_pos de_a/dr + s_d,
+de_a/dr = (dA/dr . b_3) b_3 - j_d), so g needs X[1..4] and PSI[0..2] and no finite difference.
+
+Singular (the run ends there): |A| < accel_min (a demanded free fall: no thrust direction) or
+|b_3c x b_1d| < heading_min (the thrust axis along the heading: yaw undefined); u = 0 there.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, ClassVar, Literal
+
+from pydantic import Field, model_validator
+
+from eatrun.model.base import ControlOutput
+from eatrun.model.plants.quadrotor import QuadrotorConfig, inertia_matrix, mix, mixer_params, quat_to_rot
+from eatrun.util.strict import Strict
+from eatrun.util.xp import kernel_helper, sincos, sqrt, where
+
+
+def se3_c_bounds(kp_pos: tuple[float, ...], kd_pos: tuple[float, ...], kp_att: float,
+                 kd_att: float) -> tuple[float, float]:
+    """The upper bounds of c_1 and c_2 (see the module docstring)."""
+    c1 = min(min(math.sqrt(kp), 4.0 * kp * kd / (kd * kd + 4.0 * kp)) for kp, kd in zip(kp_pos, kd_pos))
+    c2 = min(math.sqrt(kp_att), 4.0 * kp_att * kd_att / (kd_att * kd_att + 4.0 * kp_att))
+    return c1, c2
+
+
+class SE3Config(Strict):
+    """Gains of the geometric controller, RotorPy's names and Crazyflie defaults."""
+
+    type: Literal["se3"] = "se3"
+    kp_pos: tuple[float, float, float] = Field((6.5, 6.5, 15.0), description="position gain per world axis, 1/s^2")
+    kd_pos: tuple[float, float, float] = Field((4.0, 4.0, 9.0), description="velocity gain per world axis, 1/s")
+    kp_att: float = Field(544.0, gt=0, description="attitude gain, 1/s^2")
+    kd_att: float = Field(46.64, gt=0, description="body-rate gain, 1/s")
+    c1: float | None = Field(None, gt=0, description="cross term of V_1, 1/s; default: half its bound")
+    c2: float | None = Field(None, gt=0, description="cross term of V_2, 1/s; default: half its bound")
+    accel_min: float = Field(1e-3, gt=0, description="|A| below this (m/s^2) is singular")
+    heading_min: float = Field(1e-3, gt=0, description="|b_3c x b_1d| below this is singular")
+    form: Literal["full", "rotorpy"] = Field(
+        "full", description="full: Lee's desired body rate and its derivative; rotorpy: RotorPy's simplification")
+
+    @model_validator(mode="after")
+    def _check(self) -> SE3Config:
+        if min(self.kp_pos) <= 0 or min(self.kd_pos) <= 0:
+            raise ValueError(f"kp_pos {list(self.kp_pos)} and kd_pos {list(self.kd_pos)} must be positive")
+        b1, b2 = se3_c_bounds(self.kp_pos, self.kd_pos, self.kp_att, self.kd_att)
+        for name, c, b in (("c1", self.c1, b1), ("c2", self.c2, b2)):
+            if c is not None and c >= b:
+                raise ValueError(f"{name} = {c:g} must be below {b:.6g} for V to be a Lyapunov function of these gains")
+        return self
+
+    def cross_terms(self) -> tuple[float, float]:
+        """(c_1, c_2) as used."""
+        b1, b2 = se3_c_bounds(self.kp_pos, self.kd_pos, self.kp_att, self.kd_att)
+        return (0.5 * b1 if self.c1 is None else self.c1, 0.5 * b2 if self.c2 is None else self.c2)
+
+
+# ----------------------------------------------------------------------------------- kernel helpers
+
+
+@kernel_helper
+def _cross(a: Any, b: Any) -> tuple[Any, Any, Any]:
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+@kernel_helper
+def _dot(a: Any, b: Any) -> Any:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+@kernel_helper
+def _cross_jet(a: Any, at: Any, as_: Any, ats: Any, b: Any, bt: Any, bs: Any, bts: Any) -> tuple[Any, Any, Any, Any]:
+    """c = a x b with its derivatives along t, along s and the mixed one (product rule)."""
+    c = _cross(a, b)
+    ct1, ct2 = _cross(at, b), _cross(a, bt)
+    cs1, cs2 = _cross(as_, b), _cross(a, bs)
+    d1, d2, d3, d4 = _cross(ats, b), _cross(at, bs), _cross(as_, bt), _cross(a, bts)
+    return (c, (ct1[0] + ct2[0], ct1[1] + ct2[1], ct1[2] + ct2[2]),
+            (cs1[0] + cs2[0], cs1[1] + cs2[1], cs1[2] + cs2[2]),
+            (d1[0] + d2[0] + d3[0] + d4[0], d1[1] + d2[1] + d3[1] + d4[1], d1[2] + d2[2] + d3[2] + d4[2]))
+
+
+@kernel_helper
+def _unit_jet(A: Any, At: Any, As: Any, Ats: Any) -> tuple[Any, Any, Any, Any, Any]:
+    """u = A / |A| with its t, s and mixed derivatives, and |A|:
+    u_t = (A_t - u n_t) / n, u_ts = (A_ts - u_t n_s - u_s n_t - u n_ts) / n, n_t = u . A_t,
+    n_ts = u_s . A_t + u . A_ts (|A| = 0 is replaced by 1: the caller flags it singular)."""
+    n0 = sqrt(_dot(A, A))
+    n = where(n0 > 0.0, n0, 1.0)
+    u = (A[0] / n, A[1] / n, A[2] / n)
+    nt, ns = _dot(u, At), _dot(u, As)
+    ut = ((At[0] - u[0] * nt) / n, (At[1] - u[1] * nt) / n, (At[2] - u[2] * nt) / n)
+    us = ((As[0] - u[0] * ns) / n, (As[1] - u[1] * ns) / n, (As[2] - u[2] * ns) / n)
+    nts = _dot(us, At) + _dot(u, Ats)
+    uts = ((Ats[0] - ut[0] * ns - us[0] * nt - u[0] * nts) / n,
+           (Ats[1] - ut[1] * ns - us[1] * nt - u[1] * nts) / n,
+           (Ats[2] - ut[2] * ns - us[2] * nt - u[2] * nts) / n)
+    return u, ut, us, uts, n0
+
+
+@kernel_helper
+def _frame_jet(A: Any, At: Any, As: Any, Ats: Any, c: Any, ct: Any, cs: Any, cts: Any) -> tuple[Any, ...]:
+    """R_c = [b_1c b_2c b_3c] of the thrust direction A and heading c, each column with its t, s
+    and mixed derivatives (12 vectors: b1, b1_t, b1_s, b1_ts, b2, ..., b3, ...), |A| and |b_3c x c|."""
+    b3, b3t, b3s, b3ts, nA = _unit_jet(A, At, As, Ats)
+    C, Ct, Cs, Cts = _cross_jet(b3, b3t, b3s, b3ts, c, ct, cs, cts)
+    b2, b2t, b2s, b2ts, nC = _unit_jet(C, Ct, Cs, Cts)
+    b1, b1t, b1s, b1ts = _cross_jet(b2, b2t, b2s, b2ts, b3, b3t, b3s, b3ts)
+    return b1, b1t, b1s, b1ts, b2, b2t, b2s, b2ts, b3, b3t, b3s, b3ts, nA, nC
+
+
+# ----------------------------------------------------------------------------------- the controller
+
+
+def se3_control(p: Any, o: int, q: Any, X: Any, Y: Any, Z: Any, PSI: Any, r: Any, t: Any) -> tuple[Any, Any, Any, Any]:
+    """Lee et al.'s geometric controller: ((w1, w2, w3, w4) commanded, V, g, singular).
+
+    p[o:o + 41] = m, g, J (9, row-major), kp_pos (3), kd_pos (3), kp_att, kd_att, c1, c2,
+    accel_min, heading_min, form (1: full, 0: rotorpy), then the mixer's 17 (:func:`eatrun.model.plants.quadrotor.mix`).
+    Equations in the module docstring."""
+    m, grav = p[o], p[o + 1]
+    J00, J01, J02, J10, J11, J12, J20, J21, J22 = (p[o + 2], p[o + 3], p[o + 4], p[o + 5], p[o + 6],
+                                                  p[o + 7], p[o + 8], p[o + 9], p[o + 10])
+    kpx, kpy, kpz, kdx, kdy, kdz = p[o + 11], p[o + 12], p[o + 13], p[o + 14], p[o + 15], p[o + 16]
+    kR, kO, c1, c2 = p[o + 17], p[o + 18], p[o + 19], p[o + 20]
+    R00, R01, R02, R10, R11, R12, R20, R21, R22 = quat_to_rot(q[6], q[7], q[8], q[9])
+    Rx, Ry, Rz = (R00, R10, R20), (R01, R11, R21), (R02, R12, R22)  # body axes in the world frame
+    Om = (q[10], q[11], q[12])
+    ex = (q[0] - X[0], q[1] - Y[0], q[2] - Z[0])
+    ev = (q[3] - X[1], q[4] - Y[1], q[5] - Z[1])
+    vd, ad, jd, sd = (X[1], Y[1], Z[1]), (X[2], Y[2], Z[2]), (X[3], Y[3], Z[3]), (X[4], Y[4], Z[4])
+    A = (-kpx * ex[0] - kdx * ev[0] + ad[0], -kpy * ex[1] - kdy * ev[1] + ad[1], -kpz * ex[2] - kdz * ev[2] + ad[2] + grav)
+    fm = _dot(A, Rz)
+    ea = (fm * Rz[0] - ad[0], fm * Rz[1] - ad[1], fm * Rz[2] - grav - ad[2])
+    b3d = (R00 * Om[1] - R01 * Om[0], R10 * Om[1] - R11 * Om[0], R20 * Om[1] - R21 * Om[0])  # R (Omega x e3)
+    At = (-kpx * ev[0] - kdx * ea[0] + jd[0], -kpy * ev[1] - kdy * ea[1] + jd[1], -kpz * ev[2] - kdz * ea[2] + jd[2])
+    fmt = _dot(At, Rz) + _dot(A, b3d)
+    ej = (fmt * Rz[0] + fm * b3d[0] - jd[0], fmt * Rz[1] + fm * b3d[1] - jd[1], fmt * Rz[2] + fm * b3d[2] - jd[2])
+    Att = (-kpx * ea[0] - kdx * ej[0] + sd[0], -kpy * ea[1] - kdy * ej[1] + sd[1], -kpz * ea[2] - kdz * ej[2] + sd[2])
+    sp, cp = sincos(PSI[0])
+    c = (cp, sp, 0.0 * sp)
+    ct = (-PSI[1] * sp, PSI[1] * cp, 0.0 * sp)
+    w2 = PSI[1] * PSI[1]
+    ctt = (-PSI[2] * sp - w2 * cp, PSI[2] * cp - w2 * sp, 0.0 * sp)
+    # d/dt twice (the control) ...
+    b1, b1t, _, b1tt, b2, b2t, _, b2tt, b3, b3t, _, b3tt, nA, nC = _frame_jet(A, At, At, Att, c, ct, ct, ctt)
+    Oc = (_dot(b3, b2t), _dot(b1, b3t), _dot(b2, b1t))
+    Ocd = (_dot(b3t, b2t) + _dot(b3, b2tt), _dot(b1t, b3t) + _dot(b1, b3tt), _dot(b2t, b1t) + _dot(b2, b1tt))
+    E00, E01, E02 = _dot(b1, Rx), _dot(b1, Ry), _dot(b1, Rz)  # E = R_c^T R
+    E10, E11, E12 = _dot(b2, Rx), _dot(b2, Ry), _dot(b2, Rz)
+    E20, E21, E22 = _dot(b3, Rx), _dot(b3, Ry), _dot(b3, Rz)
+    eR = (0.5 * (E21 - E12), 0.5 * (E02 - E20), 0.5 * (E10 - E01))
+    OcB = (E00 * Oc[0] + E10 * Oc[1] + E20 * Oc[2], E01 * Oc[0] + E11 * Oc[1] + E21 * Oc[2],
+           E02 * Oc[0] + E12 * Oc[1] + E22 * Oc[2])  # R^T R_c Omega_c
+    OcdB = (E00 * Ocd[0] + E10 * Ocd[1] + E20 * Ocd[2], E01 * Ocd[0] + E11 * Ocd[1] + E21 * Ocd[2],
+            E02 * Ocd[0] + E12 * Ocd[1] + E22 * Ocd[2])
+    full = p[o + 23] > 0.5
+    eO = (where(full, Om[0] - OcB[0], Om[0]), where(full, Om[1] - OcB[1], Om[1]),
+          where(full, Om[2] - OcB[2], Om[2] - PSI[1]))
+    hw = _cross(Om, OcB)
+    ff = (where(full, OcdB[0] - hw[0], 0.0), where(full, OcdB[1] - hw[1], 0.0), where(full, OcdB[2] - hw[2], 0.0))
+    al = (-kR * eR[0] - kO * eO[0] + ff[0], -kR * eR[1] - kO * eO[1] + ff[1], -kR * eR[2] - kO * eO[2] + ff[2])
+    L = (J00 * Om[0] + J01 * Om[1] + J02 * Om[2], J10 * Om[0] + J11 * Om[1] + J12 * Om[2],
+         J20 * Om[0] + J21 * Om[1] + J22 * Om[2])
+    gyro = _cross(Om, L)
+    Mx = J00 * al[0] + J01 * al[1] + J02 * al[2] + gyro[0]
+    My = J10 * al[0] + J11 * al[1] + J12 * al[2] + gyro[1]
+    Mz = J20 * al[0] + J21 * al[1] + J22 * al[2] + gyro[2]
+    singular = (nA < p[o + 21]) | (nC < p[o + 22])
+    w = mix(p, o + 24, m * fm, Mx, My, Mz)
+    u = (where(singular, 0.0, w[0]), where(singular, 0.0, w[1]), where(singular, 0.0, w[2]), where(singular, 0.0, w[3]))
+    Psi = 0.5 * (3.0 - E00 - E11 - E22)
+    V = (0.5 * (kpx * ex[0] * ex[0] + kpy * ex[1] * ex[1] + kpz * ex[2] * ex[2]) + 0.5 * _dot(ev, ev) + c1 * _dot(ex, ev)
+         + 0.5 * _dot(eO, eO) + kR * Psi + c2 * _dot(eR, eO))
+    # ... and d/dt, d/dr (g = dV/dr at fixed q)
+    dA = (kpx * vd[0] + kdx * ad[0] + jd[0], kpy * vd[1] + kdy * ad[1] + jd[1], kpz * vd[2] + kdz * ad[2] + jd[2])
+    dAb = _dot(dA, Rz)
+    dea = (dAb * Rz[0] - jd[0], dAb * Rz[1] - jd[1], dAb * Rz[2] - jd[2])
+    dAt = (kpx * ad[0] - kdx * dea[0] + sd[0], kpy * ad[1] - kdy * dea[1] + sd[1], kpz * ad[2] - kdz * dea[2] + sd[2])
+    _, _, b1r, b1tr, _, _, b2r, b2tr, _, _, b3r, b3tr, _, _ = _frame_jet(A, At, dA, dAt, c, ct, ct, ctt)
+    dOc = (_dot(b3r, b2t) + _dot(b3, b2tr), _dot(b1r, b3t) + _dot(b1, b3tr), _dot(b2r, b1t) + _dot(b2, b1tr))
+    F00, F01, F02 = _dot(b1r, Rx), _dot(b1r, Ry), _dot(b1r, Rz)  # dE/dr
+    F10, F11, F12 = _dot(b2r, Rx), _dot(b2r, Ry), _dot(b2r, Rz)
+    F20, F21, F22 = _dot(b3r, Rx), _dot(b3r, Ry), _dot(b3r, Rz)
+    deR = (0.5 * (F21 - F12), 0.5 * (F02 - F20), 0.5 * (F10 - F01))
+    deO = (-(F00 * Oc[0] + F10 * Oc[1] + F20 * Oc[2] + E00 * dOc[0] + E10 * dOc[1] + E20 * dOc[2]),
+           -(F01 * Oc[0] + F11 * Oc[1] + F21 * Oc[2] + E01 * dOc[0] + E11 * dOc[1] + E21 * dOc[2]),
+           -(F02 * Oc[0] + F12 * Oc[1] + F22 * Oc[2] + E02 * dOc[0] + E12 * dOc[1] + E22 * dOc[2]))
+    deO = (where(full, deO[0], 0.0), where(full, deO[1], 0.0), where(full, deO[2], -PSI[2]))
+    g = (-(kpx * ex[0] + c1 * ev[0]) * vd[0] - (kpy * ex[1] + c1 * ev[1]) * vd[1] - (kpz * ex[2] + c1 * ev[2]) * vd[2]
+         - _dot((ev[0] + c1 * ex[0], ev[1] + c1 * ex[1], ev[2] + c1 * ex[2]), ad)
+         + _dot(eO, deO) - 0.5 * kR * (F00 + F11 + F22) + c2 * (_dot(deR, eO) + _dot(eR, deO)))
+    return u, V, g, singular
+
+
+def se3_params(c: SE3Config, plant: QuadrotorConfig) -> tuple[float, ...]:
+    """The parameters of :func:`se3_control` (41 floats) for the controller's model ``plant``."""
+    J = inertia_matrix(plant)
+    c1, c2 = c.cross_terms()
+    return (plant.mass, plant.g, *(float(v) for v in J.ravel()), *c.kp_pos, *c.kd_pos, c.kp_att, c.kd_att,
+            c1, c2, c.accel_min, c.heading_min, 1.0 if c.form == "full" else 0.0, *mixer_params(plant))
+
+
+@dataclass(frozen=True)
+class SE3Controller:
+    """The geometric controller on SE(3) (:func:`se3_control`); ``plant`` is its model."""
+
+    name: ClassVar[str] = "se3"
+    Config: ClassVar[type] = SE3Config
+    config: SE3Config
+    plant: QuadrotorConfig
+    kernel: ClassVar[Any] = staticmethod(se3_control)
+    params: tuple[float, ...] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "params", se3_params(self.config, self.plant))
+
+    def evaluate(self, q: tuple[Any, ...], r: Any, t: Any, ref: Any, xp: Any = None) -> ControlOutput:
+        """``ref`` = (X, Y, Z, PSI) at r."""
+        u, V, g, singular = se3_control(self.params, 0, q, ref[0], ref[1], ref[2], ref[3], r, t)
+        return ControlOutput(u=u, V=V, g=g, singular=singular)
+
+
+def rot_to_quat(R: Any) -> tuple[float, float, float, float]:
+    """The unit quaternion (qw, qx, qy, qz), qw >= 0, of a rotation matrix (Shepperd's method)."""
+    tr = R[0][0] + R[1][1] + R[2][2]
+    cands = (tr, R[0][0], R[1][1], R[2][2])
+    k = max(range(4), key=lambda i: cands[i])
+    if k == 0:
+        s = 2.0 * math.sqrt(1.0 + tr)
+        qv = (0.25 * s, (R[2][1] - R[1][2]) / s, (R[0][2] - R[2][0]) / s, (R[1][0] - R[0][1]) / s)
+    elif k == 1:
+        s = 2.0 * math.sqrt(1.0 + R[0][0] - R[1][1] - R[2][2])
+        qv = ((R[2][1] - R[1][2]) / s, 0.25 * s, (R[0][1] + R[1][0]) / s, (R[0][2] + R[2][0]) / s)
+    elif k == 2:
+        s = 2.0 * math.sqrt(1.0 + R[1][1] - R[0][0] - R[2][2])
+        qv = ((R[0][2] - R[2][0]) / s, (R[0][1] + R[1][0]) / s, 0.25 * s, (R[1][2] + R[2][1]) / s)
+    else:
+        s = 2.0 * math.sqrt(1.0 + R[2][2] - R[0][0] - R[1][1])
+        qv = ((R[1][0] - R[0][1]) / s, (R[0][2] + R[2][0]) / s, (R[1][2] + R[2][1]) / s, 0.25 * s)
+    sign = -1.0 if qv[0] < 0 else 1.0
+    return tuple(sign * v for v in qv)  # type: ignore[return-value]
+
+
+def flat_to_state(plant: QuadrotorConfig, X: Any, Y: Any, Z: Any, PSI: Any) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """The state on the reference at r (floats) and the body angular acceleration there.
+
+    The differential flatness of the quadrotor, in Lee's construction (so that the attitude is
+    the R_c that :func:`se3_control` computes with zero errors): b_3 = (a_d + g e_3) / |a_d + g e_3|,
+    R = R_c, Omega = Omega_c, f = m |a_d + g e_3|, M = J Omega_c' + Omega_c x J Omega_c, and the
+    rotor speeds the nominal ones of (f, M) (the motor lag ignored: w_i = the command). Returns
+    (q (17), Omega_c' (3)); X, Y, Z need derivatives 0..4 and PSI 0..2."""
+    grav = plant.g
+    A = (X[2], Y[2], Z[2] + grav)
+    At = (X[3], Y[3], Z[3])
+    Att = (X[4], Y[4], Z[4])
+    sp, cp = math.sin(PSI[0]), math.cos(PSI[0])
+    c, ct = (cp, sp, 0.0), (-PSI[1] * sp, PSI[1] * cp, 0.0)
+    w2 = PSI[1] * PSI[1]
+    ctt = (-PSI[2] * sp - w2 * cp, PSI[2] * cp - w2 * sp, 0.0)
+    b1, b1t, _, b1tt, b2, b2t, _, b2tt, b3, b3t, _, b3tt, nA, _ = _frame_jet(A, At, At, Att, c, ct, ct, ctt)
+    Oc = (_dot(b3, b2t), _dot(b1, b3t), _dot(b2, b1t))
+    Ocd = (_dot(b3t, b2t) + _dot(b3, b2tt), _dot(b1t, b3t) + _dot(b1, b3tt), _dot(b2t, b1t) + _dot(b2, b1tt))
+    R = [[b1[i], b2[i], b3[i]] for i in range(3)]
+    J = inertia_matrix(plant)
+    M = J @ Ocd + _cross(Oc, tuple(J @ Oc))
+    w = mix(mixer_params(plant), 0, plant.mass * nA, float(M[0]), float(M[1]), float(M[2]))
+    q = (X[0], Y[0], Z[0], X[1], Y[1], Z[1], *rot_to_quat(R), *Oc, *w)
+    return tuple(float(v) for v in q), tuple(float(v) for v in Ocd)

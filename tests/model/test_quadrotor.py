@@ -1,0 +1,209 @@
+"""The quadrotor (issue 17): RotorPy's parameter sets, the plant kernel, the mixer and se3."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from pydantic import ValidationError
+from scipy.integrate import solve_ivp
+
+from eatrun.model.plants.quadrotor import (
+    QuadrotorConfig,
+    force_moment_matrix,
+    hover_rotor_speed,
+    inertia_matrix,
+    mix,
+    mixer_params,
+    quadrotor_params,
+    quadrotor_rhs,
+    quat_to_rot,
+    thrust_and_moments,
+)
+from eatrun.model.plants.quadrotor_control import SE3Config, SE3Controller, flat_to_state, se3_control
+
+# ------------------------------------------------------------------------------------------ references
+
+
+def helix(r: float, radius: float = 0.5, omega: float = 1.3, climb: float = 0.2) -> tuple[tuple[float, ...], ...]:
+    """A helix about the z axis and a yaw reference: derivatives 0..4 (X, Y, Z) and 0..2 (PSI) in r."""
+    s, c = math.sin(omega * r), math.cos(omega * r)
+    a, w = radius, omega
+    X = (a * c, -a * w * s, -a * w**2 * c, a * w**3 * s, a * w**4 * c)
+    Y = (a * s, a * w * c, -a * w**2 * s, -a * w**3 * c, a * w**4 * s)
+    Z = (1.0 + climb * r, climb, 0.0, 0.0, 0.0)
+    PSI = (0.3 * r + 0.1 * math.sin(r), 0.3 + 0.1 * math.cos(r), -0.1 * math.sin(r))
+    return X, Y, Z, PSI
+
+
+HOVER = ((0.0,) * 5, (0.0,) * 5, (1.0, 0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+
+
+def hover_state(p: QuadrotorConfig, yaw: float = 0.0) -> tuple[float, ...]:
+    w = hover_rotor_speed(p)
+    return (0.0, 0.0, 1.0, 0.0, 0.0, 0.0, math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2), 0.0, 0.0, 0.0, w, w, w, w)
+
+
+def closed_loop(p: QuadrotorConfig, ctrl: SE3Controller, ref=lambda t: HOVER):  # noqa: ANN001, ANN202
+    pp = quadrotor_params(p)
+
+    def f(t: float, y: np.ndarray) -> np.ndarray:
+        q = tuple(float(v) for v in y)
+        return np.array(quadrotor_rhs(pp, 0, q, ctrl.evaluate(q, t, t, ref(t)).u))
+
+    return f
+
+
+def jacobian(f, y0: np.ndarray) -> np.ndarray:  # noqa: ANN001
+    n = len(y0)
+    J = np.zeros((n, n))
+    for j in range(n):
+        h = 1e-6 * max(1.0, abs(y0[j]))
+        e = np.zeros(n)
+        e[j] = h
+        J[:, j] = (f(0.0, y0 + e) - f(0.0, y0 - e)) / (2 * h)
+    return J
+
+
+# ------------------------------------------------------------------------------------------ parameters
+
+
+def test_parameter_sets_are_rotorpys() -> None:
+    cf = QuadrotorConfig()
+    assert (cf.preset, cf.mass, cf.Ixx, cf.Iyy, cf.Izz, cf.arm_length) == ("crazyflie", 0.03, 1.43e-5, 1.43e-5, 2.89e-5, 0.043)
+    assert (cf.k_eta, cf.k_m, cf.tau_m, cf.rotor_speed_min, cf.rotor_speed_max) == (2.3e-8, 7.8e-10, 0.072, 0.0, 2500.0)
+    assert cf.rotor_directions == (1.0, -1.0, 1.0, -1.0) and cf.c_D == (0.0, 0.0, 0.0)
+    hb = QuadrotorConfig(preset="hummingbird")
+    assert (hb.mass, hb.Ixx, hb.Iyy, hb.Izz, hb.arm_length) == (0.5, 3.65e-3, 3.68e-3, 7.03e-3, 0.17)
+    assert (hb.k_eta, hb.k_m, hb.tau_m, hb.rotor_speed_max, hb.c_D) == (5.57e-6, 1.36e-7, 0.005, 1500.0, (0.005, 0.005, 0.01))
+    heavy = QuadrotorConfig(preset="hummingbird", mass=0.55)
+    assert heavy.mass == 0.55 and heavy.Izz == 7.03e-3  # one field overridden, the rest the preset's
+    # RotorPy's Multirotor starts at 1788.53 rad/s, its rounding of the Crazyflie's hover speed
+    assert hover_rotor_speed(cf) == pytest.approx(1788.5505, abs=1e-4)
+    # the X configuration: RotorPy's f_to_TM
+    d = 0.043 * 0.70710678118
+    A = force_moment_matrix(cf)
+    assert np.allclose(A, [[1, 1, 1, 1], [d, -d, -d, d], [-d, -d, d, d], np.array([1, -1, 1, -1]) * 7.8e-10 / 2.3e-8], rtol=1e-15)
+
+
+@pytest.mark.parametrize(("over", "message"), [
+    ({"rotor_speed_min": 3000.0}, "rotor_speed_max 2500 must exceed rotor_speed_min 3000"),
+    ({"Ixy": 1e-4}, "inertia matrix"),
+    ({"rotor_xy": ((0.1, 0.0), (0.1, 0.0), (0.1, 0.0), (0.1, 0.0))}, "singular thrust/moment map"),
+    ({"preset": "mavic"}, "'crazyflie' or 'hummingbird'"),
+    ({"mass": 0.0}, "greater than 0"),
+])
+def test_bad_parameters_are_named(over: dict, message: str) -> None:
+    with pytest.raises(ValidationError, match=message):
+        QuadrotorConfig(**over)
+
+
+def test_bad_cross_terms_are_named() -> None:
+    with pytest.raises(ValidationError, match=r"c1 = 3 must be below 2\.47619"):
+        SE3Config(c1=3.0)
+    with pytest.raises(ValidationError, match=r"c2 = 30 must be below 23\.3"):
+        SE3Config(c2=30.0)
+    assert SE3Config().cross_terms() == pytest.approx((0.5 * 104 / 42, 0.5 * 4 * 544 * 46.64 / (46.64**2 + 4 * 544)))
+
+
+# ------------------------------------------------------------------------------------------ plant
+
+
+@pytest.mark.parametrize("preset", ["crazyflie", "hummingbird"])
+@pytest.mark.parametrize("yaw", [0.0, 0.7, -2.5])
+def test_hover_is_an_exact_equilibrium(preset: str, yaw: float) -> None:
+    p = QuadrotorConfig(preset=preset)
+    q = hover_state(p, yaw)
+    d = quadrotor_rhs(quadrotor_params(p), 0, q, q[13:])
+    assert max(abs(v) for v in d) <= 4 * np.finfo(float).eps * p.g, d
+
+
+def test_forces_and_moments_of_the_rotors() -> None:
+    """Away from hover: v' = R f e3 / m - g e3, J Omega' = M - Omega x J Omega with M = A (k_eta w^2)."""
+    p = QuadrotorConfig(preset="hummingbird", Ixy=1e-4, Iyz=-2e-4, c_D=(0.0, 0.0, 0.0))
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        qv = rng.normal(size=4)
+        qv /= np.linalg.norm(qv)
+        Om, w, a = rng.normal(size=3) * 2, rng.uniform(300, 1400, 4), rng.uniform(0, 1500, 4)
+        q = (*rng.normal(size=6), *qv, *Om, *w)
+        d = np.array(quadrotor_rhs(quadrotor_params(p), 0, q, tuple(a)))
+        R = np.array(quat_to_rot(*qv)).reshape(3, 3)
+        assert np.allclose(R @ R.T, np.eye(3), atol=1e-14)
+        f, *M = force_moment_matrix(p) @ (p.k_eta * w**2)
+        J = inertia_matrix(p)
+        assert np.allclose(d[3:6], R[:, 2] * f / p.mass - [0, 0, p.g], rtol=1e-12, atol=1e-12)
+        assert np.allclose(d[10:13], np.linalg.solve(J, np.array(M) - np.cross(Om, J @ Om)), rtol=1e-10, atol=1e-10)
+        assert np.allclose(d[13:], (a - w) / p.tau_m, rtol=1e-13)
+        assert np.allclose(d[:3], q[3:6], rtol=0)
+    # rotor 1 at (+x, +y) spun up: roll moment y_1 T_1 > 0, pitch -x_1 T_1 < 0, yaw d_1 k_m w^2 > 0
+    q = list(hover_state(p))
+    q[13] *= 1.1
+    d = quadrotor_rhs(quadrotor_params(p), 0, tuple(q), tuple(q[13:]))
+    assert d[10] > 0 and d[11] < 0 and d[12] > 0
+
+
+def test_frame_drag_is_rotorpys_quadratic_drag_on_the_airspeed() -> None:
+    p = QuadrotorConfig(preset="hummingbird", wind=(1.0, -2.0, 0.5), d_lin=(0.01, 0.02, 0.03))
+    yaw = 0.9
+    q = list(hover_state(p, yaw))
+    q[3:6] = [3.0, 1.0, -0.5]
+    d = quadrotor_rhs(quadrotor_params(p), 0, tuple(q), tuple(q[13:]))
+    R = np.array(quat_to_rot(*q[6:10])).reshape(3, 3)
+    va = R.T @ (np.array(q[3:6]) - p.wind)
+    D = -(np.array(p.d_lin) + np.linalg.norm(va) * np.array(p.c_D)) * va
+    assert np.allclose(np.array(d[3:6]) * p.mass, R @ D, rtol=1e-12, atol=1e-15)
+
+
+def test_quaternion_kinematics() -> None:
+    """q' = 1/2 q (x) (0, Omega) is RotorPy's 1/2 G^T Omega (its [x, y, z, w] order), and the
+    norm-restoring term makes q . q' = k_quat (1 - |q|^2) |q|^2: 0 on the sphere, restoring off it."""
+    p = QuadrotorConfig(k_quat=0.7)
+    rng = np.random.default_rng(5)
+    for scale in (1.0, 1.01, 0.98):
+        qv = rng.normal(size=4)
+        qv *= scale / np.linalg.norm(qv)
+        Om = rng.normal(size=3)
+        q = (0, 0, 0, 0, 0, 0, *qv, *Om, 0, 0, 0, 0)
+        d = np.array(quadrotor_rhs(quadrotor_params(p), 0, q, (0.0,) * 4))[6:10]
+        x, y, z, w = qv[1], qv[2], qv[3], qv[0]
+        G = np.array([[w, z, -y, -x], [-z, w, x, -y], [y, -x, w, -z]])
+        rp = 0.5 * G.T @ Om  # RotorPy's quat_dot, [x, y, z, w]
+        n2 = qv @ qv
+        assert np.allclose(d, np.array([rp[3], rp[0], rp[1], rp[2]]) + 0.7 * (1 - n2) * qv, atol=1e-15)
+        assert qv @ d == pytest.approx(0.7 * (1 - n2) * n2, abs=1e-15)
+
+
+def test_quaternion_norm_stays_within_1e_9_over_10_s() -> None:
+    """Tumbling open loop (unequal rotors, products of inertia) for 10 s at rtol 1e-10."""
+    p = QuadrotorConfig(preset="hummingbird", Ixy=2e-4, Ixz=-1e-4)
+    pp = quadrotor_params(p)
+    w = hover_rotor_speed(p)
+    a = (1.05 * w, 0.97 * w, 1.02 * w, 0.99 * w)
+    q0 = np.array(hover_state(p, 0.3))
+    q0[10:13] = [3.0, -2.0, 5.0]
+    sol = solve_ivp(lambda t, y: quadrotor_rhs(pp, 0, y, a), (0.0, 10.0), q0, rtol=1e-10, atol=1e-12,
+                    dense_output=True, method="DOP853")
+    assert sol.success
+    qs = sol.sol(np.linspace(0, 10, 2001))[6:10]
+    dev = np.max(np.abs(np.linalg.norm(qs, axis=0) - 1.0))
+    assert np.max(np.abs(sol.y[10:13])) > 5.0  # it does tumble
+    assert dev < 1e-9, dev
+
+
+def test_mixer_round_trip() -> None:
+    for preset in ("crazyflie", "hummingbird"):
+        p = QuadrotorConfig(preset=preset)
+        mp = mixer_params(p)
+        wh = hover_rotor_speed(p)
+        rng = np.random.default_rng(7)
+        w = rng.uniform(0.5 * wh, 1.5 * wh, (4, 50))  # any positive rotor speeds
+        f, Mx, My, Mz = thrust_and_moments(p, w)
+        back = np.array(mix(mp, 0, f, Mx, My, Mz))  # arrays: the kernel runs over samples
+        assert np.max(np.abs(back - w) / w) < 1e-12
+        f2, *M2 = thrust_and_moments(p, back)
+        assert np.allclose(f2, f, rtol=1e-12) and np.allclose(M2, [Mx, My, Mz], rtol=1e-10, atol=1e-18)
+        # a rotor asked to push down is clipped at 0 before the square root
+        w0 = mix(mp, 0, 0.0, 0.0, 0.0, 1e-3 * p.k_m / p.k_eta)  # pure yaw: rotors 2, 4 negative
+        assert w0[1] == 0.0 and w0[3] == 0.0 and w0[0] > 0 and w0[0] == w0[2]
