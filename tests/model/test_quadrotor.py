@@ -207,3 +207,122 @@ def test_mixer_round_trip() -> None:
         # a rotor asked to push down is clipped at 0 before the square root
         w0 = mix(mp, 0, 0.0, 0.0, 0.0, 1e-3 * p.k_m / p.k_eta)  # pure yaw: rotors 2, 4 negative
         assert w0[1] == 0.0 and w0[3] == 0.0 and w0[0] > 0 and w0[0] == w0[2]
+
+
+# ------------------------------------------------------------------------------------------ se3
+
+
+def _random_states_near(ref: tuple, p: QuadrotorConfig, rng: np.random.Generator) -> tuple[float, ...]:
+    q = np.array(flat_to_state(p, *ref)[0])
+    q[0:6] += rng.normal(scale=0.3, size=6)
+    qv = q[6:10] + rng.normal(scale=0.3, size=4)
+    q[6:10] = qv / np.linalg.norm(qv)
+    q[10:13] += rng.normal(scale=0.5, size=3)
+    return tuple(float(v) for v in q)
+
+
+@pytest.mark.parametrize("form", ["full", "rotorpy"])
+@pytest.mark.parametrize("preset", ["crazyflie", "hummingbird"])
+def test_se3_g_is_dV_dr_by_central_difference(form: str, preset: str) -> None:
+    p = QuadrotorConfig(preset=preset)
+    ctrl = SE3Controller(SE3Config(form=form), p)
+    rng = np.random.default_rng(11)
+    worst = 0.0
+    for _ in range(30):
+        r = float(rng.uniform(0, 6))
+        q = _random_states_near(helix(r), p, rng)
+        out = ctrl.evaluate(q, r, 0.0, helix(r))
+        assert not out.singular
+        h = 1e-5
+        fd = (ctrl.evaluate(q, r + h, 0.0, helix(r + h)).V - ctrl.evaluate(q, r - h, 0.0, helix(r - h)).V) / (2 * h)
+        worst = max(worst, abs(out.g - fd) / max(abs(fd), 1e-3))
+    assert worst < 1e-6, worst
+
+
+def test_se3_on_the_reference_has_zero_error_and_tracks_it_exactly() -> None:
+    """On the flat state of the helix: V = g = 0, the commands are the nominal rotor speeds, and the
+    plant's derivative is the reference's (v' = a_d, Omega' = Omega_c'); Omega_c and Omega_c' are the
+    true derivatives of R_c along r (central differences of the flat map). The controller's model has
+    no frame drag, so the plant's is switched off here."""
+    p = QuadrotorConfig(preset="hummingbird", c_D=(0.0, 0.0, 0.0))
+    ctrl = SE3Controller(SE3Config(), p)
+    pp = quadrotor_params(p)
+    for r in (0.0, 0.4, 2.9):
+        X, Y, Z, PSI = helix(r)
+        q, Ocd = flat_to_state(p, X, Y, Z, PSI)
+        out = ctrl.evaluate(q, r, 0.0, (X, Y, Z, PSI))
+        assert abs(out.V) < 1e-20 and abs(out.g) < 1e-12
+        assert np.allclose(out.u, q[13:], rtol=1e-13)
+        d = quadrotor_rhs(pp, 0, q, out.u)
+        assert np.allclose(d[0:6], (X[1], Y[1], Z[1], X[2], Y[2], Z[2]), atol=1e-13)
+        assert np.allclose(d[10:13], Ocd, atol=1e-11)
+        assert np.allclose(d[13:], 0.0)
+        h = 1e-5
+        qp, qm = flat_to_state(p, *helix(r + h))[0], flat_to_state(p, *helix(r - h))[0]
+        R = np.array(quat_to_rot(*q[6:10])).reshape(3, 3)
+        dR = (np.array(quat_to_rot(*qp[6:10])) - np.array(quat_to_rot(*qm[6:10]))).reshape(3, 3) / (2 * h)
+        S = R.T @ dR
+        assert np.allclose([S[2, 1], S[0, 2], S[1, 0]], q[10:13], atol=1e-8)
+        assert np.allclose((np.array(qp[10:13]) - np.array(qm[10:13])) / (2 * h), Ocd, atol=1e-7)
+
+
+def test_se3_linearisation_at_hover_has_the_designed_poles() -> None:
+    """With the motor lag made negligible (tau_m = 1e-7 s) the full form's error dynamics are Lee's:
+    the slow eigenvalues are the roots of s^2 + kd_pos s + kp_pos per axis and of
+    s^2 + kd_att s + kp_att for each attitude axis, with -2 k_quat (the quaternion's norm)."""
+    p = QuadrotorConfig(tau_m=1e-7)
+    c = SE3Config()
+    ev = np.linalg.eigvals(jacobian(closed_loop(p, SE3Controller(c, p)), np.array(hover_state(p))))
+    slow = np.sort_complex(ev[np.abs(ev) < 1e3])
+    designed = [*np.roots([1, c.kd_pos[0], c.kp_pos[0]]), *np.roots([1, c.kd_pos[1], c.kp_pos[1]]),
+                *np.roots([1, c.kd_pos[2], c.kp_pos[2]]), -2 * p.k_quat]
+    attitude = np.roots([1, c.kd_att, c.kp_att])
+    assert len(slow) == 13
+    assert _match(slow[np.abs(slow) < 10], designed) < 2e-5  # shifted by O(tau_m): measured 7e-6
+    # a near-double root (discriminant -0.7), perturbed by ~sqrt(tau_m): measured 3e-4
+    assert _match(slow[np.abs(slow) >= 10], np.repeat(attitude, 3)) < 2e-3
+
+
+def _match(found: np.ndarray, expected: np.ndarray) -> float:
+    """The largest distance between two multisets of eigenvalues paired greedily (nearest first)."""
+    left = list(found)
+    assert len(left) == len(expected)
+    worst = 0.0
+    for z in expected:
+        k = int(np.argmin([abs(z - f) for f in left]))
+        worst = max(worst, abs(z - left.pop(k)))
+    return worst
+
+
+def test_se3_on_the_crazyflie_motor_lag() -> None:
+    """A finding, not a tuning: with the Crazyflie's tau_m = 0.072 s the full form is unstable at
+    hover (a roll/pitch pair at +0.666 +- 25.9j 1/s); RotorPy's simplified form is stable (largest real
+    part -0.570), and so is the full form up to tau_m = 0.05 s."""
+    def largest(tau_m: float, form: str) -> float:
+        p = QuadrotorConfig(tau_m=tau_m)
+        ev = np.linalg.eigvals(jacobian(closed_loop(p, SE3Controller(SE3Config(form=form), p)), np.array(hover_state(p))))
+        return float(np.max(ev.real))
+    assert largest(0.072, "full") == pytest.approx(0.6661, abs=1e-3)
+    assert largest(0.072, "rotorpy") == pytest.approx(-0.5704, abs=1e-3)
+    assert largest(0.05, "full") < -1.9
+
+
+def test_se3_converges_exponentially_at_the_rate_of_its_gains() -> None:
+    """Hummingbird (tau_m = 5 ms), full form, small errors in position, velocity and yaw. The gains
+    put the slowest poles at -kd/2 +- j sqrt(kp - kd^2/4) = -2 +- 1.58j (x, y), so ||(e_x, e_v)|| decays
+    like exp(-2 t) times a bounded oscillation; a least-squares slope of log ||e|| over 1-5 s (more
+    than one 4 s period of the oscillation) lies within 10 % of -2 (measured: -2.04), and so does
+    the slowest eigenvalue of the linearisation with the motor lag (-1.99987)."""
+    p = QuadrotorConfig(preset="hummingbird")
+    ctrl = SE3Controller(SE3Config(), p)
+    q0 = np.array(hover_state(p, 0.1))
+    q0[0:6] += [0.1, -0.08, 0.05, 0.05, 0.02, -0.03]
+    sol = solve_ivp(closed_loop(p, ctrl), (0.0, 5.0), q0, rtol=1e-9, atol=1e-11, dense_output=True)
+    t = np.linspace(1.0, 5.0, 401)
+    y = sol.sol(t)
+    e = np.sqrt(y[0] ** 2 + y[1] ** 2 + (y[2] - 1.0) ** 2 + np.sum(y[3:6] ** 2, axis=0))
+    rate = np.polyfit(t, np.log(e), 1)[0]
+    assert e[-1] < 1e-3 * e[0] * math.exp(3.0)  # it converges
+    assert -2.2 < rate < -1.8, rate
+    ev = np.linalg.eigvals(jacobian(closed_loop(p, ctrl), np.array(hover_state(p))))
+    assert abs(np.max(ev.real) + 2.0) < 2e-3
