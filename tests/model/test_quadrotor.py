@@ -21,7 +21,15 @@ from eatrun.model.plants.quadrotor import (
     quat_to_rot,
     thrust_and_moments,
 )
-from eatrun.model.plants.quadrotor_control import SE3Config, SE3Controller, flat_to_state, se3_control
+from eatrun.model.plants.quadrotor_control import (
+    OpenLoopConfig,
+    OpenLoopController,
+    SE3Config,
+    SE3Controller,
+    flat_to_state,
+    open_loop_control,
+    se3_control,
+)
 
 # ------------------------------------------------------------------------------------------ references
 
@@ -326,3 +334,54 @@ def test_se3_converges_exponentially_at_the_rate_of_its_gains() -> None:
     assert -2.2 < rate < -1.8, rate
     ev = np.linalg.eigvals(jacobian(closed_loop(p, ctrl), np.array(hover_state(p))))
     assert abs(np.max(ev.real) + 2.0) < 2e-3
+
+
+# ------------------------------------------------------------------------------------------ open loop
+
+
+def test_open_loop_interpolates_the_table_linearly() -> None:
+    c = OpenLoopConfig(t=(0.0, 1.0, 3.0), w=((100, 200, 300, 400), (110, 190, 330, 400), (90, 200, 300, 500)))
+    ctrl = OpenLoopController(c)
+    q = hover_state(QuadrotorConfig())
+    cases = {-1.0: (100, 200, 300, 400), 0.0: (100, 200, 300, 400), 0.5: (105, 195, 315, 400),
+             1.0: (110, 190, 330, 400), 2.5: (95, 197.5, 307.5, 475), 3.0: (90, 200, 300, 500), 9.0: (90, 200, 300, 500)}
+    for t, want in cases.items():
+        out = ctrl.evaluate(q, t, t, HOVER)
+        assert out.u == pytest.approx(want, abs=1e-12) and out.V == 0.0 and out.g == 0.0 and not out.singular
+    ts = np.array(list(cases))  # the same kernel over samples
+    u, V, g, sing = open_loop_control(np.asarray(ctrl.params), 0, q, *HOVER, ts, ts)
+    assert np.allclose(np.array(u).T, list(cases.values()), atol=1e-12) and not np.any(sing)
+
+
+@pytest.mark.parametrize(("table", "message"), [
+    ({"t": (0.0,), "w": ((1, 1, 1, 1),)}, "at least 2 rows"),
+    ({"t": (0.0, 1.0, 1.0), "w": ((1, 1, 1, 1),) * 3}, "row 3 has t = 1 after 1"),
+    ({"t": (0.0, 1.0), "w": ((1, 1, 1, 1), (1, -2, 1, 1))}, r"row 2 is \[1.0, -2.0, 1.0, 1.0\]"),
+])
+def test_open_loop_bad_tables(table: dict, message: str) -> None:
+    with pytest.raises(ValidationError, match=message):
+        OpenLoopConfig(**table)
+
+
+# ------------------------------------------------------------------------------------------ compiled
+
+
+def test_the_kernels_compile_with_numba_and_agree() -> None:
+    """The same functions under numba (as the compiled engine will run them): plant, se3 (u, V, g)
+    and open_loop agree with the Python floats to 1e-12 relative (numba's sincos is fdlibm's)."""
+    numba = pytest.importorskip("numba")
+    from eatrun.engine.compiled import primitives
+
+    primitives.register_helpers()
+    p = QuadrotorConfig(preset="hummingbird", Ixy=1e-4)
+    ctrl = SE3Controller(SE3Config(), p)
+    X, Y, Z, PSI = helix(0.7)
+    q = tuple(v + 0.01 * i for i, v in enumerate(flat_to_state(p, X, Y, Z, PSI)[0]))
+    a = numba.njit(quadrotor_rhs)(np.asarray(quadrotor_params(p)), 0, q, q[13:])
+    assert np.allclose(a, quadrotor_rhs(quadrotor_params(p), 0, q, q[13:]), rtol=1e-12, atol=1e-12)
+    u, V, g, s = numba.njit(se3_control)(np.asarray(ctrl.params), 0, q, X, Y, Z, PSI, 0.7, 0.0)
+    out = ctrl.evaluate(q, 0.7, 0.0, (X, Y, Z, PSI))
+    assert np.allclose(u, out.u, rtol=1e-12) and V == pytest.approx(out.V, rel=1e-12)
+    assert g == pytest.approx(out.g, rel=1e-12) and s == out.singular
+    ol = OpenLoopController(OpenLoopConfig(t=(0.0, 1.0, 3.0), w=((100, 200, 300, 400),) * 3))
+    assert numba.njit(open_loop_control)(np.asarray(ol.params), 0, q, X, Y, Z, PSI, 0.0, 2.5)[0] == (100, 200, 300, 400)

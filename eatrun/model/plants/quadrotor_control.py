@@ -9,6 +9,10 @@ the controller reads X[1] as the desired velocity, as the planar controllers do)
 reference's derivatives 0..2 (rad, rad/s, rad/s^2), u the commanded rotor speeds (rad/s), V the
 controller's Lyapunov function and g = dV/dr at the fixed state q, analytic.
 
+``open_loop``: rotor speed commands replayed from a table (t, w1, w2, w3, w4), linear interpolation
+in t, the end rows held outside the table; V = g = 0 (no Lyapunov function: every rate law then
+gives r' = 1, i.e. TT).
+
 ``se3``: Lee, Leok & McClamroch, "Geometric tracking control of a quadrotor UAV on SE(3)", CDC 2010
 (extended: arXiv:1003.2005), with RotorPy's mass- and inertia-normalised gains (RotorPy's
 ``rotorpy/controllers/quadrotor_control.py``, ``SE3Control``: kp_pos = (6.5, 6.5, 15),
@@ -66,7 +70,7 @@ from pydantic import Field, model_validator
 from eatrun.model.base import ControlOutput
 from eatrun.model.plants.quadrotor import QuadrotorConfig, inertia_matrix, mix, mixer_params, quat_to_rot
 from eatrun.util.strict import Strict
-from eatrun.util.xp import kernel_helper, sincos, sqrt, where
+from eatrun.util.xp import clip, kernel_helper, segment, sincos, sqrt, where
 
 
 def se3_c_bounds(kp_pos: tuple[float, ...], kd_pos: tuple[float, ...], kp_att: float,
@@ -320,3 +324,67 @@ def flat_to_state(plant: QuadrotorConfig, X: Any, Y: Any, Z: Any, PSI: Any) -> t
     w = mix(mixer_params(plant), 0, plant.mass * nA, float(M[0]), float(M[1]), float(M[2]))
     q = (X[0], Y[0], Z[0], X[1], Y[1], Z[1], *rot_to_quat(R), *Oc, *w)
     return tuple(float(v) for v in q), tuple(float(v) for v in Ocd)
+
+
+# ----------------------------------------------------------------------------------- open loop
+
+
+class OpenLoopConfig(Strict):
+    """Rotor speed commands replayed from a table (a flight log, another simulator's commands)."""
+
+    type: Literal["open_loop"] = "open_loop"
+    t: tuple[float, ...] = Field(description="sample times, s, strictly increasing (at least 2)")
+    w: tuple[tuple[float, float, float, float], ...] = Field(description="commanded rotor speeds w1..w4 per sample, rad/s")
+
+    @model_validator(mode="after")
+    def _check(self) -> OpenLoopConfig:
+        if len(self.t) < 2 or len(self.w) != len(self.t):
+            raise ValueError(f"the table needs at least 2 rows and one row of 4 speeds per time ({len(self.t)} times, "
+                             f"{len(self.w)} rows)")
+        for k in range(1, len(self.t)):
+            if not self.t[k] > self.t[k - 1]:
+                raise ValueError(f"t must increase strictly: row {k + 1} has t = {self.t[k]:g} after {self.t[k - 1]:g}")
+        for k, row in enumerate(self.w):
+            if min(row) < 0:
+                raise ValueError(f"rotor speeds must be >= 0 rad/s: row {k + 1} is {list(row)}")
+        return self
+
+
+def open_loop_control(p: Any, o: int, q: Any, X: Any, Y: Any, Z: Any, PSI: Any, r: Any, t: Any) -> tuple[Any, Any, Any, Any]:
+    """((w1, w2, w3, w4) at time t, V = 0, g = 0, singular = False). p[o] = n (rows), then the n
+    times, then w1 (n values), w2, w3, w4. Linear interpolation; before t_0 and after t_(n-1) the
+    end rows hold."""
+    n = int(p[o])
+    k = segment(p, o + 1, n - 1, t)
+    t0, t1 = p[o + 1 + k], p[o + 2 + k]
+    s = clip((t - t0) / (t1 - t0), 0.0, 1.0)
+    b = o + 1 + n + k
+    w1 = p[b] + s * (p[b + 1] - p[b])
+    w2 = p[b + n] + s * (p[b + n + 1] - p[b + n])
+    w3 = p[b + 2 * n] + s * (p[b + 2 * n + 1] - p[b + 2 * n])
+    w4 = p[b + 3 * n] + s * (p[b + 3 * n + 1] - p[b + 3 * n])
+    zero = 0.0 * s
+    return (w1, w2, w3, w4), zero, zero, zero > 1.0
+
+
+def open_loop_params(c: OpenLoopConfig) -> tuple[float, ...]:
+    """The parameters of :func:`open_loop_control` (1 + 5 n floats)."""
+    return (float(len(c.t)), *c.t, *(row[i] for i in range(4) for row in c.w))
+
+
+@dataclass(frozen=True)
+class OpenLoopController:
+    """Replays a table of rotor speed commands (:func:`open_loop_control`)."""
+
+    name: ClassVar[str] = "open_loop"
+    Config: ClassVar[type] = OpenLoopConfig
+    config: OpenLoopConfig
+    kernel: ClassVar[Any] = staticmethod(open_loop_control)
+    params: tuple[float, ...] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "params", open_loop_params(self.config))
+
+    def evaluate(self, q: tuple[Any, ...], r: Any, t: Any, ref: Any, xp: Any = None) -> ControlOutput:
+        u, V, g, singular = open_loop_control(self.params, 0, q, ref[0], ref[1], ref[2], ref[3], r, t)
+        return ControlOutput(u=u, V=V, g=g, singular=singular)
