@@ -11,6 +11,7 @@ from scipy.integrate import solve_ivp
 
 from eatrun.model.plants.quadrotor import (
     QuadrotorConfig,
+    QuadrotorPlant,
     force_moment_matrix,
     hover_rotor_speed,
     inertia_matrix,
@@ -123,8 +124,10 @@ def test_bad_cross_terms_are_named() -> None:
 def test_hover_is_an_exact_equilibrium(preset: str, yaw: float) -> None:
     p = QuadrotorConfig(preset=preset)
     q = hover_state(p, yaw)
-    d = quadrotor_rhs(quadrotor_params(p), 0, q, q[13:])
+    plant = QuadrotorPlant(p)
+    d = plant.rhs(q, plant.actuators(q, q[13:]))
     assert max(abs(v) for v in d) <= 4 * np.finfo(float).eps * p.g, d
+    assert len(d) == len(plant.state_names) == 17 and plant.rotor_speed_limits == (p.rotor_speed_min, p.rotor_speed_max)
 
 
 def test_forces_and_moments_of_the_rotors() -> None:

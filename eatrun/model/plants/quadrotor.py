@@ -69,7 +69,7 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from eatrun.util.strict import Strict
-from eatrun.util.xp import kernel_helper, segment, sqrt, where
+from eatrun.util.xp import kernel_helper, sqrt, where
 
 _S = 0.70710678118  # RotorPy's 1/sqrt(2), as printed in its files
 
@@ -282,3 +282,42 @@ def thrust_and_moments(p: QuadrotorConfig, w: Any) -> tuple[Any, Any, Any, Any]:
     A = force_moment_matrix(p)
     T = [p.k_eta * w[i] * w[i] for i in range(4)]
     return tuple(A[j, 0] * T[0] + A[j, 1] * T[1] + A[j, 2] * T[2] + A[j, 3] * T[3] for j in range(4))  # type: ignore[return-value]
+
+
+@dataclass(frozen=True)
+class QuadrotorPlant:
+    """The quadrotor (:func:`quadrotor_rhs`) with actuator signals = commanded rotor speeds.
+
+    Not registered in ``PLANTS`` yet (3D paths and the 3D controller signature are to be wired);
+    the initial state on a reference is :func:`eatrun.model.plants.quadrotor_control.flat_to_state`."""
+
+    name: ClassVar[str] = "quadrotor"
+    Config: ClassVar[type] = QuadrotorConfig
+    config: QuadrotorConfig
+    state_names: tuple[str, ...] = ("x", "y", "z", "vx", "vy", "vz", "qw", "qx", "qy", "qz",
+                                    "wx", "wy", "wz", "w1", "w2", "w3", "w4")
+    input_names: tuple[str, ...] = ("w1_cmd", "w2_cmd", "w3_cmd", "w4_cmd")
+    actuator_names: tuple[str, ...] = ("w1_cmd", "w2_cmd", "w3_cmd", "w4_cmd")
+    position_names: tuple[str, ...] = ("x", "y", "z")
+    path_order: int = 4
+    kernel: ClassVar[Any] = staticmethod(quadrotor_rhs)
+    actuator_kernel: ClassVar[Any] = staticmethod(quadrotor_actuators)
+    params: tuple[float, ...] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "params", quadrotor_params(self.config))
+
+    @property
+    def windup(self) -> dict[str, str]:
+        return {}
+
+    @property
+    def rotor_speed_limits(self) -> tuple[float, float]:
+        """[rotor_speed_min, rotor_speed_max], rad/s: the saturation's default limits."""
+        return (self.config.rotor_speed_min, self.config.rotor_speed_max)
+
+    def actuators(self, q: tuple[Any, ...], u: tuple[Any, ...]) -> tuple[Any, ...]:
+        return quadrotor_actuators(q, u)
+
+    def rhs(self, q: tuple[Any, ...], a: tuple[Any, ...], xp: Any = None) -> tuple[Any, ...]:
+        return quadrotor_rhs(self.params, 0, q, a)
