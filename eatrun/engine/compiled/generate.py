@@ -116,7 +116,8 @@ class KernelKey:
     """delta: every actuator signal multiplied by its gain (slots after the rate law's)."""
     limited: tuple[int, ...]
     anti_windup: tuple[tuple[int, int], ...]
-    """(clipped signal, input zeroed while it pushes further out) pairs; the signal is limited."""
+    """(clipped signal, input zeroed while it pushes further out) pairs the plant declares; each
+    switched on by its slot in F (1: the scenario's saturation has anti_windup)."""
     lag: tuple[int, ...]
     noise: tuple[int, ...]
     wind: tuple[int, ...]
@@ -137,7 +138,7 @@ class KernelKey:
         k = N_HEAD
         for name, n in (("ctrl", self.n_ctrl), ("plant", self.n_plant), ("rate", 1 + MAX_RATE_PARAMS),
                         ("gain", self.n_act if self.scaled else 0), ("lo", len(self.limited)),
-                        ("hi", len(self.limited)), ("lag", len(self.lag)), ("ptr", 2)):
+                        ("hi", len(self.limited)), ("aw", len(self.anti_windup)), ("lag", len(self.lag)), ("ptr", 2)):
             o[name] = k
             k += n
         o["end"] = k
@@ -355,9 +356,10 @@ def kernel_source(key: KernelKey) -> str:
     for i in range(n_act):
         L.append(f"    c{i} = p{i}")
     lim = {i: k for k, i in enumerate(key.limited)}
-    for sig, inp in key.anti_windup:
+    for k, (sig, inp) in enumerate(key.anti_windup):
         lo, hi = f"F[{o['lo'] + lim[sig]}]", f"F[{o['hi'] + lim[sig]}]"
-        L += [f"    if (p{sig} >= {hi} and p{inp} > 0.0) or (p{sig} <= {lo} and p{inp} < 0.0):",
+        L += [f"    if F[{o['aw'] + k}] != 0.0 and ((p{sig} >= {hi} and p{inp} > 0.0) or "
+              f"(p{sig} <= {lo} and p{inp} < 0.0)):",
               f"        c{inp} = 0.0"]
     for i, k in lim.items():
         L.append(f"    c{i} = clip(c{i}, F[{o['lo'] + k}], F[{o['hi'] + k}])")

@@ -133,6 +133,14 @@ def kernel_spec(loop: Any, divergence_bound: float, rtol: float = 1e-8, atol: fl
                 return None
             aw.append((int(sig), int(inp)))
     clipped = list(dict.fromkeys([*limits, *(inp for _, inp in aw)]))
+    # The key holds every actuator signal as scaled and limited (gain 1 and +-inf where the
+    # scenario has none) and every anti-windup pair the plant declares (switched on in F), so
+    # runs that differ only in delta, limits or anti-windup share one compiled module.
+    names_index = {n: i for i, n in enumerate(names)}
+    aw_pairs = tuple((names_index[sg], names_index[ip]) for sg, ip in getattr(plant, "windup", {}).items()
+                     if sg in names_index and ip in names_index)
+    if any(pair not in aw_pairs for pair in aw):
+        return None
     pos = tuple(plant.state_names.index(n) for n in getattr(plant, "position_names", ("x", "y"))[:2])
     wind = loop.wind
     noise = loop.noise
@@ -141,8 +149,8 @@ def kernel_spec(loop: Any, divergence_bound: float, rtol: float = 1e-8, atol: fl
         plant=_ref(fns[0]), actuators=_ref(fns[1]), control=_ref(fns[2]), path=_ref(fns[3]),
         distance=_ref(path.distance_kernel) if getattr(type(path), "distance_kernel", None) is not None else None,
         rates=rates, n_ctrl=len(ctrl.params), n_plant=len(plant.params),
-        nq=nq, n_act=n_act, n_in=n_in, scaled=bool(np.any(gains != 1.0)), limited=tuple(limits),
-        anti_windup=tuple(aw), lag=tuple(lag.index) if lag is not None else (),
+        nq=nq, n_act=n_act, n_in=n_in, scaled=True, limited=tuple(range(n_act)),
+        anti_windup=aw_pairs, lag=tuple(lag.index) if lag is not None else (),
         noise=tuple(noise.index) if noise is not None else (),
         wind=tuple(wind.force_index) if wind is not None else (), planar=len(pos) > 1, px=pos[0],
         py=pos[1] if len(pos) > 1 else -1, alt=plant.state_names.index("y") if "y" in plant.state_names else -1,
@@ -159,8 +167,9 @@ def kernel_spec(loop: Any, divergence_bound: float, rtol: float = 1e-8, atol: fl
     put(o["rate"], (float(rates.index(_ref(fns[4]))), *rate.params))
     if key.scaled:
         put(o["gain"], gains)
-    put(o["lo"], [limits[i][0] for i in key.limited])
-    put(o["hi"], [limits[i][1] for i in key.limited])
+    put(o["lo"], [limits.get(i, (-math.inf, math.inf))[0] for i in key.limited])
+    put(o["hi"], [limits.get(i, (-math.inf, math.inf))[1] for i in key.limited])
+    put(o["aw"], [1.0 if pair in aw else 0.0 for pair in key.anti_windup])
     if lag is not None:
         put(o["lag"], lag.tau)
     if noise is not None:
