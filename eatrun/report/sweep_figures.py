@@ -7,6 +7,8 @@
 - Two-key grids also get a heat map per method (``heat_<key1>_<key2>``): the success rate and the
   median of the first metric over the two keys.
 - Monte Carlo: the empirical CDF of each metric per method (``distributions``).
+- Every sweep: path error against schedule error, each method's runs a cloud of points
+  (``tradeoff``, :mod:`eatrun.report.sweep_tradeoff`; a bounded sample of each method's runs).
 
 What is shown follows ``--metric`` (the summary's default set without it).
 """
@@ -21,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from eatrun.report.sweep_stats import ECDF_POINTS, AxisStats, SweepStats, values_numeric
+from eatrun.report.sweep_tradeoff import draw_tradeoff
 
 GRID_PANELS = (("success", "success rate"), ("convergence_time", "median convergence time (s)"),
                ("saturation_time", "median saturation time (s)"), ("iae", "median iae (m s)"))
@@ -67,6 +70,8 @@ def write_figures(folder: Path, stats: SweepStats, spec: Any, formats: Sequence[
         written.append(_heat_figure(folder, stats, ordered, formats))
     if spec.monte_carlo:
         written.append(_mc_figure(folder, stats, spec, styles, ordered, formats))
+    if stats.tradeoff is not None:
+        written.append(draw_tradeoff(folder, stats.tradeoff, styles, ordered, formats))
     return written
 
 

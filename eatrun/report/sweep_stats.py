@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from eatrun.report.sweep_tradeoff import CLOUD_POINTS, Cloud, tradeoff_clouds
 
 ECDF_POINTS = 2000
 """Most order statistics an ECDF curve of the Monte Carlo figure is drawn through (evenly
@@ -202,6 +203,9 @@ class SweepStats:
     heat: HeatStats | None = None
     chosen: tuple[str, ...] = ()
     """The ``--metric`` names (empty: the default set)."""
+    tradeoff: dict[str, Cloud] | None = None
+    """Method -> its runs drawn in the trade-off figure (a bounded sample; None: the table has no
+    path and schedule metrics)."""
 
 
 GRID_METRICS = ("success", "convergence_time", "saturation_time", "iae")
@@ -231,7 +235,7 @@ def _is_bool(cols: Columns, name: str) -> bool:
     return name in cols and pa.types.is_boolean(cols.schema.field(name).type)
 
 
-def sweep_stats(path: Path, spec: Any, most: int = ECDF_POINTS) -> SweepStats:
+def sweep_stats(path: Path, spec: Any, most: int = ECDF_POINTS, cloud: int = CLOUD_POINTS) -> SweepStats:
     """Every statistic the summary and the figures show, from the table at ``path``.
 
     Parameters
@@ -243,6 +247,8 @@ def sweep_stats(path: Path, spec: Any, most: int = ECDF_POINTS) -> SweepStats:
         sweep, and its ``--metric`` names).
     most
         Most points of an ECDF curve.
+    cloud
+        Most runs per method in the trade-off figure.
     """
     cols = Columns(path)
     n = cols.n
@@ -334,7 +340,25 @@ def sweep_stats(path: Path, spec: Any, most: int = ECDF_POINTS) -> SweepStats:
                 x, y = ecdf_points(seg, int(runs_per[k]), most)
                 per[methods[k]] = (x, y, int(runs_per[k]))
             ecdfs[metric] = per
-    return SweepStats(n, methods, rows, engine_counts, status_counts, int(bad.size), first, axes, ecdfs, heat, chosen)
+    clouds = _clouds(cols, mcode, methods, completed, ok, cloud)
+    return SweepStats(n, methods, rows, engine_counts, status_counts, int(bad.size), first, axes, ecdfs, heat, chosen,
+                      clouds)
+
+
+def _clouds(cols: Columns, mcode: np.ndarray, methods: list[str], completed: np.ndarray, ok: np.ndarray,
+            most: int) -> dict[str, Cloud] | None:
+    """The trade-off figure's runs (:func:`eatrun.report.sweep_tradeoff.tradeoff_clouds`)."""
+    if "path_iae" not in cols or "schedule_iae" not in cols:
+        return None
+    run = cols.floats("run").astype(np.int64)
+    copied = None
+    if "same_as" in cols:
+        same = cols.floats("same_as")
+        copied = ~np.isnan(same) & (same != run)
+        del same
+    lag = cols.floats("max_abs_r_minus_t") if "max_abs_r_minus_t" in cols else np.full(cols.n, math.nan)
+    return tradeoff_clouds(run, mcode, methods, completed, ok, cols.floats("path_iae"), cols.floats("schedule_iae"),
+                           lag, copied, most)
 
 
 def _by_group(cols: Columns, metric: str, group: np.ndarray, n_groups: int, ok: np.ndarray,

@@ -18,10 +18,7 @@ from matplotlib.figure import Figure
 
 from eatrun.io.rundata import RunData
 from eatrun.report.style import _finish, _new_figure, failure_text, method_styles
-
-PANELS = (("schedule_iae", "schedule error IAE = integral of ||p - p_des(r(0) + t)|| dt [m s]",
-           "(a) path error against schedule error"),
-          ("max_abs_r_minus_t", "max |r - t| [s]", "(b) path error against the reference's lag or lead"))
+from eatrun.report.sweep_tradeoff import PANELS, PATH_LABEL
 
 
 def _value(run: RunData, key: str) -> float | None:
@@ -71,5 +68,5 @@ def fig_tradeoff(runs: Mapping[str, RunData]) -> Figure:
         if pts and key == "schedule_iae" and all(r.plant_type == "integrator" for r in runs.values()):
             a.text(0.03, 0.5, "one-coordinate plant: the path (its x axis) holds every x,\nso the path error "
                    "is 0 and only the schedule differs", transform=a.transAxes, fontsize=9, color="0.3")
-        _finish(a, xlabel, "path error IAE = integral of distance to the path dt [m s]", title, legend=bool(pts))
+        _finish(a, xlabel, PATH_LABEL, title, legend=bool(pts))
     return fig

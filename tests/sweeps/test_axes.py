@@ -113,7 +113,8 @@ def test_metric_option_chooses_the_summary_and_figures(tmp_path: Path) -> None:
     nd = df[df["method"] == "ndeat"]
     assert f"| ndeat | 6 | 6 |" in text and f"{np.median(nd['path_rms']):.4g}" in text
     figs = sorted(p.name for p in (out / "figures").glob("*.png"))
-    assert figs == ["heat_tracking.k_sigma_initial.error.x.png", "vs_initial.error.x.png", "vs_tracking.k_sigma.png"]
+    assert figs == ["heat_tracking.k_sigma_initial.error.x.png", "tradeoff.png", "vs_initial.error.x.png",
+                    "vs_tracking.k_sigma.png"]
     assert json.loads((out / "manifest.json").read_text())["metrics_shown"] == ["path_rms", "max_T_d"]
     bad = runner.invoke(app, ["sweep", str(f), "--methods", "tt", "--grid", "initial.error.x=1", "--metric", "rmse",
                               "--out", str(tmp_path / "bad")])
