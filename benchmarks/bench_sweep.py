@@ -18,16 +18,19 @@ Prints:
 (d) the time from starting ``eatrun sweep`` (1,000 runs, warm numba cache) to its first saved
     rows (goal < 2 s), and where that time goes.
 
-Run: ``python benchmarks/bench_sweep.py`` (about 1.5 minutes). Timings are the best of a few
-repeats where cheap; other work on the machine inflates all of them.
+Run: ``python benchmarks/bench_sweep.py`` (about 1.5 minutes), or ``--only-first [K]`` for (d)
+alone (K repeats, default 2). Timings are the best of a few repeats where cheap; other work on
+the machine inflates all of them. The sweeps run the ``eatrun`` next to this Python.
 """
 
 from __future__ import annotations
 
+import argparse
 import ctypes
 import json
 import os
 import resource
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -41,6 +44,7 @@ SCENARIO = ROOT / "scenarios" / "pvtol_delayed.yaml"
 N_BIG = 10_000
 N_FIRST = 1_000
 CORES = os.cpu_count() or 1
+EATRUN = shutil.which("eatrun", path=os.path.dirname(sys.executable)) or "eatrun"
 
 C_SOURCE = r"""
 #include <math.h>
@@ -190,7 +194,7 @@ def part_b_kernel(C, spec, y0, c_per_run: float, scheme: str) -> None:  # type: 
 
 
 def run_sweep_cli(n: int, out: Path, watch_first: bool = False) -> tuple[float, float | None, int, dict]:
-    cmd = ["eatrun", "sweep", str(SCENARIO), "--methods", "ndeat", "--monte-carlo", str(n), "--seed", "1",
+    cmd = [EATRUN, "sweep", str(SCENARIO), "--methods", "ndeat", "--monte-carlo", str(n), "--seed", "1",
            "--draw", "initial.error.x=uniform(-2,2)", "--draw", "initial.error.y=uniform(-0.5,0.5)", "--out", str(out)]
     t0 = time.perf_counter()
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
@@ -208,7 +212,30 @@ def run_sweep_cli(n: int, out: Path, watch_first: bool = False) -> tuple[float, 
     return wall, first, proc.returncode, manifest
 
 
+def part_d(work: Path, repeats: int) -> None:
+    firsts = []
+    for k in range(repeats):
+        _, first, _, man1 = run_sweep_cli(N_FIRST, work / f"first{k}", watch_first=True)
+        firsts.append((first or float("nan"), man1))
+    first, man1 = min(firsts, key=lambda x: x[0])
+    t1 = man1["timings_s"]
+    others = ", ".join(f"{f:.2f}" for f, _ in firsts)
+    print(f"(d) eatrun sweep of {N_FIRST} runs, fresh process, warm numba cache: first rows saved after "
+          f"{first:.2f} s (best of {repeats}: {others}; goal < 2 s); of which validating every run "
+          f"{t1['validate']:.2f} s; whole sweep {man1['wall_time_s']:.1f} s")
+
+
 def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--only-first", type=int, nargs="?", const=2, default=None, metavar="K",
+                    help="measure (d) alone, K times (default 2)")
+    args = ap.parse_args()
+    if args.only_first is not None:
+        with tempfile.TemporaryDirectory() as d:
+            run_sweep_cli(8, Path(d) / "warm")
+            part_d(Path(d), args.only_first)
+        print(f"machine: {CORES} cores; load average now {os.getloadavg()[0]:.2f} (other work inflates every figure)")
+        return
     from eatrun.scenario.warmup import warm_up
 
     C, _, spec, y0 = kernel_case()
@@ -234,15 +261,7 @@ def main() -> None:
               f"CPU time of the sweep process {t['cpu_this_process']:.1f} s")
         print(f"(c) peak memory of that sweep process: {peak_kib / 1024:.0f} MiB (ru_maxrss"
               + (", the largest child so far" if before else "") + "); goal < 2048 MiB")
-        firsts = []
-        for k in range(2):
-            _, first, _, man1 = run_sweep_cli(N_FIRST, work / f"first{k}", watch_first=True)
-            firsts.append((first or float("nan"), man1))
-        first, man1 = min(firsts, key=lambda x: x[0])
-        t1 = man1["timings_s"]
-        print(f"(d) eatrun sweep of {N_FIRST} runs, fresh process, warm numba cache: first rows saved after "
-              f"{first:.2f} s (best of 2; goal < 2 s); of which validating every run {t1['validate']:.2f} s; "
-              f"whole sweep {man1['wall_time_s']:.1f} s")
+        part_d(work, 2)
     print(f"machine: {CORES} cores; load average now {os.getloadavg()[0]:.2f} (other work inflates every figure)")
 
 

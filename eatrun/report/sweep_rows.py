@@ -84,17 +84,27 @@ def key_kinds(spec: Any) -> dict[str, str]:
 
 
 def _convert(values: list[Any], kind: str) -> Any:
+    """An Arrow array of ``values`` in ``kind``, built from its buffers: ``pyarrow.array`` would
+    import pandas on its first call (0.4-0.7 s before the first rows are saved)."""
     import pyarrow as pa
 
+    n = len(values)
     if kind == "int":
-        return pa.array(values, type=pa.int64())
+        return pa.Array.from_buffers(pa.int64(), n, [None, pa.py_buffer(np.array(values, dtype=np.int64))])
     if kind == "float":
-        return pa.array(np.array([math.nan if v is None else float(v) for v in values], dtype=float))
+        data = np.array([math.nan if v is None else float(v) for v in values], dtype=np.float64)
+        return pa.Array.from_buffers(pa.float64(), n, [None, pa.py_buffer(data)])
+    valid = np.array([v is not None for v in values], dtype=bool)
+    mask = None if valid.all() else pa.py_buffer(np.packbits(valid, bitorder="little"))
     if kind == "bool":
-        return pa.array(values, type=pa.bool_())
-    if kind == "str":
-        return pa.array(values, type=pa.string())
-    return pa.array([None if v is None else yaml_text(v) for v in values], type=pa.string())
+        bits = np.packbits(np.array([bool(v) for v in values], dtype=bool), bitorder="little")
+        return pa.Array.from_buffers(pa.bool_(), n, [mask, pa.py_buffer(bits)], null_count=int(n - valid.sum()))
+    texts = [b"" if v is None else (v if kind == "str" else yaml_text(v)).encode("utf-8") for v in values]
+    offsets = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum([len(t) for t in texts], out=offsets[1:])
+    return pa.Array.from_buffers(pa.large_string() if offsets[-1] >= 2**31 else pa.string(), n,
+                                 [mask, pa.py_buffer(offsets.astype(np.int32) if offsets[-1] < 2**31 else offsets),
+                                  pa.py_buffer(b"".join(texts))], null_count=int(n - valid.sum()))
 
 
 def block_table(rows: Sequence[dict[str, Any]], kinds: dict[str, str]) -> Any:
@@ -116,7 +126,7 @@ def block_table(rows: Sequence[dict[str, Any]], kinds: dict[str, str]) -> Any:
         if kind == "str" and any(v is not None and not isinstance(v, str) for v in values):
             kind = "text"
         cols[name] = _convert(values, kind)
-    return pa.table(cols)
+    return pa.Table.from_arrays(list(cols.values()), names=list(cols))  # (pa.table(dict) imports pandas: 0.4 s)
 
 
 def write_block(partial: Path, seq: int, rows: Sequence[dict[str, Any]], kinds: dict[str, str]) -> None:
@@ -239,7 +249,7 @@ def _conform(table: Any, schema: Any) -> Any:
         else:
             c = pa.chunked_array([pa.nulls(n, type=f.type)])
         cols.append(c)
-    return pa.table(cols, schema=schema)
+    return pa.Table.from_arrays(cols, schema=schema)
 
 
 def csv_rows(table: Any) -> str:

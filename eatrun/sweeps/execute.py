@@ -4,7 +4,6 @@ progress, and the results files (see :mod:`eatrun.sweeps.spec`).
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 import multiprocessing
@@ -283,13 +282,8 @@ def read_partial(partial: Path) -> tuple[list[dict[str, Any]], int]:
 
 def _identity(loaded: LoadedScenario, spec: SweepSpec, keep_logs: bool, scheme: str) -> dict[str, Any]:
     return {"eatrun_version": __version__, "scenario_file": loaded.source,
-            "scenario_sha256": _scenario_sha256(loaded), "overrides": list(loaded.overrides),
+            "scenario_sha256": loaded.sha256(), "overrides": list(loaded.overrides),
             "keep_logs": keep_logs, "scheme": scheme, **spec.identity()}
-
-
-def _scenario_sha256(loaded: LoadedScenario) -> str:
-    fn = getattr(loaded, "sha256", None)
-    return fn() if callable(fn) else hashlib.sha256(loaded.text.encode()).hexdigest()
 
 
 def _differences(stored: dict[str, Any], identity: dict[str, Any]) -> list[str]:
@@ -475,6 +469,7 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
             logs_dir.mkdir(exist_ok=True)
         todo = (r for r in iter_runs(loaded, spec, skip=done, source=source) if copies.canonical(r.index) == r.index)
         tasks = plan_tasks(todo, loaded, block, logs_dir, scheme)
+        first = True
         while True:
             t_build = time.perf_counter()
             task = next(tasks, None)
@@ -482,7 +477,16 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
             if task is None:
                 break
             ex.submit(task)
-            for res in ex.collect(block=ex.full()):
+            wait_first = False
+            if first:  # while the first task runs (a compiled kernel lets go of the GIL), not after it
+                import pyarrow.parquet  # noqa: F401 (0.3 s)
+
+                # a local compiled first block (FIRST_BLOCK runs, a few ms) is saved as soon as it is
+                # done, before the next block is built: the first rows come at once. Not a scipy chunk
+                # or a Dask task: waiting for those would leave the other workers idle meanwhile.
+                wait_first = isinstance(task, CompiledBlock) and ex.client is None
+                first = False
+            for res in ex.collect(block=ex.full() or wait_first):
                 save(res)
             ex.raise_error()
         while ex.pending or ex.ready:
