@@ -126,7 +126,7 @@ def block_table(rows: Sequence[dict[str, Any]], kinds: dict[str, str]) -> Any:
         if kind == "str" and any(v is not None and not isinstance(v, str) for v in values):
             kind = "text"
         cols[name] = _convert(values, kind)
-    return pa.Table.from_arrays(list(cols.values()), names=list(cols))  # (pa.table(dict) imports pandas: 0.4 s)
+    return pa.Table.from_arrays(list(cols.values()), names=list(cols))
 
 
 def write_block(partial: Path, seq: int, rows: Sequence[dict[str, Any]], kinds: dict[str, str]) -> None:
