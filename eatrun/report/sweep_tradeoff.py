@@ -14,7 +14,8 @@ a method's cloud is such a sample. Markers as in the comparison: filled, the run
 settled; hollow, completed and not settled; X (black edge), did not complete (its integrals
 cover the run until it stopped). A row that repeats another run (``same_as``, a rate-law key
 the method does not read) is not drawn again, and a run without the two metrics is not drawn;
-the title counts both.
+the title counts both. A method drawn under another has larger markers (NDEAT smallest, on top),
+so runs of two methods that land on the same point show as concentric markers.
 
 Computing the clouds (:func:`tradeoff_clouds`) is numpy only; drawing (:func:`draw_tradeoff`)
 imports matplotlib.
@@ -184,16 +185,17 @@ def fig_tradeoff_cloud(clouds: Mapping[str, Cloud], styles: Mapping[str, Any], o
 
     text = caption(clouds)
     fig = Figure(figsize=(12.0, 6.0))
-    fig.subplots_adjust(left=0.06, right=0.98, bottom=0.1, top=0.93 - 0.036 * text.count("\n"), wspace=0.2)
+    fig.subplots_adjust(left=0.06, right=0.98, bottom=0.1, top=0.925 - 0.042 * text.count("\n"), wspace=0.2)
     axes = fig.subplots(1, 2)
     names = {SETTLED: "settled", NOT_SETTLED: "not_settled", FAILED: "failed"}
     for ax, (key, xlabel, title) in zip(axes, PANELS):
         xmax = ymax = 0.0
         handles = []
-        for m in ordered:
+        for rank, m in enumerate(ordered):
             c = clouds[m]
             st = styles[m]
             x = getattr(c, key)
+            grow = 1.0 + rank  # a method drawn under another has larger markers: equal runs stay visible
             for kind in (SETTLED, NOT_SETTLED, FAILED):
                 sel = (c.kind == kind) & np.isfinite(x)
                 if not sel.any():
@@ -201,12 +203,13 @@ def fig_tradeoff_cloud(clouds: Mapping[str, Cloud], styles: Mapping[str, Any], o
                 xs, ys = x[sel], c.path_iae[sel]
                 xmax, ymax = max(xmax, float(xs.max())), max(ymax, float(ys.max()))
                 if kind == FAILED:
-                    kw: dict[str, Any] = {"marker": "X", "s": 40, "facecolors": st.color, "edgecolors": "k",
+                    kw: dict[str, Any] = {"marker": "X", "s": 40 * grow, "facecolors": st.color, "edgecolors": "k",
                                           "linewidths": 0.6}
                 elif kind == SETTLED:
-                    kw = {"marker": "o", "s": 12, "facecolors": st.color, "edgecolors": "none", "alpha": 0.75}
+                    kw = {"marker": "o", "s": 12 * grow, "facecolors": st.color, "edgecolors": "none", "alpha": 0.75}
                 else:
-                    kw = {"marker": "o", "s": 16, "facecolors": "none", "edgecolors": st.color, "linewidths": 0.8}
+                    kw = {"marker": "o", "s": 16 * grow, "facecolors": "none", "edgecolors": st.color,
+                          "linewidths": 0.8}
                 ax.scatter(xs, ys, zorder=st.zorder + (1 if kind == FAILED else 0),
                            gid=f"tradeoff:{m}:{names[kind]}:{key}", rasterized=c.run.size > 500, **kw)
             drawn = f"{c.run.size:,} of {c.candidates:,} runs" if c.sampled else f"{c.run.size:,} runs"
