@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from eatrun.report.sweep_tradeoff import CLOUD_POINTS, Cloud, tradeoff_clouds
+from eatrun.report.sweep_tradeoff import CLOUD_POINTS, Cloud, CloudSampler
 
 ECDF_POINTS = 2000
 """Most order statistics an ECDF curve of the Monte Carlo figure is drawn through (evenly
@@ -347,18 +347,34 @@ def sweep_stats(path: Path, spec: Any, most: int = ECDF_POINTS, cloud: int = CLO
 
 def _clouds(cols: Columns, mcode: np.ndarray, methods: list[str], completed: np.ndarray, ok: np.ndarray,
             most: int) -> dict[str, Cloud] | None:
-    """The trade-off figure's runs (:func:`eatrun.report.sweep_tradeoff.tradeoff_clouds`)."""
+    """The trade-off figure's runs (:class:`eatrun.report.sweep_tradeoff.CloudSampler`), read one
+    row group at a time: at most ``most`` runs per method are held, whatever the table's size."""
     if "path_iae" not in cols or "schedule_iae" not in cols:
         return None
-    run = cols.floats("run").astype(np.int64)
-    copied = None
-    if "same_as" in cols:
-        same = cols.floats("same_as")
-        copied = ~np.isnan(same) & (same != run)
-        del same
-    lag = cols.floats("max_abs_r_minus_t") if "max_abs_r_minus_t" in cols else np.full(cols.n, math.nan)
-    return tradeoff_clouds(run, mcode, methods, completed, ok, cols.floats("path_iae"), cols.floats("schedule_iae"),
-                           lag, copied, most)
+    names = [c for c in ("run", "same_as", "path_iae", "schedule_iae", "max_abs_r_minus_t") if c in cols]
+    sampler = CloudSampler(methods, most)
+    start = 0
+    for g in range(cols.file.metadata.num_row_groups):
+        t = cols.file.read_row_group(g, columns=names)
+        k = t.num_rows
+        run = np.asarray(t["run"].to_numpy(), dtype=np.int64)
+        copied = None
+        if "same_as" in t.column_names:
+            same = _group_floats(t, "same_as")
+            copied = ~np.isnan(same) & (same != run)
+        sl = slice(start, start + k)
+        sampler.add(run, mcode[sl], completed[sl], ok[sl], _group_floats(t, "path_iae"),
+                    _group_floats(t, "schedule_iae"), _group_floats(t, "max_abs_r_minus_t"), copied)
+        start += k
+    return sampler.clouds()
+
+
+def _group_floats(t: Any, name: str) -> np.ndarray:
+    """A column of a row group's table as float64 (null as NaN; all NaN if the table has none)."""
+    if name not in t.column_names:
+        return np.full(t.num_rows, math.nan)
+    c = t[name]
+    return np.asarray((c.fill_null(math.nan) if c.null_count else c).to_numpy(), dtype=float)
 
 
 def _by_group(cols: Columns, metric: str, group: np.ndarray, n_groups: int, ok: np.ndarray,

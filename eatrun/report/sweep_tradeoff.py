@@ -93,27 +93,81 @@ def run_hash(run: np.ndarray) -> np.ndarray:
     return z ^ (z >> np.uint64(31))
 
 
-def sample_positions(run: np.ndarray, most: int = CLOUD_POINTS) -> np.ndarray:
-    """Positions (increasing) of at most ``most`` of the distinct run indices ``run``: all of them
-    if there are no more, else the ``most`` of smallest :func:`run_hash`."""
-    run = np.asarray(run)
-    if run.size <= most:
-        return np.arange(run.size)
-    if most <= 0:
-        return np.zeros(0, dtype=np.int64)
-    return np.sort(np.argpartition(run_hash(run), most - 1)[:most])
+class CloudSampler:
+    """Each method's cloud, fed a slice of rows at a time (a row group of ``sweep.parquet``):
+    it keeps at most ``most`` runs per method, those of smallest :func:`run_hash` so far, so the
+    clouds are the same whatever the slices (the ``most`` runs of smallest hash over every run)
+    and the memory is bounded by ``most`` plus one slice.
+
+    Parameters
+    ----------
+    methods
+        The method names (``methods[mcode]``).
+    most
+        Most runs per method.
+    """
+
+    FIELDS = ("run", "path_iae", "schedule_iae", "max_abs_r_minus_t", "kind")
+
+    def __init__(self, methods: Sequence[str], most: int = CLOUD_POINTS) -> None:
+        self.methods = list(methods)
+        self.most = most
+        self.counts = np.zeros((len(self.methods), 4), dtype=np.int64)
+        """[method] -> rows, candidates, failed, copies"""
+        self.kept: list[dict[str, np.ndarray]] = [
+            {"hash": np.zeros(0, dtype=np.uint64), "run": np.zeros(0, dtype=np.int64),
+             "path_iae": np.zeros(0), "schedule_iae": np.zeros(0), "max_abs_r_minus_t": np.zeros(0),
+             "kind": np.zeros(0, dtype=np.int8)} for _ in self.methods]
+
+    def add(self, run: np.ndarray, mcode: np.ndarray, completed: np.ndarray, settled: np.ndarray,
+            path_iae: np.ndarray, schedule_iae: np.ndarray, max_abs_r_minus_t: np.ndarray,
+            copied: np.ndarray | None = None) -> None:
+        """Add a slice of rows (the arguments as in :func:`tradeoff_clouds`)."""
+        run = np.asarray(run, dtype=np.int64)
+        own = np.ones(run.size, dtype=bool) if copied is None else ~np.asarray(copied, dtype=bool)
+        drawable = own & np.isfinite(path_iae) & np.isfinite(schedule_iae)
+        for k in range(len(self.methods)):
+            mine = mcode == k
+            self.counts[k] += (int(mine.sum()), int((mine & drawable).sum()), int((mine & own & ~completed).sum()),
+                               int((mine & ~own).sum()))
+            rows = np.flatnonzero(mine & drawable)
+            if rows.size == 0:
+                continue
+            kind = np.where(~completed[rows], FAILED, np.where(settled[rows], SETTLED, NOT_SETTLED)).astype(np.int8)
+            new = {"hash": run_hash(run[rows]), "run": run[rows], "path_iae": np.asarray(path_iae[rows], dtype=float),
+                   "schedule_iae": np.asarray(schedule_iae[rows], dtype=float),
+                   "max_abs_r_minus_t": np.asarray(max_abs_r_minus_t[rows], dtype=float), "kind": kind}
+            both = {f: np.concatenate([self.kept[k][f], new[f]]) for f in new}
+            if both["hash"].size > self.most:
+                keep = np.argpartition(both["hash"], self.most - 1)[:self.most] if self.most > 0 else \
+                    np.zeros(0, dtype=np.int64)
+                both = {f: v[keep] for f, v in both.items()}
+            self.kept[k] = both
+
+    def clouds(self) -> dict[str, Cloud] | None:
+        """Method -> :class:`Cloud` (its runs in run order); None when no run can be drawn."""
+        if not self.counts[:, 1].any():
+            return None
+        out = {}
+        for k, method in enumerate(self.methods):
+            kept = self.kept[k]
+            order = np.argsort(kept["run"], kind="stable")
+            rows, candidates, failed, copies = (int(c) for c in self.counts[k])
+            out[method] = Cloud(method, rows, candidates, failed, copies, *(kept[f][order] for f in self.FIELDS))
+        return out
 
 
 def tradeoff_clouds(run: np.ndarray, mcode: np.ndarray, methods: Sequence[str], completed: np.ndarray,
                     settled: np.ndarray, path_iae: np.ndarray, schedule_iae: np.ndarray,
                     max_abs_r_minus_t: np.ndarray, copied: np.ndarray | None = None,
                     most: int = CLOUD_POINTS) -> dict[str, Cloud] | None:
-    """Each method's cloud of the trade-off figure, from the columns of a sweep's table.
+    """Each method's cloud of the trade-off figure, from the columns of a sweep's table (all at
+    once; :class:`CloudSampler` takes them a slice at a time, with the same result).
 
     Parameters
     ----------
     run, mcode
-        Each row's run index and method code (``methods[mcode[i]]``).
+        Each row's run index (distinct) and method code (``methods[mcode[i]]``).
     methods
         The method names.
     completed, settled
@@ -131,21 +185,9 @@ def tradeoff_clouds(run: np.ndarray, mcode: np.ndarray, methods: Sequence[str], 
         Method -> :class:`Cloud`, in the order of ``methods``; None when no run can be drawn
         (a table without the path and schedule metrics).
     """
-    own = np.ones(run.size, dtype=bool) if copied is None else ~np.asarray(copied, dtype=bool)
-    drawable = own & np.isfinite(path_iae) & np.isfinite(schedule_iae)
-    if not drawable.any():
-        return None
-    out = {}
-    for k, method in enumerate(methods):
-        mine = mcode == k
-        rows = np.flatnonzero(mine & drawable)
-        rows = rows[sample_positions(run[rows], most)]
-        kind = np.where(~completed[rows], FAILED, np.where(settled[rows], SETTLED, NOT_SETTLED)).astype(np.int8)
-        out[method] = Cloud(method, int(mine.sum()), int((mine & drawable).sum()),
-                            int((mine & own & ~completed).sum()), int((mine & ~own).sum()),
-                            np.asarray(run[rows], dtype=np.int64), path_iae[rows].astype(float),
-                            schedule_iae[rows].astype(float), max_abs_r_minus_t[rows].astype(float), kind)
-    return out
+    sampler = CloudSampler(methods, most)
+    sampler.add(run, mcode, completed, settled, path_iae, schedule_iae, max_abs_r_minus_t, copied)
+    return sampler.clouds()
 
 
 def caption(clouds: Mapping[str, Cloud]) -> str:
@@ -245,5 +287,5 @@ def draw_tradeoff(folder: Path, clouds: Mapping[str, Cloud], styles: Mapping[str
     return save_figure(fig_tradeoff_cloud(clouds, styles, ordered), folder / "tradeoff", formats)[0]
 
 
-__all__ = ["CLOUD_POINTS", "Cloud", "FAILED", "NOT_SETTLED", "PANELS", "SETTLED", "caption", "draw_tradeoff",
-           "fig_tradeoff_cloud", "run_hash", "sample_positions", "tradeoff_clouds"]
+__all__ = ["CLOUD_POINTS", "Cloud", "CloudSampler", "FAILED", "NOT_SETTLED", "PANELS", "SETTLED", "caption",
+           "draw_tradeoff", "fig_tradeoff_cloud", "run_hash", "tradeoff_clouds"]

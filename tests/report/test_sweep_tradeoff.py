@@ -4,9 +4,12 @@ drawn from the rows of sweep.parquet, with a bounded, deterministic sample."""
 from __future__ import annotations
 
 from pathlib import Path
+from types import SimpleNamespace as NS
 
 import numpy as np
 import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
 import pytest
 from helpers import PVTOL, scenario
 
@@ -14,8 +17,8 @@ from eatrun import sweeps as S
 from eatrun.engine import compiled as C
 from eatrun.report.style import method_styles
 from eatrun.report.sweep_stats import sweep_stats
-from eatrun.report.sweep_tradeoff import (CLOUD_POINTS, FAILED, NOT_SETTLED, SETTLED, caption, fig_tradeoff_cloud,
-                                          run_hash, sample_positions, tradeoff_clouds)
+from eatrun.report.sweep_tradeoff import (CLOUD_POINTS, FAILED, NOT_SETTLED, SETTLED, CloudSampler, caption,
+                                          fig_tradeoff_cloud, run_hash, tradeoff_clouds)
 
 needs_numba = pytest.mark.skipif(not C.HAVE_NUMBA, reason="numba not installed")
 
@@ -146,11 +149,68 @@ def test_small_tables_draw_every_drawable_run_and_say_what_is_left_out() -> None
                            t["schedule_iae"], t["lag"]) is None
 
 
-def test_run_hash_is_a_bijection_and_sample_positions_bounded() -> None:
+def test_run_hash_is_a_bijection() -> None:
     r = np.arange(1_000_000, dtype=np.int64)
     assert np.unique(run_hash(r)).size == r.size
     assert run_hash(np.array([0]))[0] == np.uint64(0xE220A8397B1DCDAF)  # splitmix64's first output from seed 0
-    assert list(sample_positions(np.array([7, 3, 9]), 5)) == [0, 1, 2]
-    pos = sample_positions(r[::-1], 10)
-    assert pos.size == 10 and np.all(np.diff(pos) > 0) and sample_positions(r, 0).size == 0
-    assert set(r[::-1][pos]) == set(r[sample_positions(r, 10)])
+
+
+def _equal_clouds(a: dict, b: dict) -> None:
+    assert list(a) == list(b)
+    for m in a:
+        for f in ("runs", "candidates", "failed", "copies"):
+            assert getattr(a[m], f) == getattr(b[m], f), (m, f)
+        for f in CloudSampler.FIELDS:
+            assert np.array_equal(getattr(a[m], f), getattr(b[m], f), equal_nan=f != "kind"), (m, f)
+
+
+@pytest.mark.parametrize("sizes", [[32_768], [1, 7, 999, 4096], [250_000]])
+def test_slices_give_the_clouds_of_the_whole_table(sizes: list[int]) -> None:
+    t = _table(300_000, methods=3, seed=2)
+    t["path_iae"][::97] = np.nan
+    t["lag"][::13] = np.nan
+    copied = np.zeros(300_000, dtype=bool)
+    copied[5::11] = True
+    methods = ["tt", "ndeat", "sdeat"]
+    whole = tradeoff_clouds(t["run"], t["mcode"], methods, t["completed"], t["settled"], t["path_iae"],
+                            t["schedule_iae"], t["lag"], copied, 700)
+    sampler = CloudSampler(methods, 700)
+    start, k = 0, 0
+    while start < 300_000:
+        sl = slice(start, start + sizes[k % len(sizes)])
+        sampler.add(t["run"][sl], t["mcode"][sl], t["completed"][sl], t["settled"][sl], t["path_iae"][sl],
+                    t["schedule_iae"][sl], t["lag"][sl], copied[sl])
+        start, k = sl.stop, k + 1
+    assert whole is not None
+    _equal_clouds(sampler.clouds(), whole)  # type: ignore[arg-type]
+    assert all(c.run.size == 700 for c in whole.values())
+
+
+def test_sweep_stats_reads_the_cloud_a_row_group_at_a_time(tmp_path: Path) -> None:
+    """sweep_stats on a table of many row groups (nulls, same_as copies, a failed run) gives the
+    clouds of its whole columns."""
+    n = 50_000
+    t = _table(n, methods=2, seed=4)
+    same = t["run"].copy()
+    same[3::5] -= 2  # rows repeating an earlier run of the same method (both methods)
+    path = t["path_iae"].copy()
+    path[::101] = np.nan
+    status = np.where(t["completed"], "completed", "diverged")
+    table = pa.table({"run": t["run"], "method": np.array(["tt", "ndeat"])[t["mcode"]], "same_as": same,
+                      "engine": np.full(n, "compiled"), "status": status,
+                      "message": pa.array([None if s == "completed" else "diverged at t = 1 s" for s in status]),
+                      "convergence_time": t["lag"], "settled": t["settled"], "iae": t["lag"],
+                      "saturation_time": t["lag"],
+                      "path_iae": pa.array(path, from_pandas=True), "schedule_iae": t["schedule_iae"],
+                      "max_abs_r_minus_t": t["lag"]})
+    pq.write_table(table, tmp_path / "sweep.parquet", row_group_size=4096)
+    assert pq.ParquetFile(tmp_path / "sweep.parquet").metadata.num_row_groups == 13
+    st = sweep_stats(tmp_path / "sweep.parquet", NS(grid=[], monte_carlo=0, metrics=()), cloud=300)
+    ok = t["completed"] & t["settled"]
+    want = tradeoff_clouds(t["run"], t["mcode"], ["tt", "ndeat"], t["completed"], ok, path, t["schedule_iae"],
+                           t["lag"], same != t["run"], 300)
+    assert st.tradeoff is not None and want is not None
+    _equal_clouds(st.tradeoff, want)
+    for k, m in enumerate(["tt", "ndeat"]):
+        assert st.tradeoff[m].copies == int(((same != t["run"]) & (t["mcode"] == k)).sum()) == 5000
+    assert st.tradeoff["tt"].runs - st.tradeoff["tt"].copies > st.tradeoff["tt"].candidates  # the NaN path errors
