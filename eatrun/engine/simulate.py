@@ -72,11 +72,11 @@ class SolverSettings:
     """Steps of the stepped engine after which the run ends ``solver_failed`` (a solver crawling
     with tiny steps, e.g. at a discontinuity it cannot resolve, ends instead of hanging)."""
     rhs: str = "auto"
-    """Right-hand side inside ``LSODA``: ``python``; ``compiled`` (numba kernels, where the loop
-    is covered); ``auto``: compiled once this process has loaded the kernels
-    (:func:`eatrun.scenario.warmup.warm_up`; loading them costs about 1 s, so a single ``eatrun
-    simulate`` stays with Python, while sweeps and benchmarks warm up once and then run
-    3-4x faster)."""
+    """Right-hand side inside ``LSODA``: ``python``; ``compiled`` (the loop's generated kernel,
+    where the loop has one; the first use of a loop structure on a machine compiles it, a few
+    seconds); ``auto``: compiled once :func:`eatrun.scenario.warmup.warm_up` ran in this process
+    (benchmarks), else Python: a single ``eatrun simulate`` never waits for a compile, and a
+    run's numbers never depend on what the process did before."""
 
 
 @dataclass
@@ -256,13 +256,13 @@ def _odeint_rhs(loop: ClosedLoop, settings: SolverSettings) -> tuple[Any, tuple[
     the same guard.
     """
     guard = np.array([math.inf])
-    warm = getattr(sys.modules.get("eatrun.engine.compiled.jit"), "WARM", False)
-    if settings.rhs == "compiled" or (settings.rhs == "auto" and warm):
+    if settings.rhs in ("compiled", "auto") and not (settings.rhs == "auto" and "eatrun.engine.compiled" not in
+                                                     sys.modules):
         from eatrun.engine import compiled
 
         spec = compiled.kernel_spec(loop, settings.divergence_bound) if compiled.HAVE_NUMBA else None
-        if spec is not None:
-            return compiled.rhs, (spec.I, spec.F, guard), guard
+        if spec is not None and (settings.rhs == "compiled" or compiled.jit.WARM):
+            return compiled.rhs_function(spec), (spec.F, guard), guard
     rhs = loop.scalar_rhs()
     bound = settings.divergence_bound
     isfinite = math.isfinite
