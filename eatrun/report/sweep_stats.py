@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from eatrun.report.sweep_tradeoff import CLOUD_POINTS, Cloud, CloudSampler
 
 ECDF_POINTS = 2000
 """Most order statistics an ECDF curve of the Monte Carlo figure is drawn through (evenly
@@ -202,6 +203,9 @@ class SweepStats:
     heat: HeatStats | None = None
     chosen: tuple[str, ...] = ()
     """The ``--metric`` names (empty: the default set)."""
+    tradeoff: dict[str, Cloud] | None = None
+    """Method -> its runs drawn in the trade-off figure (a bounded sample; None: the table has no
+    path and schedule metrics)."""
 
 
 GRID_METRICS = ("success", "convergence_time", "saturation_time", "iae")
@@ -231,7 +235,7 @@ def _is_bool(cols: Columns, name: str) -> bool:
     return name in cols and pa.types.is_boolean(cols.schema.field(name).type)
 
 
-def sweep_stats(path: Path, spec: Any, most: int = ECDF_POINTS) -> SweepStats:
+def sweep_stats(path: Path, spec: Any, most: int = ECDF_POINTS, cloud: int = CLOUD_POINTS) -> SweepStats:
     """Every statistic the summary and the figures show, from the table at ``path``.
 
     Parameters
@@ -243,6 +247,8 @@ def sweep_stats(path: Path, spec: Any, most: int = ECDF_POINTS) -> SweepStats:
         sweep, and its ``--metric`` names).
     most
         Most points of an ECDF curve.
+    cloud
+        Most runs per method in the trade-off figure.
     """
     cols = Columns(path)
     n = cols.n
@@ -334,7 +340,41 @@ def sweep_stats(path: Path, spec: Any, most: int = ECDF_POINTS) -> SweepStats:
                 x, y = ecdf_points(seg, int(runs_per[k]), most)
                 per[methods[k]] = (x, y, int(runs_per[k]))
             ecdfs[metric] = per
-    return SweepStats(n, methods, rows, engine_counts, status_counts, int(bad.size), first, axes, ecdfs, heat, chosen)
+    clouds = _clouds(cols, mcode, methods, completed, ok, cloud)
+    return SweepStats(n, methods, rows, engine_counts, status_counts, int(bad.size), first, axes, ecdfs, heat, chosen,
+                      clouds)
+
+
+def _clouds(cols: Columns, mcode: np.ndarray, methods: list[str], completed: np.ndarray, ok: np.ndarray,
+            most: int) -> dict[str, Cloud] | None:
+    """The trade-off figure's runs (:class:`eatrun.report.sweep_tradeoff.CloudSampler`), read one
+    row group at a time: at most ``most`` runs per method are held, whatever the table's size."""
+    if "path_iae" not in cols or "schedule_iae" not in cols:
+        return None
+    names = [c for c in ("run", "same_as", "path_iae", "schedule_iae", "max_abs_r_minus_t") if c in cols]
+    sampler = CloudSampler(methods, most)
+    start = 0
+    for g in range(cols.file.metadata.num_row_groups):
+        t = cols.file.read_row_group(g, columns=names)
+        k = t.num_rows
+        run = np.asarray(t["run"].to_numpy(), dtype=np.int64)
+        copied = None
+        if "same_as" in t.column_names:
+            same = _group_floats(t, "same_as")
+            copied = ~np.isnan(same) & (same != run)
+        sl = slice(start, start + k)
+        sampler.add(run, mcode[sl], completed[sl], ok[sl], _group_floats(t, "path_iae"),
+                    _group_floats(t, "schedule_iae"), _group_floats(t, "max_abs_r_minus_t"), copied)
+        start += k
+    return sampler.clouds()
+
+
+def _group_floats(t: Any, name: str) -> np.ndarray:
+    """A column of a row group's table as float64 (null as NaN; all NaN if the table has none)."""
+    if name not in t.column_names:
+        return np.full(t.num_rows, math.nan)
+    c = t[name]
+    return np.asarray((c.fill_null(math.nan) if c.null_count else c).to_numpy(), dtype=float)
 
 
 def _by_group(cols: Columns, metric: str, group: np.ndarray, n_groups: int, ok: np.ndarray,
