@@ -5,7 +5,8 @@ and its parameter row ``F``, derived from the components' own kernel functions a
 functions (``kernel``, ``actuator_kernel``; every built-in one does, and a plugin written in
 that form does too) with the perturbations delta, saturation (with anti-windup),
 parameter_mismatch, actuator_lag, sensor_noise and wind. It returns None for the rest (a
-transport delay, the PF projection, a plugin controller without ``kernel``, a path whose velocity
+transport delay, the PF projection, a registered (plugin) perturbation, a plugin controller without
+``kernel``, a path whose velocity
 jumps (``velocity_jumps``: the corner path, where EAT can trap r at a corner and the scipy engine
 holds it with sigma = 0, the Filippov solution, while an ODE solver without that rule stalls),
 and callers fall
@@ -111,6 +112,8 @@ def kernel_spec(loop: Any, divergence_bound: float, rtol: float = 1e-8, atol: fl
     fns = (_kernel(plant), _kernel(plant, "actuator_kernel"), _kernel(ctrl), _kernel(path), _kernel(rate))
     if any(f is None for f in fns) or loop.delay is not None or getattr(loop, "uses_loop", False):
         return None
+    if any(getattr(loop, k, ()) for k in ("custom_actuator", "custom_measurement", "custom_force")):
+        return None  # a registered (plugin) perturbation: the generated kernels do not take them yet
     if getattr(type(path), "velocity_jumps", False):  # the scipy engine holds r where sigma changes sign there
         return None
     if any(type(w) is not InputScale for w in loop.pre) or any(type(w) is not Saturation for w in loop.sat):
