@@ -333,17 +333,14 @@ def part_e(work: Path, table1_per_core: float) -> None:
     for name, scen, extra, draws in PERTURBED:
         sets = [extra[i + 1] for i in range(0, len(extra), 2)]
         s = load_scenario(scen, sets).scenario
-        run_sweep_cli(8, work / "e-warm", scenario=scen, extra=extra, draws=draws)  # compiles its kernel once
         import shutil
 
+        _, _, _, warm = run_sweep_cli(8, work / "e-warm", scenario=scen, extra=extra, draws=draws)  # compiles once
         shutil.rmtree(work / "e-warm", ignore_errors=True)
-        n = N_PERTURBED
+        # scipy runs: fewer, the cost per run is what matters
+        n = N_PERTURBED if str(warm.get("engine", "")).startswith("compiled") else N_SCIPY
         wall, _, _, man = run_sweep_cli(n, work / "e-big", scenario=scen, extra=extra, draws=draws)
         engine = man.get("engine", "?")
-        if not str(engine).startswith("compiled"):  # scipy runs: fewer, the cost per run is what matters
-            shutil.rmtree(work / "e-big", ignore_errors=True)
-            n = N_SCIPY
-            wall, _, _, man = run_sweep_cli(n, work / "e-big", scenario=scen, extra=extra, draws=draws)
         shutil.rmtree(work / "e-big", ignore_errors=True)
         per_core = man["timings_s"]["tasks"] * CORES / n
         per_sim_s = per_core / s.simulation.duration
