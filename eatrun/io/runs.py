@@ -15,6 +15,7 @@ from eatrun.errors import OutputError, ScenarioError
 from eatrun.io.output import (RunFolder, atomic_write, command_line, manifest, utc_now, utc_stamp, write_csv,
                               write_json, write_text)
 from eatrun.io.timeseries import columns
+from eatrun.model.provenance import check_recorded, plugin_provenance
 from eatrun.scenario.build import run
 from eatrun.scenario.load import load_scenario, load_scenario_text
 from eatrun.scenario.sections import LoadedScenario
@@ -29,14 +30,41 @@ def default_run_dir(loaded: LoadedScenario) -> Path:
 
 @dataclass
 class RunOutcome:
-    folder: Path
+    """A simulated run: its result, metrics and ``timeseries.csv`` columns, and its folder once written."""
+
+    folder: Path | None
     result: SimulationResult
     metrics: dict[str, Any]
+    columns: dict[str, Any] | None
+
+
+def simulate_run(loaded: LoadedScenario, with_columns: bool = True) -> RunOutcome:
+    """Simulate ``loaded`` and compute its metrics and columns (no I/O): the one definition of a
+    run that ``eatrun simulate``, ``compare``, a sweep's scipy engine and the Python API share.
+
+    Parameters
+    ----------
+    loaded
+        The scenario.
+    with_columns
+        Also build the columns (a sweep's scipy engine keeps only the metrics).
+
+    Returns
+    -------
+    RunOutcome
+        With ``folder`` None (and ``columns`` None without ``with_columns``).
+    """
+    s = loaded.scenario
+    res = run(s)
+    series = error_series(res, s.metrics.path_search)
+    metrics = compute_metrics(res, s.metrics, series)
+    return RunOutcome(None, res, metrics, columns(res, series) if with_columns else None)
 
 
 def write_run(folder: RunFolder, loaded: LoadedScenario, res: SimulationResult, metrics: dict[str, Any],
               started: str, wall0: float, command: list[str] | None, mcap: bool | None = None,
-              provenance: dict[str, Any] | None = None, series: ErrorSeries | None = None) -> None:
+              provenance: dict[str, Any] | None = None, series: ErrorSeries | None = None,
+              cols: dict[str, Any] | None = None) -> None:
     """Write every file of a run folder into ``folder`` (not yet committed).
 
     Parameters
@@ -56,13 +84,19 @@ def write_run(folder: RunFolder, loaded: LoadedScenario, res: SimulationResult, 
     mcap
         Write ``log.mcap``; None: as ``outputs.mcap`` of the scenario says.
     provenance
-        More entries for ``manifest.json`` (and, JSON-encoded, the log's metadata), such as
-        ``{"rerun_of": {...}}`` for ``eatrun simulate --rerun``.
+        More entries for ``manifest.json`` (and, JSON-encoded, the log's metadata), after the
+        scenario's own (``loaded.provenance``: ``{"rerun_of": {...}}`` for ``eatrun simulate --rerun``)
+        and ``plugins`` (:func:`eatrun.model.provenance.plugin_provenance`: the plugins loaded and
+        which one provided each component of the scenario).
     series
         The run's :func:`eatrun.analysis.metrics.error_series` (computed here if not given).
+    cols
+        The run's columns (:func:`eatrun.io.timeseries.columns`; computed here if not given).
     """
     s = loaded.scenario
-    cols = columns(res, series, s.metrics.path_search)
+    if cols is None:
+        cols = columns(res, series, s.metrics.path_search)
+    provenance = {**loaded.provenance, "plugins": plugin_provenance(s), **(provenance or {})}
     if s.outputs.csv:
         write_csv(folder.path("timeseries.csv"), cols)
     for f in loaded.inputs.values():  # every file the scenario read, as it was read
@@ -82,15 +116,33 @@ def write_run(folder: RunFolder, loaded: LoadedScenario, res: SimulationResult, 
         time.perf_counter() - wall0,
         {"solver": {"method": s.simulation.solver, "rtol": s.simulation.rtol, "atol": s.simulation.atol,
                     "nfev": res.nfev, "n_steps": res.n_steps, "simulation_wall_time_s": res.wall_time},
-         **(provenance or {})}, scenario_sha256=loaded.sha256(),
+         **provenance}, scenario_sha256=loaded.sha256(),
         inputs=[f.record() for _, f in sorted(loaded.inputs.items())]))
+
+
+def save_run(outcome: RunOutcome, loaded: LoadedScenario, out: Path, *, force: bool = False,
+             command: list[str] | None = None, mcap: bool | None = None, provenance: dict[str, Any] | None = None,
+             before_commit: Callable[[Path], None] | None = None, started: str | None = None,
+             wall0: float | None = None) -> Path:
+    """Write the run folder of a simulated run (``outcome``, from :func:`simulate_run`) at ``out``;
+    returns its final path. Parameters as :func:`simulate_to_folder`; ``started`` and ``wall0``:
+    when the run started (default: now)."""
+    started = started or utc_now()
+    wall0 = time.perf_counter() if wall0 is None else wall0
+    with RunFolder(Path(out), force=force) as folder:
+        write_run(folder, loaded, outcome.result, outcome.metrics, started, wall0, command, mcap, provenance,
+                  cols=outcome.columns)
+        if before_commit is not None:
+            before_commit(folder.tmp)
+        return folder.commit()
 
 
 def simulate_to_folder(loaded: LoadedScenario, out: Path | None = None, force: bool = False,
                        command: list[str] | None = None, mcap: bool | None = None,
                        provenance: dict[str, Any] | None = None,
                        before_commit: Callable[[Path], None] | None = None) -> RunOutcome:
-    """Simulate ``loaded`` and write its run folder; returns the folder, result and metrics.
+    """Simulate ``loaded`` (:func:`simulate_run`) and write its run folder; the output location is
+    checked first, so a folder that exists costs no simulation.
 
     Parameters
     ----------
@@ -116,14 +168,13 @@ def simulate_to_folder(loaded: LoadedScenario, out: Path | None = None, force: b
     wall0 = time.perf_counter()
     target = Path(out) if out is not None else default_run_dir(loaded)
     with RunFolder(target, force=force) as folder:
-        res = run(loaded.scenario)
-        series = error_series(res, loaded.scenario.metrics.path_search)
-        metrics = compute_metrics(res, loaded.scenario.metrics, series)
-        write_run(folder, loaded, res, metrics, started, wall0, command, mcap, provenance, series)
+        outcome = simulate_run(loaded)
+        write_run(folder, loaded, outcome.result, outcome.metrics, started, wall0, command, mcap, provenance,
+                  cols=outcome.columns)
         if before_commit is not None:
             before_commit(folder.tmp)
-        final = folder.commit()
-    return RunOutcome(final, res, metrics)
+        outcome.folder = folder.commit()
+    return outcome
 
 
 def _read_manifest(run_dir: Path) -> dict[str, Any]:
@@ -137,7 +188,7 @@ def _read_manifest(run_dir: Path) -> dict[str, Any]:
 _ORIGINAL_KEYS = ("scenario_file", "scenario_sha256", "overrides", "command", "eatrun_version", "started_utc")
 
 
-def load_for_rerun(path: Path, overrides: list[str] | None = None) -> tuple[LoadedScenario, dict[str, Any]]:
+def load_for_rerun(path: Path, overrides: list[str] | None = None) -> LoadedScenario:
     """The resolved scenario of an earlier run, to simulate it again, and where it came from.
 
     Parameters
@@ -150,10 +201,10 @@ def load_for_rerun(path: Path, overrides: list[str] | None = None) -> tuple[Load
 
     Returns
     -------
-    tuple
-        The loaded scenario, and the provenance ``{"rerun_of": {"path", "kind",
-        "scenario_sha256", "original", "embedded_inputs"}}`` to record in the new run's manifest
-        and log; ``original`` is what the earlier run recorded of its own source (scenario file,
+    LoadedScenario
+        The loaded scenario, with the provenance ``{"rerun_of": {"path", "kind",
+        "scenario_sha256", "original", "embedded_inputs"}}`` (``loaded.provenance``) that the new
+        run's manifest and log record; ``original`` is what the earlier run recorded of its own source (scenario file,
         overrides, command, version, input files), from its manifest or its log's metadata;
         ``embedded_inputs`` the files taken from the run's copies (its folder's ``inputs/`` or
         the log's attachments) instead of their paths, which are not read.
@@ -164,6 +215,11 @@ def load_for_rerun(path: Path, overrides: list[str] | None = None) -> tuple[Load
         ``path`` is missing, or is neither an MCAP file nor a run folder with something to rerun.
     McapLogError
         The log cannot be read or has no embedded scenario.
+    MissingPluginError
+        The run used a component (plant, controller, path, method, perturbation) of a plugin
+        that this process has not loaded: names the plugin (its file and SHA-256, or its
+        entry point and distribution). A plugin loaded from a file whose SHA-256 differs from
+        the recorded one is listed in ``rerun_of["plugins_changed"]``.
     ScenarioError
         The embedded scenario (with the overrides) is invalid.
     """
@@ -173,6 +229,7 @@ def load_for_rerun(path: Path, overrides: list[str] | None = None) -> tuple[Load
 
     path = Path(path)
     original: dict[str, Any] = {}
+    plugins: Any = None
     provided: dict[str, tuple[bytes, str | None]] = {}
     if path.is_dir():
         resolved = path / "scenario.resolved.yaml"
@@ -183,6 +240,7 @@ def load_for_rerun(path: Path, overrides: list[str] | None = None) -> tuple[Load
                 raise OutputError(f"{resolved}: cannot read: {exc}") from None
             source, kind = str(resolved), "run folder"
             m = _read_manifest(path)
+            plugins = m.get("plugins")
             original = {k: m[k] for k in _ORIGINAL_KEYS if k in m}
             if "rerun_of" in m:
                 original["rerun_of"] = m["rerun_of"]
@@ -208,6 +266,10 @@ def load_for_rerun(path: Path, overrides: list[str] | None = None) -> tuple[Load
         text = mcap_scenario_text(path)
         source, kind = f"{path}#{RESOLVED_ATTACHMENT}", "log.mcap"
         meta = mcap_eatrun_metadata(path)
+        try:
+            plugins = json.loads(meta["plugins"]) if "plugins" in meta else None
+        except ValueError:
+            plugins = None
         for key in _ORIGINAL_KEYS + ("rerun_of", "inputs"):
             if key in meta:
                 try:
@@ -216,16 +278,18 @@ def load_for_rerun(path: Path, overrides: list[str] | None = None) -> tuple[Load
                 except ValueError:
                     original[key] = meta[key]
         provided = mcap_inputs(path)[1]
+    changed = check_recorded(plugins, str(path))  # a plugin the run used and this process lacks: exit 2
     loaded = load_scenario_text(text, file=source, overrides=list(overrides or []), provided=provided)
     used = [{"key": f.key, "path": f.path, "sha256": f.sha256, "from": f.embedded}
             for _, f in sorted(loaded.inputs.items()) if f.embedded is not None]
     rerun_of = {"path": str(path), "kind": kind, "scenario_sha256": scenario_sha256(text, loaded.inputs),
-                "original": original, **({"embedded_inputs": used} if used else {})}
-    return loaded, {"rerun_of": rerun_of}
+                "original": original, **({"embedded_inputs": used} if used else {}),
+                **({"plugins_changed": changed} if changed else {})}
+    loaded.provenance["rerun_of"] = rerun_of
+    return loaded
 
 
-def load_run_input(path: Path, overrides: list[str] | None = None,
-                   rerun: bool = False) -> tuple[LoadedScenario, dict[str, Any] | None]:
+def load_run_input(path: Path, overrides: list[str] | None = None, rerun: bool = False) -> LoadedScenario:
     """What ``eatrun simulate PATH`` runs: a scenario file, or with ``rerun`` an earlier run.
 
     Parameters
@@ -239,8 +303,8 @@ def load_run_input(path: Path, overrides: list[str] | None = None,
 
     Returns
     -------
-    tuple
-        The loaded scenario and its provenance for the manifest (None for a scenario file).
+    LoadedScenario
+        The loaded scenario (for a rerun, with its ``provenance``).
 
     Raises
     ------
@@ -254,4 +318,4 @@ def load_run_input(path: Path, overrides: list[str] | None = None,
     if Path(path).is_file() and is_mcap_file(Path(path)):
         raise ScenarioError("this is an MCAP log, not a scenario", file=str(path),
                             allowed="a scenario YAML file; to replay the scenario stored in a log, add --rerun")
-    return load_scenario(path, list(overrides or [])), None
+    return load_scenario(path, list(overrides or []))

@@ -21,6 +21,7 @@ from pydantic import Field, create_model, field_validator, model_validator
 
 from eatrun.engine.simulate import SOLVERS
 from eatrun.model.paths import PATHS
+from eatrun.model.perturbations import PERTURBATIONS
 from eatrun.model.plants import PLANTS
 from eatrun.util.inputs import InputFile, scenario_sha256
 from eatrun.util.strict import Strict
@@ -32,15 +33,16 @@ def _union(classes: list[type]) -> Any:
     return Annotated[Union[tuple(classes)], Field(discriminator="type")]  # noqa: UP007
 
 
-def registered_configs() -> tuple[tuple[type, ...], tuple[type, ...], tuple[type, ...]]:
-    """The pydantic ``Config`` classes of every registered plant, controller and path (plugins
-    included), in registry order."""
+def registered_configs() -> tuple[tuple[type, ...], ...]:
+    """The pydantic ``Config`` classes of every registered plant, controller, path and
+    perturbation type (plugins included), in registry order."""
     return (tuple(PLANTS.get(n).plant.Config for n in PLANTS),
             tuple(c.Config for n in PLANTS for c in PLANTS.get(n).controllers.values()),
-            tuple(PATHS.get(n).Config for n in PATHS))
+            tuple(PATHS.get(n).Config for n in PATHS),
+            tuple(PERTURBATIONS.get(n).Config for n in PERTURBATIONS))
 
 
-PLANT_CONFIGS, CONTROLLER_CONFIGS, PATH_CONFIGS = (list(c) for c in registered_configs())
+PLANT_CONFIGS, CONTROLLER_CONFIGS, PATH_CONFIGS, _ = (list(c) for c in registered_configs())
 """The built-in components' configs (what :class:`Scenario` itself validates)."""
 
 
@@ -143,6 +145,9 @@ class PerturbationsConfig(Strict):
                                           "true plant has (1 + value) x the nominal value")
     wind: WindConfig | None = Field(None, description="force on the PVTOL: constant + gust + random")
     sensor_noise: SensorNoiseConfig | None = Field(None, description="Gaussian noise on the measured state")
+    custom: dict[str, Any] = Field(
+        default_factory=dict, description="registered (plugin) perturbations: type -> its settings, applied in "
+                                          "the order written (eatrun list shows the registered types)")
 
     @field_validator("actuator_lag")
     @classmethod
@@ -249,23 +254,34 @@ GENERIC_DEFAULTS: dict[str, Any] = {
 }
 TOP_KEYS = list(Scenario.model_fields)
 
-_MODELS: dict[tuple[tuple[type, ...], ...], type[Scenario]] = {registered_configs(): Scenario}
+_MODELS: dict[tuple[tuple[type, ...], ...], type[Scenario]] = {
+    key: Scenario for key in [registered_configs()] if not key[3]}
+"""Registered configs -> the scenario model; :class:`Scenario` itself validates the components
+registered when this module was imported (a perturbation type needs a model of its own)."""
 
 
 def scenario_model() -> type[Scenario]:
     """The scenario model of the components registered now: :class:`Scenario` itself, or, once a
-    plugin has registered a plant, controller or path, a subclass whose ``plant``,
-    ``controller`` and ``path`` unions include it (built once per set of registered components).
+    plugin has registered a plant, controller, path or perturbation type, a subclass whose
+    ``plant``, ``controller`` and ``path`` unions and ``perturbations.custom`` values include it
+    (built once per set of registered components).
     Validation, error mapping and the JSON schema use this model; its instances are
     :class:`Scenario` instances."""
     key = registered_configs()
     model = _MODELS.get(key)
     if model is None:
-        plants, controllers, paths = key
+        plants, controllers, paths, perturbations = key
+        extra: dict[str, Any] = {}
+        if perturbations:
+            section = create_model(
+                "PerturbationsConfig", __base__=PerturbationsConfig, __doc__=PerturbationsConfig.__doc__,
+                custom=(dict[str, _union(list(perturbations))],  # type: ignore[misc]
+                        Field(default_factory=dict, description=PerturbationsConfig.model_fields["custom"].description)))
+            extra["perturbations"] = (section, section())
         model = cast(type[Scenario], create_model(
             "Scenario", __base__=Scenario, __doc__=Scenario.__doc__,
             plant=(_union(list(plants)), ...), controller=(_union(list(controllers)), ...),
-            path=(_union(list(paths)), ...)))
+            path=(_union(list(paths)), ...), **extra))
         _MODELS[key] = model
     return model
 
@@ -314,16 +330,22 @@ class LoadedScenario:
     base_dir
         The folder relative file names of the text are taken from (the scenario file's), or None
         (the current directory).
+    provenance
+        More entries for the run folder's ``manifest.json`` and the log's metadata about where the
+        scenario came from: ``{"rerun_of": {...}}`` for a scenario replayed from an earlier run
+        (:func:`eatrun.io.runs.load_for_rerun`), else empty.
     """
 
     def __init__(self, scenario: Scenario, source: str, text: str, overrides: list[str],
-                 inputs: dict[str, InputFile] | None = None, base_dir: str | None = None) -> None:
+                 inputs: dict[str, InputFile] | None = None, base_dir: str | None = None,
+                 provenance: dict[str, Any] | None = None) -> None:
         self.scenario = scenario
         self.source = source
         self.text = text
         self.overrides = overrides
         self.inputs = dict(inputs or {})
         self.base_dir = base_dir
+        self.provenance = dict(provenance or {})
 
     def resolved_yaml(self) -> str:
         return dump_scenario(self.scenario)
@@ -334,5 +356,9 @@ class LoadedScenario:
 
 
 def dump_scenario(s: Scenario) -> str:
-    return yaml.safe_dump(s.model_dump(mode="json"), sort_keys=False, default_flow_style=None,
-                          allow_unicode=True, width=100)
+    """The resolved scenario as YAML (``scenario.resolved.yaml``); ``perturbations.custom`` only
+    when it names a registered perturbation (so a run without one writes what it always did)."""
+    data = s.model_dump(mode="json")
+    if not data["perturbations"].get("custom"):
+        data["perturbations"].pop("custom", None)
+    return yaml.safe_dump(data, sort_keys=False, default_flow_style=None, allow_unicode=True, width=100)

@@ -5,7 +5,8 @@ and its parameter row ``F``, derived from the components' own kernel functions a
 functions (``kernel``, ``actuator_kernel``; every built-in one does, and a plugin written in
 that form does too) with the perturbations delta, saturation (with anti-windup),
 parameter_mismatch, actuator_lag, sensor_noise and wind. It returns None for the rest (a
-transport delay, the PF projection, a plugin controller without ``kernel``, a path whose velocity
+transport delay, the PF projection, a registered (plugin) perturbation, a plugin controller without
+``kernel``, a path whose velocity
 jumps (``velocity_jumps``: the corner path, where EAT can trap r at a corner and the scipy engine
 holds it with sigma = 0, the Filippov solution, while an ODE solver without that rule stalls),
 and callers fall
@@ -111,6 +112,8 @@ def kernel_spec(loop: Any, divergence_bound: float, rtol: float = 1e-8, atol: fl
     fns = (_kernel(plant), _kernel(plant, "actuator_kernel"), _kernel(ctrl), _kernel(path), _kernel(rate))
     if any(f is None for f in fns) or loop.delay is not None or getattr(loop, "uses_loop", False):
         return None
+    if any(getattr(loop, k, ()) for k in ("custom_actuator", "custom_measurement", "custom_force")):
+        return None  # a registered (plugin) perturbation: the generated kernels do not take them yet
     if getattr(type(path), "velocity_jumps", False):  # the scipy engine holds r where sigma changes sign there
         return None
     if any(type(w) is not InputScale for w in loop.pre) or any(type(w) is not Saturation for w in loop.sat):
@@ -133,6 +136,14 @@ def kernel_spec(loop: Any, divergence_bound: float, rtol: float = 1e-8, atol: fl
                 return None
             aw.append((int(sig), int(inp)))
     clipped = list(dict.fromkeys([*limits, *(inp for _, inp in aw)]))
+    # The key holds every actuator signal as scaled and limited (gain 1 and +-inf where the
+    # scenario has none) and every anti-windup pair the plant declares (switched on in F), so
+    # runs that differ only in delta, limits or anti-windup share one compiled module.
+    names_index = {n: i for i, n in enumerate(names)}
+    aw_pairs = tuple((names_index[sg], names_index[ip]) for sg, ip in getattr(plant, "windup", {}).items()
+                     if sg in names_index and ip in names_index)
+    if any(pair not in aw_pairs for pair in aw):
+        return None
     pos = tuple(plant.state_names.index(n) for n in getattr(plant, "position_names", ("x", "y"))[:2])
     wind = loop.wind
     noise = loop.noise
@@ -141,8 +152,8 @@ def kernel_spec(loop: Any, divergence_bound: float, rtol: float = 1e-8, atol: fl
         plant=_ref(fns[0]), actuators=_ref(fns[1]), control=_ref(fns[2]), path=_ref(fns[3]),
         distance=_ref(path.distance_kernel) if getattr(type(path), "distance_kernel", None) is not None else None,
         rates=rates, n_ctrl=len(ctrl.params), n_plant=len(plant.params),
-        nq=nq, n_act=n_act, n_in=n_in, scaled=bool(np.any(gains != 1.0)), limited=tuple(limits),
-        anti_windup=tuple(aw), lag=tuple(lag.index) if lag is not None else (),
+        nq=nq, n_act=n_act, n_in=n_in, scaled=True, limited=tuple(range(n_act)),
+        anti_windup=aw_pairs, lag=tuple(lag.index) if lag is not None else (),
         noise=tuple(noise.index) if noise is not None else (),
         wind=tuple(wind.force_index) if wind is not None else (), planar=len(pos) > 1, px=pos[0],
         py=pos[1] if len(pos) > 1 else -1, alt=plant.state_names.index("y") if "y" in plant.state_names else -1,
@@ -159,8 +170,9 @@ def kernel_spec(loop: Any, divergence_bound: float, rtol: float = 1e-8, atol: fl
     put(o["rate"], (float(rates.index(_ref(fns[4]))), *rate.params))
     if key.scaled:
         put(o["gain"], gains)
-    put(o["lo"], [limits[i][0] for i in key.limited])
-    put(o["hi"], [limits[i][1] for i in key.limited])
+    put(o["lo"], [limits.get(i, (-math.inf, math.inf))[0] for i in key.limited])
+    put(o["hi"], [limits.get(i, (-math.inf, math.inf))[1] for i in key.limited])
+    put(o["aw"], [1.0 if pair in aw else 0.0 for pair in key.anti_windup])
     if lag is not None:
         put(o["lag"], lag.tau)
     if noise is not None:
