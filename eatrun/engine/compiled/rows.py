@@ -41,6 +41,11 @@ _dp5_jit = njit(cache=True, error_model="numpy", inline="always")(_one_dp5)
 _rk4_jit = njit(cache=True, error_model="numpy", inline="always")(_one_rk4)
 
 
+# One function per scheme (near-copies on purpose): a run-time scheme argument would compile both
+# integrators into every entry point, and numba caches only module-level functions, so a
+# factory of closures could not be cached.
+
+
 def _rows_dp5(ev: object, vw: object, Y0: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float, dt: float,
               n_steps: int, sample_every: int, tol: np.ndarray, M: np.ndarray, Yout: np.ndarray) -> None:
     n = Y0.shape[1]
