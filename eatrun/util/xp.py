@@ -103,17 +103,22 @@ def clip(x: Any, lo: float, hi: float) -> Any:
     return np.minimum(np.maximum(x, lo), hi)
 
 
+def segment_scalar(p: Any, o: int, n: int, r: float) -> int:
+    """:func:`segment` for a float r, by bisection (also the compiled engine's form of it)."""
+    lo, hi = 0, n - 1
+    while lo < hi:  # the last k with p[o + k] <= r
+        mid = (lo + hi + 1) // 2
+        if p[o + mid] <= r:
+            lo = mid
+        else:
+            hi = mid - 1
+    return lo
+
+
 def segment(p: Any, o: int, n: int, r: Any) -> Any:
     """Index k in [0, n - 1] of the interval [p[o + k], p[o + k + 1]) holding r, for n + 1
     increasing knots p[o], ..., p[o + n] (r before the first knot: 0; at or after the last: n - 1)."""
     if type(r) is float:
-        lo, hi = 0, n - 1
-        while lo < hi:  # the last k with p[o + k] <= r
-            mid = (lo + hi + 1) // 2
-            if p[o + mid] <= r:
-                lo = mid
-            else:
-                hi = mid - 1
-        return lo
+        return segment_scalar(p, o, n, r)
     knots = np.asarray(p[o:o + n + 1], dtype=float)
     return np.clip(np.searchsorted(knots, r, side="right") - 1, 0, n - 1)

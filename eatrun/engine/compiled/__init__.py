@@ -133,7 +133,6 @@ from eatrun.engine.compiled.generate import (
     N_I,
     KernelKey,
     cache_root,
-    is_loaded,
     kernel_source,
 )
 from eatrun.engine.compiled import jit
@@ -246,7 +245,6 @@ __all__ = [
     "SCHEME_RK4",
     "SINCOS_MAX_ARG",
     "cache_root",
-    "is_loaded",
     "kernel_source",
     "kernel_spec",
     "rhs",

@@ -420,11 +420,6 @@ _LOADED: dict[KernelKey, ModuleType] = {}
 _LOCK = threading.Lock()
 
 
-def is_loaded(key: KernelKey) -> bool:
-    """Whether this process has loaded the generated module of ``key`` already."""
-    return key in _LOADED
-
-
 def load(key: KernelKey) -> ModuleType:
     """The generated module of ``key``: written (atomically) and imported if need be."""
     mod = _LOADED.get(key)
@@ -458,5 +453,5 @@ def load(key: KernelKey) -> ModuleType:
         return mod
 
 
-__all__ = ["is_loaded", "EV_SIG", "VW_SIG", "RHS_SIG", "H_NAMES", "N_HEAD", "N_I", "N_S", "KernelKey", "cache_root",
+__all__ = ["EV_SIG", "VW_SIG", "RHS_SIG", "H_NAMES", "N_HEAD", "N_I", "N_S", "KernelKey", "cache_root",
            "kernel_source", "load"]

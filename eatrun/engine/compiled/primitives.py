@@ -64,17 +64,12 @@ if HAVE_NUMBA:
 
         return impl
 
+    _segment_scalar = register_jitable(xp.segment_scalar)
+
     @overload(xp.segment)
     def _segment_impl(p, o, n, r):  # noqa: ANN202 (numba matches the names, no annotations)
         def impl(p, o, n, r):  # noqa: ANN202
-            lo, hi = 0, n - 1
-            while lo < hi:
-                mid = (lo + hi + 1) // 2
-                if p[o + mid] <= r:
-                    lo = mid
-                else:
-                    hi = mid - 1
-            return lo
+            return _segment_scalar(p, o, n, r)
 
         return impl
 
