@@ -169,8 +169,11 @@ def kernel_metrics(m: np.ndarray, naming: Naming, dt: float, scheme: str = "dp5"
                C.REASON_SINGULAR: "singular linearising map (|T| < thrust_min)",
                C.REASON_STEP_SMALL: "step size below 10 ulp of t",
                C.REASON_MAX_STEPS: f"{int(m[C.M_N_STEPS] + m[C.M_N_REJECTED])} steps (simulation.max_steps)",
+               C.REASON_HISTORY: "the state history of the delay overflowed (more steps within the longest "
+                                 "perturbations.delay than the compiled engine keeps; --keep-logs runs it on "
+                                 "the scipy engine)",
                }.get(reason, "failed")
-        if reason in (C.REASON_STEP_SMALL, C.REASON_MAX_STEPS):
+        if reason in (C.REASON_STEP_SMALL, C.REASON_MAX_STEPS, C.REASON_HISTORY):
             status = "solver_failed"
             message = f"solver DP5 stopped at t = {t_event:.6g} s: {why}"
         elif scheme == "rk4":
@@ -278,6 +281,8 @@ def plan_tasks(runs: Iterable[RunDef], loaded: LoadedScenario, block: int = DEFA
                 sim = s.simulation
                 spec = C.kernel_spec(loop, sim.divergence_bound, sim.rtol, sim.atol, sim.max_step, sim.max_steps,
                                      sim.duration, s.initial.r0)
+                if spec is not None and not C.supports(spec, C.SCHEMES[scheme]):
+                    spec = None  # a transport delay under rk4: the scipy engine
                 built[key] = (loop, spec, _naming(loop, spec, s) if spec is not None else None)
             loop, spec, naming = built[key]
         if spec is None:

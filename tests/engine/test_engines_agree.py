@@ -42,14 +42,59 @@ def test_compiled_engine_equals_scipy_engine(path: Path, method: str) -> None:
     sim = s.simulation
     duration = min(sim.duration, DURATION if s.plant.type != "quadrotor" else QUAD_DURATION)
     s = s.model_copy(update={"simulation": sim.model_copy(update={"duration": duration})})
+    if path.stem.endswith("_corner"):  # velocity jumps: the scipy engine's Filippov hold (spec.py)
+        assert C.kernel_spec(build_loop(s), sim.divergence_bound) is None
+        return
+    _assert_engines_agree(s)
+
+
+DELAY_CASES = [
+    ("pvtol_delayed", ("perturbations.delay={u2: 0.02}",), 4.0),
+    ("pvtol_ahead", ("tracking.method=tt", "perturbations.delay={u2: 0.005, T_d: 0.01}",
+                     "perturbations.actuator_lag={u2: 0.02}"), 4.0),
+    ("unicycle_circle", ("perturbations.delay={u1: 0.05, u2: 0.05}",), 4.0),
+    ("quadrotor_delayed", ("perturbations.delay={rotor_speed: 0.004}",), 1.0),
+]
+"""Transport delays on the compiled engine (its DP5 integrator's state history) against the scipy
+engine's (eatrun.model.system.StateHistory): one signal, two signals with two delays plus a lag,
+both inputs of a unicycle, the four rotors of the quadrotor."""
+
+
+@pytest.mark.parametrize("stem, overrides, duration", DELAY_CASES, ids=[c[0] + "-delay" for c in DELAY_CASES])
+def test_compiled_engine_equals_scipy_engine_with_a_delay(stem: str, overrides: tuple[str, ...],
+                                                          duration: float) -> None:
+    path = SCENARIOS[0].parent / f"{stem}.yaml"
+    s = load_scenario(path, [*overrides, "perturbations.saturation.require_feasible=false",
+                             f"simulation.duration={duration}"]).scenario
+    Ys, ref = _assert_engines_agree(s)
+    if stem == "pvtol_delayed":  # the delay matters: without it the run is far from both
+        undelayed = run(load_scenario(path, [f"simulation.duration={duration}"]).scenario)
+        assert np.max(np.abs(undelayed.y[0] - ref.y[0])) > 1000 * POS_TOL
+
+
+def test_a_delay_read_the_history_no_longer_holds_ends_the_run() -> None:
+    s = load_scenario(SCENARIOS[0].parent / "pvtol_delayed.yaml", ["perturbations.delay={u2: 0.02}"]).scenario
+    sim = s.simulation
+    spec = C.kernel_spec(build_loop(s), sim.divergence_bound, sim.rtol, sim.atol)
+    assert spec is not None and spec.F[C.F_HMAX] == 0.02
+    F = spec.F.copy()
+    F[C.F_HCAP] = 1  # one step: the steps of the last 20 ms are more
+    M, Yout = np.zeros(C.N_M), np.zeros(spec.n_y)
+    C.run_one(spec, initial_state(s, build_loop(s)), F, 0.0, 1e-3, 7500, 1, 0.05, M, Yout, C.SCHEME_DP5)
+    assert M[C.M_STATUS] == 1 and M[C.M_REASON] == C.REASON_HISTORY
+    assert 0.0 < M[C.M_T_EVENT] < 0.1
+    with pytest.raises(ValueError, match="dp5 scheme only"):
+        C.run_one(spec, initial_state(s, build_loop(s)), F, 0.0, 1e-3, 10, 1, 0.05, M, Yout, C.SCHEME_RK4)
+
+
+def _assert_engines_agree(s: object) -> tuple[np.ndarray, object]:
+    sim = s.simulation
+    duration = sim.duration
     ref = run(s)
     m_ref = compute_metrics(ref, s.metrics)
     loop = build_loop(s)
     spec = C.kernel_spec(loop, sim.divergence_bound, sim.rtol, sim.atol, sim.max_step, sim.max_steps, duration,
                          s.initial.r0)
-    if path.stem.endswith("_corner"):  # velocity jumps: the scipy engine's Filippov hold (spec.py)
-        assert spec is None
-        return
     assert spec is not None, "every other shipped scenario has a kernel"
     y0 = initial_state(s, loop)
     dt = sim.output_dt
@@ -75,3 +120,4 @@ def test_compiled_engine_equals_scipy_engine(path: Path, method: str) -> None:
         assert got[key] == pytest.approx(m_ref[key], abs=POS_TOL), key
     conv = m_ref["convergence_time"]
     assert (conv is None and math.isnan(M[C.M_CONV])) or abs(M[C.M_CONV] - conv) <= dt * (1 + 1e-9)
+    return Ys, ref

@@ -317,11 +317,11 @@ def test_monte_carlo_sweep_and_divergence_rows(tmp_path: Path) -> None:
 
 
 def test_uncovered_loop_falls_back_to_scipy(tmp_path: Path) -> None:
-    text = INTEGRATOR + "perturbations: {delay: {u: 0.05}}\nsimulation: {duration: 2}\n"  # a delay: no kernel
+    text = INTEGRATOR + "perturbations: {delay: {u: 0.05}}\nsimulation: {duration: 2}\n"  # a delay: DP5 only
     f = _write(tmp_path, text)
     out = tmp_path / "fb"
     code, _, stderr = _sweep(str(f), "--methods", "ndeat,sdeat", "--grid", "initial.error.x=-1,1", "--jobs", "2",
-                             "--out", str(out))
+                             "--scheme", "rk4", "--out", str(out))
     assert code == 0, stderr
     df = pd.read_parquet(out / "sweep.parquet")
     assert len(df) == 4 and set(df["engine"]) == {"scipy"}
@@ -331,6 +331,20 @@ def test_uncovered_loop_falls_back_to_scipy(tmp_path: Path) -> None:
     assert df.iloc[3]["iae"] == ref["iae"]
     assert "saturation_time" in df.columns and json.loads((out / "manifest.json").read_text())["engine"].startswith(
         "scipy")
+
+
+@needs_numba
+def test_a_delay_sweep_runs_compiled_on_dp5(tmp_path: Path) -> None:
+    text = INTEGRATOR + "perturbations: {delay: {u: 0.05}}\nsimulation: {duration: 2}\n"
+    f = _write(tmp_path, text)
+    out = tmp_path / "dl"
+    code, _, stderr = _sweep(str(f), "--methods", "sdeat", "--grid", "initial.error.x=-1,1", "--out", str(out))
+    assert code == 0, stderr
+    df = pd.read_parquet(out / "sweep.parquet")
+    assert set(df["engine"]) == {"compiled"}
+    ref = compute_metrics(run(with_overrides(scenario(text), ["initial.error.x=1", "tracking.method=sdeat"]).scenario),
+                          0.05)
+    assert df.iloc[1]["iae"] == pytest.approx(ref["iae"], abs=1e-5 * 2)
 
 
 @needs_numba

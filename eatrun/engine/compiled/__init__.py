@@ -18,13 +18,14 @@ package compiles them; it holds no model of its own.
   and window metrics of those samples (:func:`view_metrics` names them);
 - :mod:`~eatrun.engine.compiled.primitives`: numba forms of :mod:`eatrun.util.xp`;
 - :mod:`~eatrun.engine.compiled.columns`: the columns of the metrics array;
+- :mod:`~eatrun.engine.compiled.history`: the state history a transport delay reads (DP5);
 - :mod:`~eatrun.engine.compiled.jit`: numba or its stand-ins, and the ``WARM`` flag.
 
 Covered: every plant, controller, path and rate law with kernel functions (all built-in
 ones; the Section 1 forms included) and the perturbations delta, saturation (with
-anti-windup), parameter_mismatch, actuator_lag, sensor_noise and wind. Not covered (the
-callers fall back to the scipy engine): a transport delay, the PF projection, plugin
-controllers without a ``kernel``.
+anti-windup), parameter_mismatch, actuator_lag, delay (DP5 only), sensor_noise and wind. Not
+covered (the callers fall back to the scipy engine): the PF projection, the corner path, plugin
+perturbations, plugin controllers without a ``kernel``.
 """
 
 from __future__ import annotations
@@ -81,6 +82,7 @@ from eatrun.engine.compiled.columns import (
     M_WIN_TL,
     N_M,
     REASON_BOUND,
+    REASON_HISTORY,
     REASON_MAX_STEPS,
     REASON_NONFINITE,
     REASON_SINGULAR,
@@ -110,12 +112,14 @@ from eatrun.engine.compiled.batch import (
     run_batch,
     run_one,
     run_one_samples,
+    supports,
 )
 from eatrun.engine.compiled.generate import (
     F_ATOL,
     F_BOUND,
     F_END_X,
     F_END_Y,
+    F_HCAP,
     F_HMAX,
     F_HOLD,
     F_MAXSTEPS,
@@ -167,6 +171,7 @@ __all__ = [
     "F_BOUND",
     "F_END_X",
     "F_END_Y",
+    "F_HCAP",
     "F_HMAX",
     "F_HOLD",
     "F_MAXSTEPS",
@@ -236,6 +241,7 @@ __all__ = [
     "N_I",
     "N_M",
     "REASON_BOUND",
+    "REASON_HISTORY",
     "REASON_MAX_STEPS",
     "REASON_NONFINITE",
     "REASON_SINGULAR",
@@ -252,6 +258,7 @@ __all__ = [
     "run_batch",
     "run_one",
     "run_one_samples",
+    "supports",
     "rows_kernel",
     "samples_kernel",
     "structure_ints",

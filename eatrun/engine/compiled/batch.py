@@ -18,8 +18,17 @@ from eatrun.engine.compiled.generate import KernelKey, load
 from eatrun.engine.compiled.spec import KernelSpec, structure_ints
 
 
-def _key(k: KernelKey | KernelSpec) -> KernelKey:
-    return k.key if isinstance(k, KernelSpec) else k
+def _key(k: KernelKey | KernelSpec, scheme: int | None = None) -> KernelKey:
+    key = k.key if isinstance(k, KernelSpec) else k
+    if key.delay and scheme is not None and scheme != integrate.SCHEME_DP5:
+        raise ValueError("a loop with a transport delay runs on the dp5 scheme only (its state history is the "
+                         "DP5 integrator's dense output)")
+    return key
+
+
+def supports(kernel: KernelKey | KernelSpec, scheme: int) -> bool:
+    """The scheme can run this loop (a transport delay needs DP5's dense output)."""
+    return not (_key(kernel).delay and scheme != integrate.SCHEME_DP5)
 
 
 def run_batch(kernel: KernelKey | KernelSpec, Y0: np.ndarray, F: np.ndarray, t0: float, dt: float, n_steps: int,
@@ -28,7 +37,7 @@ def run_batch(kernel: KernelKey | KernelSpec, Y0: np.ndarray, F: np.ndarray, t0:
     """Integrate every row of Y0 / F / tol into the rows of M and Yout (see
     :func:`eatrun.engine.compiled.integrate.run_rows`), on ``threads`` threads (default: one per
     core), each running a contiguous slice of the rows (the compiled loop releases the GIL)."""
-    key = _key(kernel)
+    key = _key(kernel, scheme)
     mod = load(key)
     I = structure_ints(key)
     Y0, F, tol = (np.ascontiguousarray(a, dtype=np.float64) for a in (Y0, F, tol))
@@ -49,7 +58,7 @@ def run_batch(kernel: KernelKey | KernelSpec, Y0: np.ndarray, F: np.ndarray, t0:
 def run_one(kernel: KernelKey | KernelSpec, y0: np.ndarray, F: np.ndarray, t0: float, dt: float, n_steps: int,
             sample_every: int, tol: float, M: np.ndarray, Yout: np.ndarray, scheme: int) -> None:
     """One run into the metrics row M and the final state Yout, in this thread."""
-    key = _key(kernel)
+    key = _key(kernel, scheme)
     mod = load(key)
     M2, Y2 = M.reshape(1, -1), Yout.reshape(1, -1)
     integrate.rows_kernel(scheme)(mod.ev, mod.vw, np.ascontiguousarray(y0, dtype=np.float64).reshape(1, -1),
@@ -61,7 +70,7 @@ def run_one_samples(kernel: KernelKey | KernelSpec, y0: np.ndarray, F: np.ndarra
                     n_steps: int, sample_every: int, Ys: np.ndarray, scheme: int) -> int:
     """One run keeping every sample's state in Ys (n_y, n_samples); returns the number of
     samples written (fewer if the run failed)."""
-    key = _key(kernel)
+    key = _key(kernel, scheme)
     mod = load(key)
     return int(integrate.samples_kernel(scheme)(mod.ev, mod.vw, np.ascontiguousarray(y0, dtype=np.float64),
                                                 structure_ints(key), np.ascontiguousarray(F, dtype=np.float64), t0, dt,
@@ -69,8 +78,12 @@ def run_one_samples(kernel: KernelKey | KernelSpec, y0: np.ndarray, F: np.ndarra
 
 
 def rhs_function(kernel: KernelKey | KernelSpec) -> Any:
-    """The loop's compiled LSODA right-hand side ``rhs(t, y, F, G)`` (see the generated module)."""
-    return load(_key(kernel)).rhs
+    """The loop's compiled LSODA right-hand side ``rhs(t, y, F, G)`` (see the generated module);
+    none for a loop with a transport delay (its past is the DP5 integrator's history)."""
+    key = _key(kernel)
+    if key.delay:
+        raise ValueError("a loop with a transport delay has no compiled LSODA right-hand side")
+    return load(key).rhs
 
 
 def rhs(kernel: KernelKey | KernelSpec, t: float, y: np.ndarray, F: np.ndarray, G: np.ndarray) -> np.ndarray:

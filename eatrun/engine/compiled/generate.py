@@ -6,11 +6,12 @@ kernel functions, which actuator signals are scaled, limited, lagged; which stat
 which take a wind force: a :class:`KernelKey`), :func:`kernel_source` writes a small Python
 module that imports those functions, compiles each with numba, and composes them into
 
-- ``ev(t, y, F, dy, s)``: the loop at (t, y), in the order of
+- ``ev(t, y, F, dy, s, H)``: the loop at (t, y), in the order of
   :meth:`eatrun.model.system.ClosedLoop._core` (measured state -> path -> controller ->
-  actuator signals -> delta -> lag -> anti-windup and saturation -> plant + wind, and the rate
-  law): dy/dt into ``dy``, the signals the metrics need into ``s`` (slots ``S_*``); returns 1
-  where the controller is singular;
+  actuator signals -> delta -> delay -> lag -> anti-windup and saturation -> plant + wind, and
+  the rate law): dy/dt into ``dy``, the signals the metrics need into ``s`` (slots ``S_*``);
+  returns 1 where the controller is singular. A delayed signal is the same chain evaluated at
+  t - tau on the state the integrator's history ``H`` gives (:mod:`eatrun.engine.compiled.history`);
 - ``vw(F, px, py, pz, r, W, rs)``: the path error at r (the path's ``distance_kernel``, or a grid
   search with Newton refinement as :func:`eatrun.analysis.metrics.closest_point`) and the
   schedule reference p_des(rs) (x, y, z; z = 0 for a planar plant);
@@ -46,23 +47,27 @@ from eatrun.model.paths.extent import COARSE_POINTS, COARSE_STEP, NEWTON_STEPS, 
 
 # --------------------------------------------------------------------------- the F row's header
 H_NAMES = ("bound", "rtol", "atol", "hmax", "max_steps", "hold", "win0", "win1", "search", "path_w",
-           "path_end", "end_x", "end_y", "path_offset", "r0_table", "table_h", "table_n", "table_offset", "end_z")
+           "path_end", "end_x", "end_y", "path_offset", "r0_table", "table_h", "table_n", "table_offset", "end_z",
+           "history_cap")
 """Slots 0.. of every run's parameter row: the divergence bound on |y|; DP5 tolerances, largest
 step (s, inf: none) and step budget; metrics.hold_time (s), metrics.window (s, NaN: none),
 metrics.path_search (units of r, NaN: path_w, the path's default half-width); the path's end
 (units of r, inf: none) and end point (m); where the path's parameters start; the grid-search
 table of path positions (first node, spacing, nodes, offset; 0 nodes: none); the end point's z (a
-3D plant's)."""
+3D plant's); the capacity (steps) of the state history a transport delay reads (0: no delay;
+:mod:`eatrun.engine.compiled.history`)."""
 (F_BOUND, F_RTOL, F_ATOL, F_HMAX, F_MAXSTEPS, F_HOLD, F_WIN0, F_WIN1, F_SEARCH, F_PATH_W, F_PATH_END,
- F_END_X, F_END_Y, F_PATH_OFFSET, F_TABLE_R0, F_TABLE_H, F_TABLE_N, F_TABLE_OFFSET, F_END_Z) = range(len(H_NAMES))
+ F_END_X, F_END_Y, F_PATH_OFFSET, F_TABLE_R0, F_TABLE_H, F_TABLE_N, F_TABLE_OFFSET, F_END_Z,
+ F_HCAP) = range(len(H_NAMES))
 N_HEAD = len(H_NAMES)
 
 # --------------------------------------------------------------------------- I: the structure ints
-I_NY, I_R, I_NACT, I_NIN, I_PX, I_PY, I_ALT, I_TD, I_PZ = range(9)
+I_NY, I_R, I_NACT, I_NIN, I_PX, I_PY, I_ALT, I_TD, I_PZ, I_DELAY = range(10)
 """Ints the integrators read: n_y, the index of r in y, actuator signals, inputs, the position
 states (y: -1 for a one-coordinate plant), the altitude state for ``min_y`` and the thrust
-command for ``max_T_d``/``min_T_d`` (-1: none), the third position state (z: -1 for a planar plant)."""
-N_I = 9
+command for ``max_T_d``/``min_T_d`` (-1: none), the third position state (z: -1 for a planar plant),
+1 if the loop has a transport delay (its ``ev`` reads the integrator's state history)."""
+N_I = 10
 
 # --------------------------------------------------------------------------- s: the signals slots
 S_V, S_G, S_SIGMA, S_RX, S_RY, S_RZ = range(6)
@@ -80,7 +85,7 @@ if HAVE_NUMBA:
     from numba import types as _t
 
     _A = _t.float64[::1]
-    EV_SIG = _t.int64(_t.float64, _A, _A, _A, _A)
+    EV_SIG = _t.int64(_t.float64, _A, _A, _A, _A, _A)
     VW_SIG = _t.UniTuple(_t.float64, 4)(_A, _t.float64, _t.float64, _t.float64, _t.float64, _t.float64, _t.float64)
     RHS_SIG = _A(_t.float64, _A, _A, _A)
     EV_TYPE = _t.FunctionType(EV_SIG)
@@ -139,6 +144,9 @@ class KernelKey:
     """Parameters of the yaw reference."""
     wind_velocity: bool = False
     """The plant takes the wind as a velocity argument (the quadrotor)."""
+    delay: tuple[tuple[int, ...], ...] = ()
+    """Transport delays: groups of actuator signals that share one delay (its tau in F), each
+    replaced by the chain's value tau ago, read from the integrator's state history."""
 
     @property
     def n_y(self) -> int:
@@ -157,7 +165,7 @@ class KernelKey:
         for name, n in (("ctrl", self.n_ctrl), ("plant", self.n_plant), ("rate", 1 + MAX_RATE_PARAMS),
                         ("gain", self.n_act if self.scaled else 0), ("lo", len(self.limited)),
                         ("hi", len(self.limited)), ("aw", len(self.anti_windup)), ("lag", len(self.lag)), ("ptr", 2),
-                        ("yaw", self.n_yaw), ("z", 1 if self.spatial else 0)):
+                        ("yaw", self.n_yaw), ("z", 1 if self.spatial else 0), ("delay", len(self.delay))):
             o[name] = k
             k += n
         o["end"] = k
@@ -313,6 +321,37 @@ def _grid_distance(F, px, py, pz, r, W):
 '''
 
 
+def _front_lines(key: KernelKey, o: dict[str, int], at: Any) -> list[str]:
+    """The generated lines from the state (``at(i)``: the text of state i) to the actuator
+    signals after delta (``p0, p1, ...``): measured state, path, yaw, controller, actuators."""
+    nq, nx = key.nq, key.n_xc
+    ptr = o["ptr"]
+    L = [f"    q = ({''.join(f'{at(i)}, ' for i in range(nq))})",
+         f"    r = {at(nq + nx + len(key.lag))}"]
+    if key.noise:
+        L += [f"    on = int(F[{ptr}])"]
+        qm = [at(i) for i in range(nq)]
+        for k, i in enumerate(key.noise):
+            qm[i] = f"{at(i)} + profile_value(F, on, t, {k})"
+        L += [f"    qm = ({''.join(c + ', ' for c in qm)})"]
+    else:
+        L += ["    qm = q"]
+    L += ["    op = int(F[F_PATH_OFFSET])", "    X, Y, Z = _xyz(F, op, r)"]
+    ref = "X, Y, r, t"
+    if key.spatial:
+        L += [f"    PSI = _yaw(F, {o['yaw']}, X, Y)"]
+        ref = "X, Y, Z, PSI, r, t"
+    if nx:
+        L += [f"    xc = ({''.join(f'{at(nq + k)}, ' for k in range(nx))})",
+              f"    u, V, g, singular, dxc = _control(F, {o['ctrl']}, qm, xc, {ref})"]
+    else:
+        L += [f"    u, V, g, singular = _control(F, {o['ctrl']}, qm, {ref})"]
+    L += ["    a = _actuators(q, u)"]
+    for i in range(key.n_act):
+        L.append(f"    p{i} = a[{i}] * F[{o['gain'] + i}]" if key.scaled else f"    p{i} = a[{i}]")
+    return L
+
+
 def kernel_source(key: KernelKey) -> str:
     """The text of the generated module of a loop structure."""
     o = key.offsets()
@@ -326,7 +365,7 @@ def kernel_source(key: KernelKey) -> str:
             refs["_lift"] = "eatrun.model.paths.yaw:lift_z"
     mods = sorted({_split(r)[0] for r in refs.values()} | {
         "eatrun.util.xp", "eatrun.model.perturbations", "eatrun.model.profiles", "eatrun.engine.compiled.primitives",
-        "eatrun.engine.compiled.sincos", "eatrun.engine.compiled.generate"})
+        "eatrun.engine.compiled.sincos", "eatrun.engine.compiled.generate", "eatrun.engine.compiled.history"})
     digests = [f"#   {m} {hashlib.sha256(inspect.getsource(importlib.import_module(m)).encode()).hexdigest()[:16]}"
                for m in mods]
     nq, n_act, n_in = key.nq, key.n_act, key.n_in
@@ -342,6 +381,8 @@ def kernel_source(key: KernelKey) -> str:
         "from eatrun.engine.compiled.jit import njit",
         "from eatrun.engine.compiled.generate import EV_SIG, VW_SIG, RHS_SIG, F_BOUND, F_PATH_OFFSET, F_TABLE_R0, "
         "F_TABLE_N, F_TABLE_OFFSET, F_TABLE_H",
+        "from eatrun.engine.compiled.history import history_at as _history_at, history_reset as _history_reset, "
+        "size as _history_size",
         "from eatrun.model.perturbations import wind_force_value",
         "from eatrun.model.profiles import profile_value",
         "from eatrun.util.xp import clip",
@@ -372,34 +413,21 @@ def kernel_source(key: KernelKey) -> str:
     ptr = o["ptr"]
     nx = key.n_xc
     r_at = nq + nx + len(key.lag)
+    if key.delay:
+        L += ['@njit(error_model="numpy", _nrt=False, inline="always")', "def _front_d(t, yh, oh, F):",
+              '    """The actuator signals after delta at time t from the state yh[oh:] (a delayed evaluation)."""',
+              *_front_lines(key, o, lambda i: f"yh[oh + {i}]"),
+              f"    return ({''.join(f'p{i}, ' for i in range(n_act))})", "", ""]
     L += [
         '@njit(EV_SIG, cache=True, error_model="numpy", _nrt=False, fastmath=FASTMATH)',
-        "def ev(t, y, F, dy, s):",
-        f"    q = ({''.join(f'y[{i}], ' for i in range(nq))})",
-        f"    r = y[{r_at}]",
+        "def ev(t, y, F, dy, s, H):",
+        *_front_lines(key, o, lambda i: f"y[{i}]"),
     ]
-    if key.noise:
-        L += [f"    on = int(F[{ptr}])"]
-        qm = [f"y[{i}]" for i in range(nq)]
-        for k, i in enumerate(key.noise):
-            qm[i] = f"y[{i}] + profile_value(F, on, t, {k})"
-        L += [f"    qm = ({''.join(c + ', ' for c in qm)})"]
-    else:
-        L += ["    qm = q"]
-    L += ["    op = int(F[F_PATH_OFFSET])", "    X, Y, Z = _xyz(F, op, r)"]
-    ref = "X, Y, r, t"
-    if key.spatial:
-        L += [f"    PSI = _yaw(F, {o['yaw']}, X, Y)"]
-        ref = "X, Y, Z, PSI, r, t"
-    if nx:
-        L += [f"    xc = ({''.join(f'y[{nq + k}], ' for k in range(nx))})",
-              f"    u, V, g, singular, dxc = _control(F, {o['ctrl']}, qm, xc, {ref})"]
-        L += [f"    dy[{nq + k}] = dxc[{k}]" for k in range(nx)]
-    else:
-        L += [f"    u, V, g, singular = _control(F, {o['ctrl']}, qm, {ref})"]
-    L += ["    a = _actuators(q, u)"]
-    for i in range(n_act):
-        L.append(f"    p{i} = a[{i}] * F[{o['gain'] + i}]" if key.scaled else f"    p{i} = a[{i}]")
+    L += [f"    dy[{nq + k}] = dxc[{k}]" for k in range(nx)]
+    for g, group in enumerate(key.delay):  # the chain's signals tau ago, from the state history
+        tau = f"F[{o['delay'] + g}]"
+        L += [f"    pd = _front_d(t - {tau}, H, _history_at(H, t - {tau}), F)"]
+        L += [f"    p{i} = pd[{i}]" for i in group]
     for k, i in enumerate(key.lag):  # the lag's output replaces the signal; its state follows the input
         w = nq + nx + k
         L += [f"    dy[{w}] = (p{i} - y[{w}]) / F[{o['lag'] + k}]", f"    p{i} = y[{w}]"]
@@ -467,7 +495,9 @@ def kernel_source(key: KernelKey) -> str:
         "                G[0] = t",
         "            return dy",
         f"    s = np.empty({N_S})",
-        "    ev(t, y, F, dy, s)",
+        "    H = np.zeros(_history_size(n, 0))  # no history: a delay loop's rhs is refused (batch.rhs_function)",
+        "    _history_reset(H, math.inf, y)",
+        "    ev(t, y, F, dy, s, H)",
         "    for i in range(n):",
         "        if not math.isfinite(dy[i]):",
         "            if t < G[0]:",

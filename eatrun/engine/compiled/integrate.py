@@ -46,6 +46,7 @@ from eatrun.engine.compiled.columns import (
     M_VF,
     N_M,
     REASON_BOUND,
+    REASON_HISTORY,
     REASON_MAX_STEPS,
     REASON_NONFINITE,
     REASON_SINGULAR,
@@ -59,6 +60,7 @@ from eatrun.engine.compiled.generate import (
     F_MAXSTEPS,
     F_RTOL,
     I_ALT,
+    I_DELAY,
     I_NACT,
     I_NIN,
     I_PX,
@@ -75,6 +77,7 @@ from eatrun.engine.compiled.generate import (
     S_U,
     S_V,
 )
+from eatrun.engine.compiled.history import HH_FAIL, history_push, history_reset
 from eatrun.engine.compiled.jit import njit
 from eatrun.engine.compiled.views import _fold_views
 
@@ -193,10 +196,11 @@ def _sample(t: float, y: np.ndarray, s: np.ndarray, tol: float, I: np.ndarray, F
 @njit(cache=True, error_model="numpy", _nrt=False)
 def _integrate(ev: object, vw: object, y: np.ndarray, yt: np.ndarray, dy: np.ndarray, acc: np.ndarray,
                s: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float, dt: float, n_steps: int, sample_every: int,
-               tol: float, M: np.ndarray, Ys: np.ndarray, keep: bool) -> None:
+               tol: float, M: np.ndarray, Ys: np.ndarray, keep: bool, H: np.ndarray) -> None:
     """The fixed-step RK4 loop on caller-owned arrays (y is advanced in place): metrics into
     M, and with ``keep`` every ``sample_every``-th state into the columns of Ys as well (the
-    number written is M[M_N_SAMPLES]).
+    number written is M[M_N_SAMPLES]). ``H``: a state history without steps (a loop with a
+    transport delay runs on DP5 only: :func:`eatrun.engine.compiled.batch.run_batch` refuses it here).
 
     Each step starts with one evaluation at (t, y); it gives the sample's metrics, the
     failure checks and k1. The stages accumulate k1 + 2 k2 + 2 k3 + k4 in that order, so the
@@ -211,6 +215,7 @@ def _integrate(ev: object, vw: object, y: np.ndarray, yt: np.ndarray, dy: np.nda
     n = y.shape[0]
     bound = F[F_BOUND]
     _init_metrics(M, I)
+    history_reset(H, np.inf, y)  # never read: no delay on this scheme
     h2 = 0.5 * dt
     status, t_event, reason = 0, np.nan, 0
     nfev = 0
@@ -224,7 +229,7 @@ def _integrate(ev: object, vw: object, y: np.ndarray, yt: np.ndarray, dy: np.nda
             yt[i] = y[i]
         for stage in range(4):
             ts = t if stage == 0 else (t + dt if stage == 3 else t + h2)
-            singular = ev(ts, yt, F, dy, s) != 0
+            singular = ev(ts, yt, F, dy, s, H) != 0
             nfev += 1
             if stage == 0:
                 if singular:
@@ -289,7 +294,7 @@ def _rms(v: np.ndarray, n: int) -> float:
 def _integrate_dp5(ev: object, vw: object, y: np.ndarray, ynew: np.ndarray, yt: np.ndarray, dy: np.ndarray,
                    K: np.ndarray, Q: np.ndarray, s: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float,
                    out_dt: float, n_out: int, tol: float, M: np.ndarray, Ys: np.ndarray, keep: bool,
-                   P: np.ndarray) -> None:
+                   P: np.ndarray, H: np.ndarray) -> None:
     """Dormand-Prince 5(4) with error control on caller-owned arrays (y is advanced in place);
     samples at t0 + k out_dt, k = 0..n_out, from the dense output, each evaluated once for
     the metrics (and kept in Ys with ``keep``).
@@ -305,6 +310,12 @@ def _integrate_dp5(ev: object, vw: object, y: np.ndarray, ynew: np.ndarray, yt: 
     The samples' evaluations do not enter the integration: they give the metrics, and the
     failure checks (non-finite, beyond the bound, singular) at the resolution of the output
     grid, as :func:`eatrun.engine.simulate.simulate` samples them.
+
+    A loop with a transport delay (``I[I_DELAY]``) reads the state history ``H``
+    (:mod:`eatrun.engine.compiled.history`): every accepted step is appended to it with its
+    dense output before its samples are evaluated; F[F_HMAX] is then at most the shortest
+    delay, so a step's stages read only accepted steps. A read the history no longer holds ends
+    the run (REASON_HISTORY).
     """
     n = y.shape[0]
     bound = F[F_BOUND]
@@ -315,10 +326,12 @@ def _integrate_dp5(ev: object, vw: object, y: np.ndarray, ynew: np.ndarray, yt: 
     nfev, n_acc, n_rej = 0, 0, 0
     t_end = t0 + n_out * out_dt
     t = t0
+    history_reset(H, t0, y)
+    delayed = I[I_DELAY] != 0
     # sample 0 and f(t0, y0)
     reason = _bad(y, bound)
     if reason == 0:
-        singular = ev(t, y, F, dy, s) != 0
+        singular = ev(t, y, F, dy, s, H) != 0
         nfev += 1
         if singular:
             reason = REASON_SINGULAR
@@ -343,7 +356,7 @@ def _integrate_dp5(ev: object, vw: object, y: np.ndarray, ynew: np.ndarray, yt: 
         h0 = min(h0, t_end - t0)
         for i in range(n):
             yt[i] = y[i] + h0 * K[0, i]
-        ev(t0 + h0, yt, F, dy, s)
+        ev(t0 + h0, yt, F, dy, s, H)
         nfev += 1
         for i in range(n):
             ynew[i] = (dy[i] - K[0, i]) / (atol + abs(y[i]) * rtol)
@@ -404,10 +417,13 @@ def _integrate_dp5(ev: object, vw: object, y: np.ndarray, ynew: np.ndarray, yt: 
                                                 - 2187 / 6784 * K[4, i] + 11 / 84 * K[5, i])
                             ynew[i] = yt[i]
                         ts = t + h
-                    ev(ts, yt, F, dy, s)
+                    ev(ts, yt, F, dy, s, H)
                     for i in range(n):
                         K[st, i] = dy[i]
                 nfev += 6
+                if delayed and H[HH_FAIL] != 0.0:
+                    reason = REASON_HISTORY
+                    break
                 err = 0.0
                 for i in range(n):
                     e_i = (-71 / 57600 * K[0, i] + 71 / 16695 * K[2, i] - 71 / 1920 * K[3, i]
@@ -437,6 +453,10 @@ def _integrate_dp5(ev: object, vw: object, y: np.ndarray, ynew: np.ndarray, yt: 
                 break
             # samples in (t, t_new] from the dense output y + h Q [x, x^2, x^3, x^4], Q = K^T P
             have_q = False
+            if delayed:  # the step joins the history before its samples read it
+                _dense_q(K, P, Q, n)
+                have_q = True
+                history_push(H, t, h, y, Q)
             while k_next <= n_out:
                 tk = t0 + k_next * out_dt
                 if k_next == n_out:  # the last sample is the end of the last step
@@ -449,15 +469,7 @@ def _integrate_dp5(ev: object, vw: object, y: np.ndarray, ynew: np.ndarray, yt: 
                     if tk > t_new:
                         break
                     if not have_q:
-                        for i in range(n):
-                            q0 = q1 = q2 = q3 = 0.0
-                            for j in range(7):
-                                kj = K[j, i]
-                                q0 += kj * P[j, 0]
-                                q1 += kj * P[j, 1]
-                                q2 += kj * P[j, 2]
-                                q3 += kj * P[j, 3]
-                            Q[i, 0], Q[i, 1], Q[i, 2], Q[i, 3] = q0, q1, q2, q3
+                        _dense_q(K, P, Q, n)
                         have_q = True
                     x = (tk - t) / h
                     for i in range(n):
@@ -466,10 +478,10 @@ def _integrate_dp5(ev: object, vw: object, y: np.ndarray, ynew: np.ndarray, yt: 
                 if reason != 0:
                     status, t_event = 1, tk
                     break
-                singular = ev(tk, yt, F, dy, s) != 0
+                singular = ev(tk, yt, F, dy, s, H) != 0
                 nfev += 1
-                if singular:
-                    reason = REASON_SINGULAR
+                if singular or (delayed and H[HH_FAIL] != 0.0):
+                    reason = REASON_SINGULAR if singular else REASON_HISTORY
                     status, t_event = 1, tk
                     break
                 if keep:
@@ -488,6 +500,20 @@ def _integrate_dp5(ev: object, vw: object, y: np.ndarray, ynew: np.ndarray, yt: 
     _finish(M, status, t_event, reason, nfev, F[F_HOLD])
     M[M_N_STEPS] = n_acc
     M[M_N_REJECTED] = n_rej
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _dense_q(K: np.ndarray, P: np.ndarray, Q: np.ndarray, n: int) -> None:
+    """Q = K^T P: the coefficients of the step's dense output (n x 4)."""
+    for i in range(n):
+        q0 = q1 = q2 = q3 = 0.0
+        for j in range(7):
+            kj = K[j, i]
+            q0 += kj * P[j, 0]
+            q1 += kj * P[j, 1]
+            q2 += kj * P[j, 2]
+            q3 += kj * P[j, 3]
+        Q[i, 0], Q[i, 1], Q[i, 2], Q[i, 3] = q0, q1, q2, q3
 
 
 @njit(cache=True, error_model="numpy", inline="always")

@@ -14,9 +14,16 @@ from typing import Any
 import numpy as np
 
 from eatrun.engine.compiled.columns import M_N_SAMPLES, N_M
-from eatrun.engine.compiled.generate import EV_TYPE, N_S, VW_TYPE
+from eatrun.engine.compiled.generate import EV_TYPE, F_HCAP, N_S, VW_TYPE
+from eatrun.engine.compiled.history import HH_CAP, size
 from eatrun.engine.compiled.integrate import DP_P, SCHEME_DP5, _integrate, _integrate_dp5
 from eatrun.engine.compiled.jit import njit
+
+
+def _history(n: int, cap: int) -> np.ndarray:
+    H = np.zeros(size(n, cap))
+    H[HH_CAP] = cap
+    return H
 
 
 def _one_dp5(ev: object, vw: object, y: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float, dt: float,
@@ -25,8 +32,9 @@ def _one_dp5(ev: object, vw: object, y: np.ndarray, I: np.ndarray, F: np.ndarray
     yt, dy = np.empty(n), np.empty(n)
     s = np.zeros(N_S)
     K, Q, ynew = np.empty((7, n)), np.empty((n, 4)), np.empty(n)
+    H = _history_jit(n, int(F[F_HCAP]))
     _integrate_dp5(ev, vw, y, ynew, yt, dy, K, Q, s, I, F, t0, dt * sample_every, n_steps // sample_every, tol,
-                   M, Ys, keep, DP_P)
+                   M, Ys, keep, DP_P, H)
 
 
 def _one_rk4(ev: object, vw: object, y: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float, dt: float,
@@ -34,9 +42,10 @@ def _one_rk4(ev: object, vw: object, y: np.ndarray, I: np.ndarray, F: np.ndarray
     n = y.shape[0]
     yt, dy, acc = np.empty(n), np.empty(n), np.empty(n)
     s = np.zeros(N_S)
-    _integrate(ev, vw, y, yt, dy, acc, s, I, F, t0, dt, n_steps, sample_every, tol, M, Ys, keep)
+    _integrate(ev, vw, y, yt, dy, acc, s, I, F, t0, dt, n_steps, sample_every, tol, M, Ys, keep, _history_jit(n, 0))
 
 
+_history_jit = njit(cache=True, error_model="numpy", inline="always")(_history)
 _dp5_jit = njit(cache=True, error_model="numpy", inline="always")(_one_dp5)
 _rk4_jit = njit(cache=True, error_model="numpy", inline="always")(_one_rk4)
 
@@ -88,7 +97,7 @@ def _samples_rk4(ev: object, vw: object, y0: np.ndarray, I: np.ndarray, F: np.nd
     return int(M[M_N_SAMPLES])
 
 
-_DEPENDENCIES = ("rows", "integrate", "views", "columns", "generate", "sincos", "jit")
+_DEPENDENCIES = ("rows", "integrate", "views", "columns", "generate", "sincos", "jit", "history")
 """The modules whose code the compiled integrators contain (this one and what it inlines)."""
 
 
@@ -114,7 +123,7 @@ def _fresh_cache() -> None:
         pass
     try:
         folder.mkdir(exist_ok=True)
-        for pattern in ("rows.*.nb[ic]", "integrate.*.nb[ic]", "views.*.nb[ic]"):
+        for pattern in ("rows.*.nb[ic]", "integrate.*.nb[ic]", "views.*.nb[ic]", "history.*.nb[ic]"):
             for f in folder.glob(pattern):
                 f.unlink()
         stamp.write_text(digest)

@@ -4,8 +4,9 @@ and its parameter row ``F``, derived from the components' own kernel functions a
 :func:`kernel_spec` covers every loop whose plant, controller, path and rate law declare kernel
 functions (``kernel``, ``actuator_kernel``; every built-in one does, and a plugin written in
 that form does too) with the perturbations delta, saturation (with anti-windup),
-parameter_mismatch, actuator_lag, sensor_noise and wind. It returns None for the rest (a
-transport delay, the PF projection, a registered (plugin) perturbation, a plugin controller without
+parameter_mismatch, actuator_lag, delay (read from the DP5 integrator's state history:
+:mod:`eatrun.engine.compiled.history`), sensor_noise and wind. It returns None for the rest (the
+PF projection, a registered (plugin) perturbation, a plugin controller without
 ``kernel``, a path whose velocity
 jumps (``velocity_jumps``: the corner path, where EAT can trap r at a corner and the scipy engine
 holds it with sigma = 0, the Filippov solution, while an ODE solver without that rule stalls),
@@ -27,6 +28,7 @@ from eatrun.engine.compiled.generate import (
     F_END_X,
     F_END_Y,
     F_END_Z,
+    F_HCAP,
     F_HMAX,
     F_HOLD,
     F_MAXSTEPS,
@@ -42,6 +44,7 @@ from eatrun.engine.compiled.generate import (
     F_WIN0,
     F_WIN1,
     I_ALT,
+    I_DELAY,
     I_NACT,
     I_NIN,
     I_NY,
@@ -58,6 +61,7 @@ from eatrun.engine.compiled.generate import (
     KernelKey,
     _ref,
 )
+from eatrun.engine.compiled.history import capacity
 from eatrun.model.paths.extent import COARSE_POINTS, COARSE_STEP, default_path_search, path_end
 from eatrun.model.perturbations import InputScale, Saturation
 from eatrun.model.tracking import ndeat_sigma, sdeat_sigma, tt_sigma
@@ -94,6 +98,7 @@ def structure_ints(key: KernelKey) -> np.ndarray:
     I[I_NY], I[I_R] = key.n_y, key.n_y - 1
     I[I_NACT], I[I_NIN] = key.n_act, key.n_in
     I[I_PX], I[I_PY], I[I_ALT], I[I_TD], I[I_PZ] = key.px, key.py, key.alt, key.td, key.pz
+    I[I_DELAY] = 1 if key.delay else 0
     return I
 
 
@@ -117,7 +122,7 @@ def kernel_spec(loop: Any, divergence_bound: float, rtol: float = 1e-8, atol: fl
     fns = (_kernel(plant), _kernel(plant, "actuator_kernel"), _kernel(ctrl), _kernel(base), _kernel(rate))
     if spatial and _kernel(yaw) is None:
         return None
-    if any(f is None for f in fns) or loop.delay is not None or getattr(loop, "uses_loop", False):
+    if any(f is None for f in fns) or getattr(loop, "uses_loop", False):
         return None
     if any(getattr(loop, k, ()) for k in ("custom_actuator", "custom_measurement", "custom_force")):
         return None  # a registered (plugin) perturbation: the generated kernels do not take them yet
@@ -155,6 +160,15 @@ def kernel_spec(loop: Any, divergence_bound: float, rtol: float = 1e-8, atol: fl
     wind = loop.wind
     noise = loop.noise
     lag = loop.lag
+    delay = loop.delay
+    taus: list[float] = []  # the distinct delays, each with the signals it delays
+    groups: list[list[int]] = []
+    if delay is not None:
+        for i, tau in zip(delay.index, delay.tau):
+            if float(tau) not in taus:
+                taus.append(float(tau))
+                groups.append([])
+            groups[taus.index(float(tau))].append(int(i))
     key = KernelKey(
         plant=_ref(fns[0]), actuators=_ref(fns[1]), control=_ref(fns[2]), path=_ref(fns[3]),
         distance=_ref(base.distance_kernel) if getattr(type(base), "distance_kernel", None) is not None else None,
@@ -167,7 +181,8 @@ def kernel_spec(loop: Any, divergence_bound: float, rtol: float = 1e-8, atol: fl
         td=plant.state_names.index("T_d") if "T_d" in plant.state_names else -1,
         pz=pos[2] if len(pos) > 2 else -1, spatial_path=spatial and getattr(base, "dims", 2) == 3,
         yaw=_ref(_kernel(yaw)) if spatial else None, n_yaw=len(yaw.params) if spatial else 0,
-        n_xc=getattr(loop, "n_ctrl", 0), wind_velocity=bool(getattr(plant, "wind_velocity", False)))
+        n_xc=getattr(loop, "n_ctrl", 0), wind_velocity=bool(getattr(plant, "wind_velocity", False)),
+        delay=tuple(tuple(g) for g in groups))
     o = key.offsets()
     parts: list[float] = [0.0] * o["end"]
 
@@ -185,6 +200,7 @@ def kernel_spec(loop: Any, divergence_bound: float, rtol: float = 1e-8, atol: fl
     put(o["aw"], [1.0 if pair in aw else 0.0 for pair in key.anti_windup])
     if lag is not None:
         put(o["lag"], lag.tau)
+    put(o["delay"], taus)
     if spatial:
         put(o["yaw"], yaw.params)
         put(o["z"], path.z_params)
@@ -212,7 +228,8 @@ def kernel_spec(loop: Any, divergence_bound: float, rtol: float = 1e-8, atol: fl
     head = parts  # header slots are the first N_HEAD entries
     head[F_BOUND] = divergence_bound
     head[F_RTOL], head[F_ATOL] = rtol, atol
-    head[F_HMAX] = math.inf if max_step is None else max_step
+    head[F_HMAX] = min([math.inf if max_step is None else max_step, *taus])  # a delay reads only the accepted past
+    head[F_HCAP] = capacity(max(taus, default=0.0))
     head[F_MAXSTEPS] = max_steps
     head[F_HOLD] = DEFAULT_HOLD_TIME
     head[F_WIN0] = head[F_WIN1] = head[F_SEARCH] = math.nan
