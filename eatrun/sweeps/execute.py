@@ -301,6 +301,19 @@ def _complete_identity(out: Path) -> dict[str, Any] | None:
     return ident if isinstance(ident, dict) else None
 
 
+def _prefetch_integrators(scheme: str) -> None:
+    """The first sweep on a machine: compile the batch integrators in a background process
+    while this one validates the runs and compiles the loop's module
+    (:func:`eatrun.engine.compiled.rows.prefetch`; nothing happens once they are cached)."""
+    from eatrun.engine.compiled.jit import HAVE_NUMBA
+
+    if HAVE_NUMBA:
+        from eatrun.engine.compiled.integrate import SCHEMES as CODES
+        from eatrun.engine.compiled.rows import prefetch
+
+        prefetch(CODES[scheme])
+
+
 def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: bool = False, force: bool = False,
               keep_logs: bool = False, scheduler: str | None = None, jobs: int = 0, block: int = DEFAULT_BLOCK,
               progress: ProgressFn | None = None, formats: tuple[str, ...] = ("png", "svg"),
@@ -405,6 +418,8 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
     elif out.exists() and any(out.iterdir()) and not force:
         raise OutputError(f"{out}: output folder exists; choose another --out, pass --resume to continue it, "
                           "or --force to replace it")
+    if not keep_logs and scheduler is None:
+        _prefetch_integrators(scheme)
     source = PointSource(spec)
     t_val = time.perf_counter()
     everything = np.ones(total, dtype=bool)

@@ -302,3 +302,39 @@ def test_batch_path_and_schedule_metrics_equal_compute_metrics(text: str, overri
             assert got[k] == pytest.approx(m[k], rel=1e-9, abs=1e-9), k
     if "length" in str(overrides):
         assert m["time_to_complete"] == pytest.approx(round(2.0 / math.hypot(1.0, 0.5), 3), abs=1e-12)
+
+
+def test_prefetch_compiles_in_the_background_only_when_the_cache_lacks_the_integrators(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    from eatrun.engine.compiled import rows
+
+    started: list[list[str]] = []
+
+    class Job:
+        waited = False
+
+        def __init__(self, cmd: list[str], **_: object) -> None:
+            started.append(cmd)
+
+        def wait(self) -> int:
+            Job.waited = True
+            return 0
+
+    monkeypatch.setattr(rows.subprocess, "Popen", Job)
+    monkeypatch.setattr(rows, "_PREFETCH", {})
+    monkeypatch.setattr(rows, "_cached", lambda scheme: True)
+    rows.prefetch(C.SCHEME_DP5)
+    assert started == []  # cached: nothing to do
+    monkeypatch.setattr(rows, "_cached", lambda scheme: False)
+    rows.prefetch(C.SCHEME_DP5)
+    rows.prefetch(C.SCHEME_DP5)  # one process per scheme
+    assert len(started) == 1 and started[0][-1].endswith(f"rows_kernel({C.SCHEME_DP5})")
+    rows.rows_kernel.__wrapped__(C.SCHEME_DP5)  # waits for the background compile, then loads it
+    assert Job.waited and rows._PREFETCH == {}
+
+
+def test_the_cache_check_sees_the_compiled_integrators() -> None:
+    from eatrun.engine.compiled import rows
+
+    C.rows_kernel(C.SCHEME_DP5)
+    assert rows._cached(C.SCHEME_DP5)

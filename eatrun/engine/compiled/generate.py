@@ -483,7 +483,7 @@ def kernel_source(key: KernelKey) -> str:
         "    return dp, X[0], Y[0], Z[0]",
         "",
         "",
-        '@njit(RHS_SIG, cache=True, error_model="numpy")',
+        '@njit(cache=True, error_model="numpy")  # compiled at its first call: a sweep never needs it',
         "def rhs(t, y, F, G):",
         '    """dy/dt for LSODA; a state that is non-finite or beyond the bound, or a non-finite',
         '    dy/dt, gives dy/dt = 0 and lowers G[0] to the time it happened."""',

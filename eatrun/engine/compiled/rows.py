@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import functools
 import math
+import subprocess
+import sys
 from typing import Any
 
 import numpy as np
@@ -131,6 +133,48 @@ def _fresh_cache() -> None:
         pass
 
 
+_PREFETCH: dict[int, subprocess.Popen[bytes]] = {}
+"""Background processes compiling a scheme's integrators into numba's cache (:func:`prefetch`)."""
+
+
+def _rows_signature() -> Any:
+    from numba import types as nt
+
+    f1, f2, i1 = nt.float64[::1], nt.float64[:, ::1], nt.int64[::1]
+    return nt.void(EV_TYPE, VW_TYPE, f2, i1, f2, nt.float64, nt.float64, nt.int64, nt.int64, f1, f2, f2)
+
+
+def _cached(scheme: int) -> bool:
+    """numba's cache holds the rows integrator of ``scheme`` (its index file exists; the
+    stamp of :func:`_fresh_cache` has dropped it if its sources changed). True where this
+    cannot be told (nothing is then started in the background)."""
+    try:
+        d = njit(cache=True, nogil=True, error_model="numpy")(_rows_dp5 if scheme == SCHEME_DP5 else _rows_rk4)
+        from pathlib import Path
+
+        return Path(d._cache._cache_file._index_path).exists()
+    except Exception:  # noqa: BLE001 - numba's cache internals: then assume it is there
+        return True
+
+
+def prefetch(scheme: int) -> None:
+    """Start compiling the rows integrator of ``scheme`` into numba's cache in a background
+    process, if the cache lacks it (the first sweep on a machine): it then compiles on the
+    other core while this process compiles the loop's own module (about 10 s and 2-4 s
+    here), and :func:`rows_kernel` waits for it and loads the result."""
+    if scheme in _PREFETCH:
+        return
+    _fresh_cache()
+    if _cached(scheme):
+        return
+    code = f"from eatrun.engine.compiled.rows import rows_kernel; rows_kernel({int(scheme)})"
+    try:
+        _PREFETCH[scheme] = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.DEVNULL,
+                                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    except OSError:  # no process: rows_kernel compiles here
+        pass
+
+
 @functools.cache
 def rows_kernel(scheme: int) -> Any:
     """``run_rows(ev, vw, Y0, I, F, t0, dt, n_steps, sample_every, tol, M, Yout)`` of ``scheme``:
@@ -146,13 +190,13 @@ def rows_kernel(scheme: int) -> Any:
 
     Compiled (or loaded from numba's cache) on the first call in a process, one scheme at a
     time (a sweep compiles only DP5), for every loop at once: ``ev`` and ``vw`` are first-class
-    functions of fixed signatures."""
-    from numba import types as nt
-
+    functions of fixed signatures. A :func:`prefetch` of the scheme still compiling is waited for."""
+    job = _PREFETCH.pop(scheme, None)
+    if job is not None:
+        job.wait()
     _fresh_cache()
-    f1, f2, i1 = nt.float64[::1], nt.float64[:, ::1], nt.int64[::1]
-    sig = nt.void(EV_TYPE, VW_TYPE, f2, i1, f2, nt.float64, nt.float64, nt.int64, nt.int64, f1, f2, f2)
-    return njit(sig, cache=True, nogil=True, error_model="numpy")(_rows_dp5 if scheme == SCHEME_DP5 else _rows_rk4)
+    return njit(_rows_signature(), cache=True, nogil=True, error_model="numpy")(
+        _rows_dp5 if scheme == SCHEME_DP5 else _rows_rk4)
 
 
 @functools.cache
