@@ -160,6 +160,7 @@ def kernel_metrics(m: np.ndarray, naming: Naming, dt: float, scheme: str = "dp5"
     ok = m[C.M_STATUS] == 0
     t_event = _t(m[C.M_T_EVENT])
     status = "completed" if ok else "diverged"
+    holds = int(m[C.M_N_HOLDS])
     if ok:
         message = f"integrated to t = {_t(m[C.M_T_END]):g} s"
     else:
@@ -180,6 +181,8 @@ def kernel_metrics(m: np.ndarray, naming: Naming, dt: float, scheme: str = "dp5"
             message = f"diverged at t = {t_event:.6g} s: {why} (RK4, to one step of {dt:g} s)"
         else:
             message = f"diverged at t = {t_event:.6g} s: {why} (DP5, to one output sample of {dt:g} s)"
+    if holds:  # as the scipy engine's message (eatrun.engine.simulate._run_stepped)
+        message += f"; r held at a path discontinuity (sliding, sigma = 0) {holds} time{'s' if holds > 1 else ''}"
     n_samples = int(m[C.M_N_SAMPLES])
     sample_dt = naming.output_dt if n_samples > 1 else 0.0
     row: dict[str, Any] = {

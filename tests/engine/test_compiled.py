@@ -71,9 +71,7 @@ def test_compiled_rhs_equals_the_python_rhs(text: str, overrides: tuple[str, ...
 
 
 def test_uncovered_loops_have_no_kernel() -> None:
-    for overrides in (("tracking.method=pf",),
-                      ("path.type=corner", "path.points=[[0, 0], [1, 0], [1, 1]]", "path.speed=0.3",
-                       "perturbations.saturation.require_feasible=false")):
+    for overrides in (("tracking.method=pf",),):
         _, _, spec = _loop(PVTOL, *overrides)
         assert spec is None, overrides
 

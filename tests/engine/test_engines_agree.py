@@ -42,9 +42,6 @@ def test_compiled_engine_equals_scipy_engine(path: Path, method: str) -> None:
     sim = s.simulation
     duration = min(sim.duration, DURATION if s.plant.type != "quadrotor" else QUAD_DURATION)
     s = s.model_copy(update={"simulation": sim.model_copy(update={"duration": duration})})
-    if path.stem.endswith("_corner"):  # velocity jumps: the scipy engine's Filippov hold (spec.py)
-        assert C.kernel_spec(build_loop(s), sim.divergence_bound) is None
-        return
     _assert_engines_agree(s)
 
 
@@ -70,6 +67,22 @@ def test_compiled_engine_equals_scipy_engine_with_a_delay(stem: str, overrides: 
     if stem == "pvtol_delayed":  # the delay matters: without it the run is far from both
         undelayed = run(load_scenario(path, [f"simulation.duration={duration}"]).scenario)
         assert np.max(np.abs(undelayed.y[0] - ref.y[0])) > 1000 * POS_TOL
+
+
+def test_the_compiled_engine_holds_r_where_the_rate_law_traps_it_at_a_corner() -> None:
+    """NDEAT at 1.5 m/s on the corner rectangle: sigma > 0 just before the corner at r = 2, < 0
+    just after; both engines hold r there (the Filippov solution: tests/engine/test_simulate.py)."""
+    s = load_scenario(SCENARIOS[0].parent / "pvtol_corner.yaml",
+                      ["tracking.method=ndeat", "path.speed=1.5", "simulation.duration=3"]).scenario
+    Ys, ref = _assert_engines_agree(s)
+    held = ref.t > 2.05
+    assert "r held at a path discontinuity" in ref.message
+    assert np.allclose(Ys[-1][held], 2.0, atol=1e-6)
+    loop = build_loop(s)
+    spec = C.kernel_spec(loop, s.simulation.divergence_bound)
+    M, Yout = np.zeros(C.N_M), np.zeros(spec.n_y)
+    C.run_one(spec, initial_state(s, loop), spec.F, 0.0, 1e-3, 3000, 1, 0.05, M, Yout, C.SCHEME_DP5)
+    assert M[C.M_N_HOLDS] == 1 and M[C.M_SIG_MIN] == 0.0  # held once; sigma = 0 at the held samples
 
 
 def test_a_delay_read_the_history_no_longer_holds_ends_the_run() -> None:

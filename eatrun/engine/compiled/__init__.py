@@ -23,8 +23,9 @@ package compiles them; it holds no model of its own.
 
 Covered: every plant, controller, path and rate law with kernel functions (all built-in
 ones; the Section 1 forms included) and the perturbations delta, saturation (with
-anti-windup), parameter_mismatch, actuator_lag, delay (DP5 only), sensor_noise and wind. Not
-covered (the callers fall back to the scipy engine): the PF projection, the corner path, plugin
+anti-windup), parameter_mismatch, actuator_lag, delay (DP5 only), sensor_noise and wind, and
+paths whose velocity jumps (the corner path; DP5 only, with the hold of r where the rate law
+traps it). Not covered (the callers fall back to the scipy engine): the PF projection, plugin
 perturbations, plugin controllers without a ``kernel``.
 """
 
@@ -47,6 +48,7 @@ from eatrun.engine.compiled.columns import (
     M_MIN_Y,
     M_NFEV,
     M_N_REJECTED,
+    M_N_HOLDS,
     M_N_SAMPLES,
     M_N_STEPS,
     M_PATH_FINAL,
@@ -204,6 +206,7 @@ __all__ = [
     "M_MIN_Y",
     "M_NFEV",
     "M_N_REJECTED",
+    "M_N_HOLDS",
     "M_N_SAMPLES",
     "M_N_STEPS",
     "M_PATH_FINAL",

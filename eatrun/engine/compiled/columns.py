@@ -16,7 +16,8 @@ M_SCHED_IAE, M_SCHED_ISE, M_SCHED_MAX, M_SCHED_FINAL = 45, 46, 47, 48  # schedul
 M_MAX_RMT, M_T_COMPLETE, M_T_START, M_R0, M_SETTLED = 49, 50, 51, 52, 53
 M_WIN_N, M_WIN_T0, M_WIN_TL = 54, 55, 56   # samples in metrics.window, first and last time
 M_WIN_ISE_E, M_WIN_MAX_E, M_WIN_ISE_P, M_WIN_MAX_P, M_WIN_ISE_S, M_WIN_MAX_S = 57, 58, 59, 60, 61, 62
-N_M = 63
+M_N_HOLDS = 63      # DP5 on a path whose velocity jumps: times r was held (sliding at a jump)
+N_M = 64
 REASON_NONFINITE, REASON_BOUND, REASON_SINGULAR, REASON_STEP_SMALL, REASON_MAX_STEPS, REASON_HISTORY = 1, 2, 3, 4, 5, 6
 """Why a run ended early (M_REASON; 0: it did not): a non-finite state, a state beyond the
 divergence bound, a singular controller, a step below 10 ulp of t, the step budget, a delay's

@@ -62,12 +62,13 @@ table of path positions (first node, spacing, nodes, offset; 0 nodes: none); the
 N_HEAD = len(H_NAMES)
 
 # --------------------------------------------------------------------------- I: the structure ints
-I_NY, I_R, I_NACT, I_NIN, I_PX, I_PY, I_ALT, I_TD, I_PZ, I_DELAY = range(10)
+I_NY, I_R, I_NACT, I_NIN, I_PX, I_PY, I_ALT, I_TD, I_PZ, I_DELAY, I_SLIDE = range(11)
 """Ints the integrators read: n_y, the index of r in y, actuator signals, inputs, the position
 states (y: -1 for a one-coordinate plant), the altitude state for ``min_y`` and the thrust
 command for ``max_T_d``/``min_T_d`` (-1: none), the third position state (z: -1 for a planar plant),
-1 if the loop has a transport delay (its ``ev`` reads the integrator's state history)."""
-N_I = 10
+1 if the loop has a transport delay (its ``ev`` reads the integrator's state history), 1 if the
+path's velocity jumps (the DP5 integrator then holds r where the rate law traps it: ``slides``)."""
+N_I = 11
 
 # --------------------------------------------------------------------------- s: the signals slots
 S_V, S_G, S_SIGMA, S_RX, S_RY, S_RZ = range(6)
@@ -147,6 +148,10 @@ class KernelKey:
     delay: tuple[tuple[int, ...], ...] = ()
     """Transport delays: groups of actuator signals that share one delay (its tau in F), each
     replaced by the chain's value tau ago, read from the integrator's state history."""
+    slides: bool = False
+    """The path's velocity jumps (``velocity_jumps``: the corner path): where the rate law traps r
+    at a jump (sigma > 0 before, < 0 after) the DP5 integrator holds it, the Filippov solution,
+    as the scipy engine does (:func:`eatrun.engine.simulate._run_stepped`)."""
 
     @property
     def n_y(self) -> int:

@@ -6,12 +6,10 @@ functions (``kernel``, ``actuator_kernel``; every built-in one does, and a plugi
 that form does too) with the perturbations delta, saturation (with anti-windup),
 parameter_mismatch, actuator_lag, delay (read from the DP5 integrator's state history:
 :mod:`eatrun.engine.compiled.history`), sensor_noise and wind. It returns None for the rest (the
-PF projection, a registered (plugin) perturbation, a plugin controller without
-``kernel``, a path whose velocity
-jumps (``velocity_jumps``: the corner path, where EAT can trap r at a corner and the scipy engine
-holds it with sigma = 0, the Filippov solution, while an ODE solver without that rule stalls),
-and callers fall
-back to the Python right-hand side (single runs) or to the scipy engine run by run (sweeps).
+PF projection, a registered (plugin) perturbation, a plugin controller without ``kernel``), and
+callers fall back to the Python right-hand side (single runs) or to the scipy engine run by run
+(sweeps). A path whose velocity jumps (the corner path) is covered with the DP5 integrator's hold
+of r where the rate law traps it (``KernelKey.slides``); a delay or such a path needs DP5 (not RK4).
 """
 
 from __future__ import annotations
@@ -52,6 +50,7 @@ from eatrun.engine.compiled.generate import (
     I_PY,
     I_PZ,
     I_R,
+    I_SLIDE,
     I_TD,
     MAX_ACT,
     MAX_IN,
@@ -99,6 +98,7 @@ def structure_ints(key: KernelKey) -> np.ndarray:
     I[I_NACT], I[I_NIN] = key.n_act, key.n_in
     I[I_PX], I[I_PY], I[I_ALT], I[I_TD], I[I_PZ] = key.px, key.py, key.alt, key.td, key.pz
     I[I_DELAY] = 1 if key.delay else 0
+    I[I_SLIDE] = 1 if key.slides else 0
     return I
 
 
@@ -126,8 +126,6 @@ def kernel_spec(loop: Any, divergence_bound: float, rtol: float = 1e-8, atol: fl
         return None
     if any(getattr(loop, k, ()) for k in ("custom_actuator", "custom_measurement", "custom_force")):
         return None  # a registered (plugin) perturbation: the generated kernels do not take them yet
-    if getattr(type(base), "velocity_jumps", False):  # the scipy engine holds r where sigma changes sign there
-        return None
     if any(type(w) is not InputScale for w in loop.pre) or any(type(w) is not Saturation for w in loop.sat):
         return None
     names = tuple(plant.actuator_names)
@@ -182,7 +180,7 @@ def kernel_spec(loop: Any, divergence_bound: float, rtol: float = 1e-8, atol: fl
         pz=pos[2] if len(pos) > 2 else -1, spatial_path=spatial and getattr(base, "dims", 2) == 3,
         yaw=_ref(_kernel(yaw)) if spatial else None, n_yaw=len(yaw.params) if spatial else 0,
         n_xc=getattr(loop, "n_ctrl", 0), wind_velocity=bool(getattr(plant, "wind_velocity", False)),
-        delay=tuple(tuple(g) for g in groups))
+        delay=tuple(tuple(g) for g in groups), slides=bool(getattr(type(base), "velocity_jumps", False)))
     o = key.offsets()
     parts: list[float] = [0.0] * o["end"]
 
