@@ -107,8 +107,8 @@ class CornerPath(KernelPath):
     distance_kernel: ClassVar[Any] = staticmethod(corner_distance)
     velocity_jumps: ClassVar[bool] = True
     """The reference velocity jumps at the corners: a rate law can trap r there (sigma > 0
-    before, < 0 after); the scipy engine then holds r (Filippov sliding), the compiled engine
-    has no such rule, so corner loops run on the scipy engine."""
+    before, < 0 after); both engines then hold r (Filippov sliding: the scipy engine's stepped
+    solver, the compiled DP5 loop with ``KernelKey.slides``)."""
 
     class Config(PlanarPathKeys):
         type: Literal["corner"] = "corner"
