@@ -18,7 +18,7 @@ Prints:
 (d) the time from starting ``eatrun sweep`` (1,000 runs, warm numba cache) to its first saved
     rows (goal < 2 s), and where that time goes;
 (e) 10,000-run sweeps of ``unicycle_circle`` and of ``pvtol_delayed`` with gusts and random wind,
-    with ``actuator_lag`` and with ``delay`` (this one on the scipy engine: 1,000 runs), each per
+    with ``actuator_lag`` and with ``delay`` (compiled since session 8; a loop the kernels do not cover runs BENCH_SCIPY_RUNS on scipy), each per
     simulated second against the Table 1 sweep (goal <= 3x); also the C DP5 program of
     ``../shared/perf`` next to the DP5 kernel (goal: kernel <= 1.5x);
 (f) first use: a 1,000-run Table 1 sweep with empty kernel and numba caches (goal < 15 s);
