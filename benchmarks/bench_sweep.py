@@ -207,6 +207,12 @@ def part_a(C, spec, y0, loop, workdir: Path) -> float:  # type: ignore[no-untype
         vs = f"{one / per_run:.2f}x C RK4" + (f", {one / c5:.2f}x C DP5 (goal <= 1.5x)" if name == "dp5" else "")
         print(f"    numba {name} kernel, one run on one core (run_one, metrics on): {one * 1e3:.2f} ms = "
               f"{vs}; {int(M[C.M_NFEV])} loop evaluations (steps and samples); position error {err:.1e} m")
+        if name == "dp5":  # the two do different jobs: the metrics need V, sigma and u at every sample
+            n_k, n_c = int(M[C.M_NFEV]), int(c5_calls)
+            print(f"      per loop evaluation: kernel {one / n_k * 1e9:.0f} ns ({n_k} = {n_k - 7500} for the steps + 7500 "
+                  f"at the samples: V, sigma, u and the clipping the metrics fold), C {c5 / n_c * 1e9:.0f} ns ({n_c}, "
+                  f"none at the samples: it folds position metrics only) = {one / n_k / (c5 / n_c):.2f}x; the kernel's "
+                  f"steps alone would cost about {(n_k - 7500) * one / n_k / c5:.2f}x C DP5")
     return per_run
 
 

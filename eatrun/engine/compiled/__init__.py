@@ -19,6 +19,7 @@ package compiles them; it holds no model of its own.
 - :mod:`~eatrun.engine.compiled.primitives`: numba forms of :mod:`eatrun.util.xp`;
 - :mod:`~eatrun.engine.compiled.columns`: the columns of the metrics array;
 - :mod:`~eatrun.engine.compiled.history`: the state history a transport delay reads (DP5);
+- :mod:`~eatrun.engine.compiled.slide`: the hold of r at a velocity jump of the path (DP5);
 - :mod:`~eatrun.engine.compiled.jit`: numba or its stand-ins, and the ``WARM`` flag.
 
 Covered: every plant, controller, path and rate law with kernel functions (all built-in

@@ -99,7 +99,7 @@ def _samples_rk4(ev: object, vw: object, y0: np.ndarray, I: np.ndarray, F: np.nd
     return int(M[M_N_SAMPLES])
 
 
-_DEPENDENCIES = ("rows", "integrate", "views", "columns", "generate", "sincos", "jit", "history")
+_DEPENDENCIES = ("rows", "integrate", "views", "columns", "generate", "sincos", "jit", "history", "slide")
 """The modules whose code the compiled integrators contain (this one and what it inlines)."""
 
 
@@ -125,7 +125,8 @@ def _fresh_cache() -> None:
         pass
     try:
         folder.mkdir(exist_ok=True)
-        for pattern in ("rows.*.nb[ic]", "integrate.*.nb[ic]", "views.*.nb[ic]", "history.*.nb[ic]"):
+        for pattern in ("rows.*.nb[ic]", "integrate.*.nb[ic]", "views.*.nb[ic]", "history.*.nb[ic]",
+                        "slide.*.nb[ic]"):
             for f in folder.glob(pattern):
                 f.unlink()
         stamp.write_text(digest)
