@@ -68,6 +68,13 @@ e_psi' = psi' - psi_d')::
 kd_psi = 7 1/s: the polynomial s^2 + 7 s + 13.25 of K_o's dominant pair -3.5 +- 1j, so yaw
 settles with the position's slowest mode and adds no faster one.
 
+The wrapped e_psi is the angle from the desired heading (cos psi_d, sin psi_d) to the actual one
+(cos psi, sin psi) = (R11, -R01) / sqrt(n): with the sine and cosine of the difference,
+sqrt(n) (sin e_psi, cos e_psi) = (-R01 cos psi_d - R11 sin psi_d, R11 cos psi_d - R01 sin psi_d),
+so e_psi = atan2 of that pair: the same angle as psi = atan2(-R01, R11) wrapped by
+atan2(sin(psi - psi_d), cos(psi - psi_d)), with one arctangent instead of two, and the sine and
+cosine taken of psi_d (the reference's, not the state's: off the chain of dependent operations).
+
 Lyapunov function: V = sum_i e_i^T P_o e_i + (e_psi, e_psi') P_psi (e_psi, e_psi')^T with
 A_c^T P_o + P_o A_c + q_scale I = 0 (:func:`eatrun.model.plants.pvtol.lyapunov_P`) and likewise
 P_psi for A_psi = [[0, 1], [-kp_psi, -kd_psi]]; on the controller's model with r = t,
@@ -218,10 +225,10 @@ def flat_dynamic_control(p: Any, o: int, q: Any, xc: Any, X: Any, Y: Any, Z: Any
     n0 = R01 * R01 + R11 * R11
     singular = (fabs(T) < p[o + 37]) | (R22 < p[o + 38])
     n = where(singular, 1.0, n0)
-    psi = atan2(-R01, R11)
     psid = (R20 * ox + R22 * oz) / n
-    sd, cd = sincos(psi - PSI[0])
-    ep0, ep1 = atan2(sd, cd), psid - PSI[1]
+    sdes, cdes = sincos(PSI[0])  # the desired heading (cos psi_d, sin psi_d)
+    ep0 = atan2(-R01 * cdes - R11 * sdes, R11 * cdes - R01 * sdes)  # e_psi: one atan2, see the docstring
+    ep1 = psid - PSI[1]
     wpsi = PSI[2] - kp * ep0 - kd * ep1
     Tdd, ax, ay, az = flat_inputs(m, R, ox, oy, oz, where(singular, 1.0, T), Td, n, where(singular, 1.0, R22),
                                   vx, vy, vz, wpsi)
