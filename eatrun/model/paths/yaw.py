@@ -42,7 +42,7 @@ from typing import Any, ClassVar, Literal
 from pydantic import Field
 
 from eatrun.util.strict import Strict
-from eatrun.util.xp import atan2, where
+from eatrun.util.xp import atan2, kernel_helper, where
 
 Psi = tuple[Any, Any, Any]
 """(psi, psi', psi''): rad, rad per unit r, rad per unit r^2."""
@@ -53,11 +53,21 @@ def lift_z(p: Any, o: int) -> tuple[Any, Any, Any, Any, Any]:
     return p[o], 0.0, 0.0, 0.0, 0.0
 
 
+@kernel_helper
+def shaped_like(v: Any, x: Any) -> Any:
+    """v with the shape of x: an array of v for an array x, v itself for a float x.
+
+    (``where(x == x, v, v)``: both branches are v, so the compiled loop folds it to v and v does
+    not wait for x, as it would in ``v + 0.0 * x``, a product the compiler may not drop.)"""
+    return where(x == x, v, v)
+
+
 def yaw_fixed(p: Any, o: int, X: Any, Y: Any) -> Psi:
     """The fixed yaw reference (p[o], 0, 0), of the shape of X[0] (Y unused: the signature of
-    every yaw kernel)."""
-    zero = 0.0 * X[0]
-    return p[o] + zero, zero, zero
+    every yaw kernel). Independent of the path's values: the compiled loop evaluates the yaw
+    error's sine and cosine without waiting for the path."""
+    zero = shaped_like(0.0, X[0])
+    return shaped_like(p[o], X[0]), zero, zero
 
 
 def yaw_tangent(p: Any, o: int, X: Any, Y: Any) -> Psi:
