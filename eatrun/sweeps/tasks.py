@@ -160,6 +160,7 @@ def kernel_metrics(m: np.ndarray, naming: Naming, dt: float, scheme: str = "dp5"
     ok = m[C.M_STATUS] == 0
     t_event = _t(m[C.M_T_EVENT])
     status = "completed" if ok else "diverged"
+    holds = int(m[C.M_N_HOLDS])
     if ok:
         message = f"integrated to t = {_t(m[C.M_T_END]):g} s"
     else:
@@ -169,14 +170,19 @@ def kernel_metrics(m: np.ndarray, naming: Naming, dt: float, scheme: str = "dp5"
                C.REASON_SINGULAR: "singular linearising map (|T| < thrust_min)",
                C.REASON_STEP_SMALL: "step size below 10 ulp of t",
                C.REASON_MAX_STEPS: f"{int(m[C.M_N_STEPS] + m[C.M_N_REJECTED])} steps (simulation.max_steps)",
+               C.REASON_HISTORY: "the state history of the delay overflowed (more steps within the longest "
+                                 "perturbations.delay than the compiled engine keeps; --keep-logs runs it on "
+                                 "the scipy engine)",
                }.get(reason, "failed")
-        if reason in (C.REASON_STEP_SMALL, C.REASON_MAX_STEPS):
+        if reason in (C.REASON_STEP_SMALL, C.REASON_MAX_STEPS, C.REASON_HISTORY):
             status = "solver_failed"
             message = f"solver DP5 stopped at t = {t_event:.6g} s: {why}"
         elif scheme == "rk4":
             message = f"diverged at t = {t_event:.6g} s: {why} (RK4, to one step of {dt:g} s)"
         else:
             message = f"diverged at t = {t_event:.6g} s: {why} (DP5, to one output sample of {dt:g} s)"
+    if holds:  # as the scipy engine's message (eatrun.engine.simulate._run_stepped)
+        message += f"; r held at a path discontinuity (sliding, sigma = 0) {holds} time{'s' if holds > 1 else ''}"
     n_samples = int(m[C.M_N_SAMPLES])
     sample_dt = naming.output_dt if n_samples > 1 else 0.0
     row: dict[str, Any] = {
@@ -278,6 +284,8 @@ def plan_tasks(runs: Iterable[RunDef], loaded: LoadedScenario, block: int = DEFA
                 sim = s.simulation
                 spec = C.kernel_spec(loop, sim.divergence_bound, sim.rtol, sim.atol, sim.max_step, sim.max_steps,
                                      sim.duration, s.initial.r0)
+                if spec is not None and not C.supports(spec, C.SCHEMES[scheme]):
+                    spec = None  # a transport delay under rk4: the scipy engine
                 built[key] = (loop, spec, _naming(loop, spec, s) if spec is not None else None)
             loop, spec, naming = built[key]
         if spec is None:

@@ -29,6 +29,7 @@ from eatrun.engine.compiled.columns import (
     M_MIN_TD,
     M_MIN_Y,
     M_N_REJECTED,
+    M_N_HOLDS,
     M_N_SAMPLES,
     M_N_STEPS,
     M_NFEV,
@@ -46,6 +47,7 @@ from eatrun.engine.compiled.columns import (
     M_VF,
     N_M,
     REASON_BOUND,
+    REASON_HISTORY,
     REASON_MAX_STEPS,
     REASON_NONFINITE,
     REASON_SINGULAR,
@@ -59,12 +61,14 @@ from eatrun.engine.compiled.generate import (
     F_MAXSTEPS,
     F_RTOL,
     I_ALT,
+    I_DELAY,
     I_NACT,
     I_NIN,
     I_PX,
     I_PY,
     I_PZ,
     I_R,
+    I_SLIDE,
     I_TD,
     S_A,
     S_APRE,
@@ -75,6 +79,7 @@ from eatrun.engine.compiled.generate import (
     S_U,
     S_V,
 )
+from eatrun.engine.compiled.history import HH_FAIL, history_push, history_reset
 from eatrun.engine.compiled.jit import njit
 from eatrun.engine.compiled.views import _fold_views
 
@@ -193,10 +198,11 @@ def _sample(t: float, y: np.ndarray, s: np.ndarray, tol: float, I: np.ndarray, F
 @njit(cache=True, error_model="numpy", _nrt=False)
 def _integrate(ev: object, vw: object, y: np.ndarray, yt: np.ndarray, dy: np.ndarray, acc: np.ndarray,
                s: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float, dt: float, n_steps: int, sample_every: int,
-               tol: float, M: np.ndarray, Ys: np.ndarray, keep: bool) -> None:
+               tol: float, M: np.ndarray, Ys: np.ndarray, keep: bool, H: np.ndarray) -> None:
     """The fixed-step RK4 loop on caller-owned arrays (y is advanced in place): metrics into
     M, and with ``keep`` every ``sample_every``-th state into the columns of Ys as well (the
-    number written is M[M_N_SAMPLES]).
+    number written is M[M_N_SAMPLES]). ``H``: a state history without steps (a loop with a
+    transport delay runs on DP5 only: :func:`eatrun.engine.compiled.batch.run_batch` refuses it here).
 
     Each step starts with one evaluation at (t, y); it gives the sample's metrics, the
     failure checks and k1. The stages accumulate k1 + 2 k2 + 2 k3 + k4 in that order, so the
@@ -211,6 +217,7 @@ def _integrate(ev: object, vw: object, y: np.ndarray, yt: np.ndarray, dy: np.nda
     n = y.shape[0]
     bound = F[F_BOUND]
     _init_metrics(M, I)
+    history_reset(H, np.inf, y)  # never read: no delay on this scheme
     h2 = 0.5 * dt
     status, t_event, reason = 0, np.nan, 0
     nfev = 0
@@ -224,7 +231,7 @@ def _integrate(ev: object, vw: object, y: np.ndarray, yt: np.ndarray, dy: np.nda
             yt[i] = y[i]
         for stage in range(4):
             ts = t if stage == 0 else (t + dt if stage == 3 else t + h2)
-            singular = ev(ts, yt, F, dy, s) != 0
+            singular = ev(ts, yt, F, dy, s, H) != 0
             nfev += 1
             if stage == 0:
                 if singular:
@@ -289,7 +296,7 @@ def _rms(v: np.ndarray, n: int) -> float:
 def _integrate_dp5(ev: object, vw: object, y: np.ndarray, ynew: np.ndarray, yt: np.ndarray, dy: np.ndarray,
                    K: np.ndarray, Q: np.ndarray, s: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float,
                    out_dt: float, n_out: int, tol: float, M: np.ndarray, Ys: np.ndarray, keep: bool,
-                   P: np.ndarray) -> None:
+                   P: np.ndarray, H: np.ndarray) -> None:
     """Dormand-Prince 5(4) with error control on caller-owned arrays (y is advanced in place);
     samples at t0 + k out_dt, k = 0..n_out, from the dense output, each evaluated once for
     the metrics (and kept in Ys with ``keep``).
@@ -305,6 +312,17 @@ def _integrate_dp5(ev: object, vw: object, y: np.ndarray, ynew: np.ndarray, yt: 
     The samples' evaluations do not enter the integration: they give the metrics, and the
     failure checks (non-finite, beyond the bound, singular) at the resolution of the output
     grid, as :func:`eatrun.engine.simulate.simulate` samples them.
+
+    A path whose velocity jumps (``I[I_SLIDE]``, the corner path) gets the scipy engine's hold of
+    r (:data:`STALL_STEP`): where a step collapses and sigma is > 0 just before r and < 0 just
+    after, r' = 0 (sigma = 0 at the samples) until sigma just after r turns positive, each hold
+    and release starting the integration again as a new scipy solver would.
+
+    A loop with a transport delay (``I[I_DELAY]``) reads the state history ``H``
+    (:mod:`eatrun.engine.compiled.history`): every accepted step is appended to it with its
+    dense output before its samples are evaluated; F[F_HMAX] is then at most the shortest
+    delay, so a step's stages read only accepted steps. A read the history no longer holds ends
+    the run (REASON_HISTORY).
     """
     n = y.shape[0]
     bound = F[F_BOUND]
@@ -315,10 +333,12 @@ def _integrate_dp5(ev: object, vw: object, y: np.ndarray, ynew: np.ndarray, yt: 
     nfev, n_acc, n_rej = 0, 0, 0
     t_end = t0 + n_out * out_dt
     t = t0
+    history_reset(H, t0, y)
+    delayed = I[I_DELAY] != 0
     # sample 0 and f(t0, y0)
     reason = _bad(y, bound)
     if reason == 0:
-        singular = ev(t, y, F, dy, s) != 0
+        singular = ev(t, y, F, dy, s, H) != 0
         nfev += 1
         if singular:
             reason = REASON_SINGULAR
@@ -330,29 +350,16 @@ def _integrate_dp5(ev: object, vw: object, y: np.ndarray, ynew: np.ndarray, yt: 
     if reason != 0:
         status, t_event = 1, t
     k_next = 1
+    slide = I[I_SLIDE] != 0
+    ir = I[I_R]
+    held = False  # r is held (sliding at a velocity jump of the path): r' = 0
+    n_holds = 0
+    t_moved = -np.inf  # when r was last released
     if status == 0 and n_out > 0:
         for i in range(n):
             K[0, i] = dy[i]
-        # initial step (Hairer, Norsett & Wanner II.4)
-        for i in range(n):
-            sc = atol + abs(y[i]) * rtol
-            yt[i] = y[i] / sc
-            ynew[i] = K[0, i] / sc
-        d0, d1 = _rms(yt, n), _rms(ynew, n)
-        h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
-        h0 = min(h0, t_end - t0)
-        for i in range(n):
-            yt[i] = y[i] + h0 * K[0, i]
-        ev(t0 + h0, yt, F, dy, s)
+        h_abs = _first_step(ev, t, t_end, y, yt, ynew, dy, K, s, F, H, rtol, atol, hmax, False, ir)
         nfev += 1
-        for i in range(n):
-            ynew[i] = (dy[i] - K[0, i]) / (atol + abs(y[i]) * rtol)
-        d2 = _rms(ynew, n) / h0
-        if d1 <= 1e-15 and d2 <= 1e-15:
-            h1 = max(1e-6, h0 * 1e-3)
-        else:
-            h1 = (0.01 / max(d1, d2)) ** 0.2
-        h_abs = min(100.0 * h0, h1, t_end - t0, hmax)
         while status == 0:
             min_step = 10.0 * (np.nextafter(t, np.inf) - t)
             if h_abs > hmax:
@@ -404,10 +411,15 @@ def _integrate_dp5(ev: object, vw: object, y: np.ndarray, ynew: np.ndarray, yt: 
                                                 - 2187 / 6784 * K[4, i] + 11 / 84 * K[5, i])
                             ynew[i] = yt[i]
                         ts = t + h
-                    ev(ts, yt, F, dy, s)
+                    ev(ts, yt, F, dy, s, H)
+                    if held:
+                        dy[ir] = 0.0
                     for i in range(n):
                         K[st, i] = dy[i]
                 nfev += 6
+                if delayed and H[HH_FAIL] != 0.0:
+                    reason = REASON_HISTORY
+                    break
                 err = 0.0
                 for i in range(n):
                     e_i = (-71 / 57600 * K[0, i] + 71 / 16695 * K[2, i] - 71 / 1920 * K[3, i]
@@ -433,10 +445,21 @@ def _integrate_dp5(ev: object, vw: object, y: np.ndarray, ynew: np.ndarray, yt: 
                     rejected = True
                     n_rej += 1
             if not accepted:
+                if slide and not held and reason == REASON_STEP_SMALL and t > t_moved + 1e-9 \
+                        and n_holds < MAX_HOLDS and _trapped(ev, t, y, yt, F, dy, s, H, ir, n):
+                    # the step collapsed where r is trapped at a jump: hold r (Filippov), start again
+                    held, n_holds, reason = True, n_holds + 1, 0
+                    nfev += _restart(ev, t, t_end, y, yt, ynew, dy, K, s, F, H, rtol, atol, hmax, True, ir)
+                    h_abs = K[1, 0]
+                    continue
                 status, t_event = 1, t
                 break
             # samples in (t, t_new] from the dense output y + h Q [x, x^2, x^3, x^4], Q = K^T P
             have_q = False
+            if delayed:  # the step joins the history before its samples read it
+                _dense_q(K, P, Q, n)
+                have_q = True
+                history_push(H, t, h, y, Q)
             while k_next <= n_out:
                 tk = t0 + k_next * out_dt
                 if k_next == n_out:  # the last sample is the end of the last step
@@ -449,15 +472,7 @@ def _integrate_dp5(ev: object, vw: object, y: np.ndarray, ynew: np.ndarray, yt: 
                     if tk > t_new:
                         break
                     if not have_q:
-                        for i in range(n):
-                            q0 = q1 = q2 = q3 = 0.0
-                            for j in range(7):
-                                kj = K[j, i]
-                                q0 += kj * P[j, 0]
-                                q1 += kj * P[j, 1]
-                                q2 += kj * P[j, 2]
-                                q3 += kj * P[j, 3]
-                            Q[i, 0], Q[i, 1], Q[i, 2], Q[i, 3] = q0, q1, q2, q3
+                        _dense_q(K, P, Q, n)
                         have_q = True
                     x = (tk - t) / h
                     for i in range(n):
@@ -466,10 +481,12 @@ def _integrate_dp5(ev: object, vw: object, y: np.ndarray, ynew: np.ndarray, yt: 
                 if reason != 0:
                     status, t_event = 1, tk
                     break
-                singular = ev(tk, yt, F, dy, s) != 0
+                singular = ev(tk, yt, F, dy, s, H) != 0
                 nfev += 1
-                if singular:
-                    reason = REASON_SINGULAR
+                if held:
+                    s[S_SIGMA] = 0.0
+                if singular or (delayed and H[HH_FAIL] != 0.0):
+                    reason = REASON_SINGULAR if singular else REASON_HISTORY
                     status, t_event = 1, tk
                     break
                 if keep:
@@ -485,9 +502,120 @@ def _integrate_dp5(ev: object, vw: object, y: np.ndarray, ynew: np.ndarray, yt: 
                 K[0, i] = K[6, i]
             if t >= t_end:
                 break
+            if slide:  # as the scipy engine: hold r where a collapsing step finds it trapped, release it
+                if not held and h < DP5_STALL_STEP * max(1.0, abs(t)) and t > t_moved + 1e-9 and n_holds < MAX_HOLDS \
+                        and _trapped(ev, t, y, yt, F, dy, s, H, ir, n):
+                    held, n_holds = True, n_holds + 1
+                elif held and _released(ev, t, y, yt, F, dy, s, H, ir, n):
+                    held, t_moved = False, t
+                else:
+                    continue
+                nfev += _restart(ev, t, t_end, y, yt, ynew, dy, K, s, F, H, rtol, atol, hmax, held, ir)
+                h_abs = K[1, 0]
     _finish(M, status, t_event, reason, nfev, F[F_HOLD])
+    M[M_N_HOLDS] = n_holds
     M[M_N_STEPS] = n_acc
     M[M_N_REJECTED] = n_rej
+
+
+STALL_STEP, MAX_HOLDS, RELEASE_MARGIN, SIGMA_PROBE = 1e-9, 1000, 1e-3, 1e-6
+"""The scipy engine's rule for r trapped at a velocity jump of the path
+(:func:`eatrun.engine.simulate._run_stepped`, whose constants these are): a step shorter than
+STALL_STEP x max(1, |t|), or a step that cannot be made, where sigma is > 0 at r - SIGMA_PROBE and
+< 0 at r + SIGMA_PROBE, holds r (at most MAX_HOLDS times per run); a held r moves again once
+sigma at r + SIGMA_PROBE exceeds RELEASE_MARGIN (or sigma at r - SIGMA_PROBE falls below minus it)."""
+DP5_STALL_STEP = 1e-6
+"""DP5 at a trap does not collapse below STALL_STEP as LSODA does: it chatters with steps of about
+5e-8 s (quadrotor_corner, NDEAT, 1.5 m/s: 31,060 accepted and 68,940 rejected steps in 1.6 ms, to
+the step budget). So an accepted step below DP5_STALL_STEP x max(1, |t|) (normal steps here are
+1e-4-1e-2 s) triggers the trap test; it holds r only where sigma changes sign across r."""
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _sigma_around(ev: object, t: float, y: np.ndarray, yt: np.ndarray, F: np.ndarray, dy: np.ndarray,
+                  s: np.ndarray, H: np.ndarray, ir: int, n: int) -> tuple[float, float]:
+    """sigma with r moved to r - SIGMA_PROBE and to r + SIGMA_PROBE (NaN where undefined)."""
+    for i in range(n):
+        yt[i] = y[i]
+    yt[ir] = y[ir] - SIGMA_PROBE
+    ev(t, yt, F, dy, s, H)
+    lo = s[S_SIGMA]
+    yt[ir] = y[ir] + SIGMA_PROBE
+    ev(t, yt, F, dy, s, H)
+    return lo, s[S_SIGMA]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _trapped(ev: object, t: float, y: np.ndarray, yt: np.ndarray, F: np.ndarray, dy: np.ndarray,
+             s: np.ndarray, H: np.ndarray, ir: int, n: int) -> bool:
+    lo, hi = _sigma_around(ev, t, y, yt, F, dy, s, H, ir, n)
+    return lo > 0.0 > hi
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _released(ev: object, t: float, y: np.ndarray, yt: np.ndarray, F: np.ndarray, dy: np.ndarray,
+              s: np.ndarray, H: np.ndarray, ir: int, n: int) -> bool:
+    lo, hi = _sigma_around(ev, t, y, yt, F, dy, s, H, ir, n)
+    return not (math.isfinite(lo) and math.isfinite(hi)) or hi > RELEASE_MARGIN or lo < -RELEASE_MARGIN
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _first_step(ev: object, t: float, t_end: float, y: np.ndarray, yt: np.ndarray, ynew: np.ndarray,
+                dy: np.ndarray, K: np.ndarray, s: np.ndarray, F: np.ndarray, H: np.ndarray, rtol: float,
+                atol: float, hmax: float, held: bool, ir: int) -> float:
+    """The first step from (t, y) with f(t, y) in K[0] (Hairer, Norsett & Wanner II.4, as
+    scipy's select_initial_step; one evaluation; r' = 0 with ``held``)."""
+    n = y.shape[0]
+    for i in range(n):
+        sc = atol + abs(y[i]) * rtol
+        yt[i] = y[i] / sc
+        ynew[i] = K[0, i] / sc
+    d0, d1 = _rms(yt, n), _rms(ynew, n)
+    h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
+    h0 = min(h0, t_end - t)
+    for i in range(n):
+        yt[i] = y[i] + h0 * K[0, i]
+    ev(t + h0, yt, F, dy, s, H)
+    if held:
+        dy[ir] = 0.0
+    for i in range(n):
+        ynew[i] = (dy[i] - K[0, i]) / (atol + abs(y[i]) * rtol)
+    d2 = _rms(ynew, n) / h0
+    if d1 <= 1e-15 and d2 <= 1e-15:
+        h1 = max(1e-6, h0 * 1e-3)
+    else:
+        h1 = (0.01 / max(d1, d2)) ** 0.2
+    return min(100.0 * h0, h1, t_end - t, hmax)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _restart(ev: object, t: float, t_end: float, y: np.ndarray, yt: np.ndarray, ynew: np.ndarray,
+             dy: np.ndarray, K: np.ndarray, s: np.ndarray, F: np.ndarray, H: np.ndarray, rtol: float,
+             atol: float, hmax: float, held: bool, ir: int) -> int:
+    """Start the integration again at (t, y) (r held or not), as the scipy engine starts a new
+    solver: K[0] = f(t, y) and the first step, returned in K[1, 0]; the evaluations made."""
+    n = y.shape[0]
+    ev(t, y, F, dy, s, H)
+    if held:
+        dy[ir] = 0.0
+    for i in range(n):
+        K[0, i] = dy[i]
+    K[1, 0] = _first_step(ev, t, t_end, y, yt, ynew, dy, K, s, F, H, rtol, atol, hmax, held, ir)
+    return 2
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _dense_q(K: np.ndarray, P: np.ndarray, Q: np.ndarray, n: int) -> None:
+    """Q = K^T P: the coefficients of the step's dense output (n x 4)."""
+    for i in range(n):
+        q0 = q1 = q2 = q3 = 0.0
+        for j in range(7):
+            kj = K[j, i]
+            q0 += kj * P[j, 0]
+            q1 += kj * P[j, 1]
+            q2 += kj * P[j, 2]
+            q3 += kj * P[j, 3]
+        Q[i, 0], Q[i, 1], Q[i, 2], Q[i, 3] = q0, q1, q2, q3
 
 
 @njit(cache=True, error_model="numpy", inline="always")

@@ -9,14 +9,23 @@ from __future__ import annotations
 
 import functools
 import math
+import subprocess
+import sys
 from typing import Any
 
 import numpy as np
 
 from eatrun.engine.compiled.columns import M_N_SAMPLES, N_M
-from eatrun.engine.compiled.generate import EV_TYPE, N_S, VW_TYPE
+from eatrun.engine.compiled.generate import EV_TYPE, F_HCAP, N_S, VW_TYPE
+from eatrun.engine.compiled.history import HH_CAP, size
 from eatrun.engine.compiled.integrate import DP_P, SCHEME_DP5, _integrate, _integrate_dp5
 from eatrun.engine.compiled.jit import njit
+
+
+def _history(n: int, cap: int) -> np.ndarray:
+    H = np.zeros(size(n, cap))
+    H[HH_CAP] = cap
+    return H
 
 
 def _one_dp5(ev: object, vw: object, y: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float, dt: float,
@@ -25,8 +34,9 @@ def _one_dp5(ev: object, vw: object, y: np.ndarray, I: np.ndarray, F: np.ndarray
     yt, dy = np.empty(n), np.empty(n)
     s = np.zeros(N_S)
     K, Q, ynew = np.empty((7, n)), np.empty((n, 4)), np.empty(n)
+    H = _history_jit(n, int(F[F_HCAP]))
     _integrate_dp5(ev, vw, y, ynew, yt, dy, K, Q, s, I, F, t0, dt * sample_every, n_steps // sample_every, tol,
-                   M, Ys, keep, DP_P)
+                   M, Ys, keep, DP_P, H)
 
 
 def _one_rk4(ev: object, vw: object, y: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float, dt: float,
@@ -34,9 +44,10 @@ def _one_rk4(ev: object, vw: object, y: np.ndarray, I: np.ndarray, F: np.ndarray
     n = y.shape[0]
     yt, dy, acc = np.empty(n), np.empty(n), np.empty(n)
     s = np.zeros(N_S)
-    _integrate(ev, vw, y, yt, dy, acc, s, I, F, t0, dt, n_steps, sample_every, tol, M, Ys, keep)
+    _integrate(ev, vw, y, yt, dy, acc, s, I, F, t0, dt, n_steps, sample_every, tol, M, Ys, keep, _history_jit(n, 0))
 
 
+_history_jit = njit(cache=True, error_model="numpy", inline="always")(_history)
 _dp5_jit = njit(cache=True, error_model="numpy", inline="always")(_one_dp5)
 _rk4_jit = njit(cache=True, error_model="numpy", inline="always")(_one_rk4)
 
@@ -88,7 +99,7 @@ def _samples_rk4(ev: object, vw: object, y0: np.ndarray, I: np.ndarray, F: np.nd
     return int(M[M_N_SAMPLES])
 
 
-_DEPENDENCIES = ("rows", "integrate", "views", "columns", "generate", "sincos", "jit")
+_DEPENDENCIES = ("rows", "integrate", "views", "columns", "generate", "sincos", "jit", "history")
 """The modules whose code the compiled integrators contain (this one and what it inlines)."""
 
 
@@ -114,11 +125,53 @@ def _fresh_cache() -> None:
         pass
     try:
         folder.mkdir(exist_ok=True)
-        for pattern in ("rows.*.nb[ic]", "integrate.*.nb[ic]", "views.*.nb[ic]"):
+        for pattern in ("rows.*.nb[ic]", "integrate.*.nb[ic]", "views.*.nb[ic]", "history.*.nb[ic]"):
             for f in folder.glob(pattern):
                 f.unlink()
         stamp.write_text(digest)
     except OSError:  # a read-only install: numba then falls back to its own cache location
+        pass
+
+
+_PREFETCH: dict[int, subprocess.Popen[bytes]] = {}
+"""Background processes compiling a scheme's integrators into numba's cache (:func:`prefetch`)."""
+
+
+def _rows_signature() -> Any:
+    from numba import types as nt
+
+    f1, f2, i1 = nt.float64[::1], nt.float64[:, ::1], nt.int64[::1]
+    return nt.void(EV_TYPE, VW_TYPE, f2, i1, f2, nt.float64, nt.float64, nt.int64, nt.int64, f1, f2, f2)
+
+
+def _cached(scheme: int) -> bool:
+    """numba's cache holds the rows integrator of ``scheme`` (its index file exists; the
+    stamp of :func:`_fresh_cache` has dropped it if its sources changed). True where this
+    cannot be told (nothing is then started in the background)."""
+    try:
+        d = njit(cache=True, nogil=True, error_model="numpy")(_rows_dp5 if scheme == SCHEME_DP5 else _rows_rk4)
+        from pathlib import Path
+
+        return Path(d._cache._cache_file._index_path).exists()
+    except Exception:  # noqa: BLE001 - numba's cache internals: then assume it is there
+        return True
+
+
+def prefetch(scheme: int) -> None:
+    """Start compiling the rows integrator of ``scheme`` into numba's cache in a background
+    process, if the cache lacks it (the first sweep on a machine): it then compiles on the
+    other core while this process compiles the loop's own module (about 10 s and 2-4 s
+    here), and :func:`rows_kernel` waits for it and loads the result."""
+    if scheme in _PREFETCH:
+        return
+    _fresh_cache()
+    if _cached(scheme):
+        return
+    code = f"from eatrun.engine.compiled.rows import rows_kernel; rows_kernel({int(scheme)})"
+    try:
+        _PREFETCH[scheme] = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.DEVNULL,
+                                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    except OSError:  # no process: rows_kernel compiles here
         pass
 
 
@@ -137,13 +190,13 @@ def rows_kernel(scheme: int) -> Any:
 
     Compiled (or loaded from numba's cache) on the first call in a process, one scheme at a
     time (a sweep compiles only DP5), for every loop at once: ``ev`` and ``vw`` are first-class
-    functions of fixed signatures."""
-    from numba import types as nt
-
+    functions of fixed signatures. A :func:`prefetch` of the scheme still compiling is waited for."""
+    job = _PREFETCH.pop(scheme, None)
+    if job is not None:
+        job.wait()
     _fresh_cache()
-    f1, f2, i1 = nt.float64[::1], nt.float64[:, ::1], nt.int64[::1]
-    sig = nt.void(EV_TYPE, VW_TYPE, f2, i1, f2, nt.float64, nt.float64, nt.int64, nt.int64, f1, f2, f2)
-    return njit(sig, cache=True, nogil=True, error_model="numpy")(_rows_dp5 if scheme == SCHEME_DP5 else _rows_rk4)
+    return njit(_rows_signature(), cache=True, nogil=True, error_model="numpy")(
+        _rows_dp5 if scheme == SCHEME_DP5 else _rows_rk4)
 
 
 @functools.cache
