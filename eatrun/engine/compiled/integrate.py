@@ -111,6 +111,8 @@ DP_P = np.array([
     [0.0, -282668133 / 205662961, 2019193451 / 616988883, -1453857185 / 822651844],
     [0.0, 40617522 / 29380423, -110615467 / 29380423, 69997945 / 29380423]])
 DP_SAFETY, DP_MIN_FACTOR, DP_MAX_FACTOR = 0.9, 0.2, 10.0
+assert not DP_P[1].any()
+_P0, _P2, _P3, _P4, _P5, _P6 = (tuple(float(v) for v in DP_P[j]) for j in (0, 2, 3, 4, 5, 6))
 
 DP5_FASTMATH = {"contract", "arcp"}
 """LLVM fast-math flags of the DP5 loop (and the right-hand side inlined into it): fused
@@ -289,7 +291,7 @@ def _init_metrics(M: np.ndarray, I: np.ndarray) -> None:
 def _integrate_dp5(ev: object, vw: object, y: np.ndarray, ynew: np.ndarray, yt: np.ndarray, dy: np.ndarray,
                    K: np.ndarray, Q: np.ndarray, s: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float,
                    out_dt: float, n_out: int, tol: float, M: np.ndarray, Ys: np.ndarray, keep: bool,
-                   P: np.ndarray, H: np.ndarray) -> None:
+                   H: np.ndarray) -> None:
     """Dormand-Prince 5(4) with error control on caller-owned arrays (y is advanced in place);
     samples at t0 + k out_dt, k = 0..n_out, from the dense output, each evaluated once for
     the metrics (and kept in Ys with ``keep``).
@@ -450,7 +452,7 @@ def _integrate_dp5(ev: object, vw: object, y: np.ndarray, ynew: np.ndarray, yt: 
             # samples in (t, t_new] from the dense output y + h Q [x, x^2, x^3, x^4], Q = K^T P
             have_q = False
             if delayed:  # the step joins the history before its samples read it
-                _dense_q(K, P, Q, n)
+                _dense_q(K, Q, n)
                 have_q = True
                 history_push(H, t, h, y, Q)
             while k_next <= n_out:
@@ -465,7 +467,7 @@ def _integrate_dp5(ev: object, vw: object, y: np.ndarray, ynew: np.ndarray, yt: 
                     if tk > t_new:
                         break
                     if not have_q:
-                        _dense_q(K, P, Q, n)
+                        _dense_q(K, Q, n)
                         have_q = True
                     x = (tk - t) / h
                     for i in range(n):
@@ -512,17 +514,17 @@ def _integrate_dp5(ev: object, vw: object, y: np.ndarray, ynew: np.ndarray, yt: 
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _dense_q(K: np.ndarray, P: np.ndarray, Q: np.ndarray, n: int) -> None:
-    """Q = K^T P: the coefficients of the step's dense output (n x 4)."""
+def _dense_q(K: np.ndarray, Q: np.ndarray, n: int) -> None:
+    """Q = K^T P: the coefficients of the step's dense output (n x 4), with P's entries as
+    compile-time constants (:data:`DP_P`; its row 1 is zero, so K[1] does not enter). The sums
+    run in the order of the rows, as the loop over them did: the same values to the bit, 5 %
+    less time per quadrotor run than that loop (helper-13, session 8)."""
     for i in range(n):
-        q0 = q1 = q2 = q3 = 0.0
-        for j in range(7):
-            kj = K[j, i]
-            q0 += kj * P[j, 0]
-            q1 += kj * P[j, 1]
-            q2 += kj * P[j, 2]
-            q3 += kj * P[j, 3]
-        Q[i, 0], Q[i, 1], Q[i, 2], Q[i, 3] = q0, q1, q2, q3
+        k0, k2, k3, k4, k5, k6 = K[0, i], K[2, i], K[3, i], K[4, i], K[5, i], K[6, i]
+        Q[i, 0] = k0 * _P0[0] + k2 * _P2[0] + k3 * _P3[0] + k4 * _P4[0] + k5 * _P5[0] + k6 * _P6[0]
+        Q[i, 1] = k0 * _P0[1] + k2 * _P2[1] + k3 * _P3[1] + k4 * _P4[1] + k5 * _P5[1] + k6 * _P6[1]
+        Q[i, 2] = k0 * _P0[2] + k2 * _P2[2] + k3 * _P3[2] + k4 * _P4[2] + k5 * _P5[2] + k6 * _P6[2]
+        Q[i, 3] = k0 * _P0[3] + k2 * _P2[3] + k3 * _P3[3] + k4 * _P4[3] + k5 * _P5[3] + k6 * _P6[3]
 
 
 @njit(cache=True, error_model="numpy", inline="always")

@@ -18,7 +18,7 @@ import numpy as np
 from eatrun.engine.compiled.columns import M_N_SAMPLES, N_M
 from eatrun.engine.compiled.generate import EV_TYPE, F_HCAP, N_S, VW_TYPE
 from eatrun.engine.compiled.history import HH_CAP, size
-from eatrun.engine.compiled.integrate import DP_P, SCHEME_DP5, _integrate, _integrate_dp5
+from eatrun.engine.compiled.integrate import SCHEME_DP5, _integrate, _integrate_dp5
 from eatrun.engine.compiled.jit import njit
 
 
@@ -36,7 +36,7 @@ def _one_dp5(ev: object, vw: object, y: np.ndarray, I: np.ndarray, F: np.ndarray
     K, Q, ynew = np.empty((7, n)), np.empty((n, 4)), np.empty(n)
     H = _history_jit(n, int(F[F_HCAP]))
     _integrate_dp5(ev, vw, y, ynew, yt, dy, K, Q, s, I, F, t0, dt * sample_every, n_steps // sample_every, tol,
-                   M, Ys, keep, DP_P, H)
+                   M, Ys, keep, H)
 
 
 def _one_rk4(ev: object, vw: object, y: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float, dt: float,
