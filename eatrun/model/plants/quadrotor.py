@@ -63,6 +63,7 @@ Both use g = 9.81 m/s^2 (RotorPy's constant).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Any, ClassVar, Literal
@@ -285,7 +286,14 @@ def mix(p: Any, o: int, f: Any, Mx: Any, My: Any, Mz: Any) -> tuple[Any, Any, An
 
 def mixer_params(p: QuadrotorConfig) -> tuple[float, ...]:
     """The parameters of :func:`mix`: TM_to_f (16, row-major) and k_eta."""
-    return (*(float(v) for v in np.linalg.inv(force_moment_matrix(p)).ravel()), p.k_eta)
+    return (*_inverse(tuple(force_moment_matrix(p).ravel().tolist())), p.k_eta)
+
+
+@functools.lru_cache(maxsize=64)
+def _inverse(a: tuple[float, ...]) -> tuple[float, ...]:
+    """The inverse of the 4 x 4 matrix ``a`` (row-major), row-major: once per parameter set (a
+    sweep builds every run's initial state through it; 0.11 ms a time)."""
+    return tuple(float(v) for v in np.linalg.inv(np.array(a).reshape(4, 4)).ravel())
 
 
 def thrust_and_moments(p: QuadrotorConfig, w: Any) -> tuple[Any, Any, Any, Any]:
