@@ -50,7 +50,7 @@ def size(n: int, cap: int) -> int:
     return N_HH + 2 * n + cap * (2 + 5 * n)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def history_reset(H: np.ndarray, t0: float, y0: np.ndarray) -> None:
     """Empty the ring; the pre-history is y0 (constant before t0)."""
     n = y0.shape[0]
@@ -62,7 +62,7 @@ def history_reset(H: np.ndarray, t0: float, y0: np.ndarray) -> None:
         H[N_HH + i] = y0[i]
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def history_push(H: np.ndarray, t: float, h: float, y: np.ndarray, Q: np.ndarray) -> None:
     """Append the accepted step [t, t + h] from state y with dense-output coefficients Q (n x 4)."""
     cap = int(H[HH_CAP])

@@ -135,7 +135,7 @@ def _bad(y: np.ndarray, bound: float) -> int:
     return 0
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def _sample(t: float, y: np.ndarray, s: np.ndarray, tol: float, I: np.ndarray, F: np.ndarray, M: np.ndarray,
             vw: object) -> None:
     """Fold the sample at time t (state y, signals s of its evaluation) into the running
@@ -256,7 +256,7 @@ def _integrate(ev: object, vw: object, y: np.ndarray, yt: np.ndarray, dy: np.nda
     _finish(M, status, t_event, reason, nfev, F[F_HOLD])
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def _finish(M: np.ndarray, status: int, t_event: float, reason: int, nfev: int, hold: float) -> None:
     """The end of a run in M: status, event time, reason, calls; no convergence time for a
     failed run or one whose last sample is still above the tolerance; settled when the final
@@ -272,7 +272,7 @@ def _finish(M: np.ndarray, status: int, t_event: float, reason: int, nfev: int, 
     M[M_NFEV] = nfev
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def _init_metrics(M: np.ndarray, I: np.ndarray) -> None:
     for j in range(N_M):
         M[j] = 0.0

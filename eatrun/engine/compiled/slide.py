@@ -29,7 +29,7 @@ the step budget). So an accepted step below DP5_STALL_STEP x max(1, |t|) (normal
 1e-4-1e-2 s) triggers the trap test; it holds r only where sigma changes sign across r."""
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def _sigma_around(ev: object, t: float, y: np.ndarray, yt: np.ndarray, F: np.ndarray, dy: np.ndarray,
                   s: np.ndarray, H: np.ndarray, ir: int, n: int) -> tuple[float, float]:
     """sigma with r moved to r - SIGMA_PROBE and to r + SIGMA_PROBE (NaN where undefined)."""
@@ -43,21 +43,21 @@ def _sigma_around(ev: object, t: float, y: np.ndarray, yt: np.ndarray, F: np.nda
     return lo, s[S_SIGMA]
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def _trapped(ev: object, t: float, y: np.ndarray, yt: np.ndarray, F: np.ndarray, dy: np.ndarray,
              s: np.ndarray, H: np.ndarray, ir: int, n: int) -> bool:
     lo, hi = _sigma_around(ev, t, y, yt, F, dy, s, H, ir, n)
     return lo > 0.0 > hi
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def _released(ev: object, t: float, y: np.ndarray, yt: np.ndarray, F: np.ndarray, dy: np.ndarray,
               s: np.ndarray, H: np.ndarray, ir: int, n: int) -> bool:
     lo, hi = _sigma_around(ev, t, y, yt, F, dy, s, H, ir, n)
     return not (math.isfinite(lo) and math.isfinite(hi)) or hi > RELEASE_MARGIN or lo < -RELEASE_MARGIN
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def _first_step(ev: object, t: float, t_end: float, y: np.ndarray, yt: np.ndarray, ynew: np.ndarray,
                 dy: np.ndarray, K: np.ndarray, s: np.ndarray, F: np.ndarray, H: np.ndarray, rtol: float,
                 atol: float, hmax: float, held: bool, ir: int) -> float:
@@ -86,7 +86,7 @@ def _first_step(ev: object, t: float, t_end: float, y: np.ndarray, yt: np.ndarra
     return min(100.0 * h0, h1, t_end - t, hmax)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def _restart(ev: object, t: float, t_end: float, y: np.ndarray, yt: np.ndarray, ynew: np.ndarray,
              dy: np.ndarray, K: np.ndarray, s: np.ndarray, F: np.ndarray, H: np.ndarray, rtol: float,
              atol: float, hmax: float, held: bool, ir: int) -> int:
@@ -102,7 +102,7 @@ def _restart(ev: object, t: float, t_end: float, y: np.ndarray, yt: np.ndarray, 
     return 2
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def _rms(v: np.ndarray, n: int) -> float:
     s = 0.0
     for i in range(n):
