@@ -347,13 +347,15 @@ def _integrate_dp5(ev: object, vw: object, y: np.ndarray, ynew: np.ndarray, yt: 
     k_next = 1
     slide = I[I_SLIDE] != 0
     ir = I[I_R]
-    held = False  # r is held (sliding at a velocity jump of the path): r' = 0
+    # r is held (sliding at a velocity jump of the path): r' = 0. Set by comparisons, not the
+    # literals False/True: numba would compile _first_step and _restart once per literal.
+    held = n < 0
     n_holds = 0
     t_moved = -np.inf  # when r was last released
     if status == 0 and n_out > 0:
         for i in range(n):
             K[0, i] = dy[i]
-        h_abs = _first_step(ev, t, t_end, y, yt, ynew, dy, K, s, F, H, rtol, atol, hmax, False, ir)
+        h_abs = _first_step(ev, t, t_end, y, yt, ynew, dy, K, s, F, H, rtol, atol, hmax, held, ir)
         nfev += 1
         while status == 0:
             min_step = 10.0 * (np.nextafter(t, np.inf) - t)
@@ -443,8 +445,8 @@ def _integrate_dp5(ev: object, vw: object, y: np.ndarray, ynew: np.ndarray, yt: 
                 if slide and not held and reason == REASON_STEP_SMALL and t > t_moved + 1e-9 \
                         and n_holds < MAX_HOLDS and _trapped(ev, t, y, yt, F, dy, s, H, ir, n):
                     # the step collapsed where r is trapped at a jump: hold r (Filippov), start again
-                    held, n_holds, reason = True, n_holds + 1, 0
-                    nfev += _restart(ev, t, t_end, y, yt, ynew, dy, K, s, F, H, rtol, atol, hmax, True, ir)
+                    held, n_holds, reason = n > 0, n_holds + 1, 0
+                    nfev += _restart(ev, t, t_end, y, yt, ynew, dy, K, s, F, H, rtol, atol, hmax, held, ir)
                     h_abs = K[1, 0]
                     continue
                 status, t_event = 1, t
@@ -500,9 +502,9 @@ def _integrate_dp5(ev: object, vw: object, y: np.ndarray, ynew: np.ndarray, yt: 
             if slide:  # as the scipy engine: hold r where a collapsing step finds it trapped, release it
                 if not held and h < DP5_STALL_STEP * max(1.0, abs(t)) and t > t_moved + 1e-9 and n_holds < MAX_HOLDS \
                         and _trapped(ev, t, y, yt, F, dy, s, H, ir, n):
-                    held, n_holds = True, n_holds + 1
+                    held, n_holds = n > 0, n_holds + 1
                 elif held and _released(ev, t, y, yt, F, dy, s, H, ir, n):
-                    held, t_moved = False, t
+                    held, t_moved = n < 0, t
                 else:
                     continue
                 nfev += _restart(ev, t, t_end, y, yt, ynew, dy, K, s, F, H, rtol, atol, hmax, held, ir)
