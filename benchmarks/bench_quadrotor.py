@@ -3,7 +3,8 @@
 Prints, each figure with the machine's load average at the time (other work shares the cores
 and inflates every figure):
 
-(a) one 10 s run of ``scenarios/quadrotor_delayed.yaml`` (Hummingbird, ``se3``, NDEAT, the
+(a) one 10 s run of ``scenarios/quadrotor_delayed.yaml`` under ``controller.type=se3`` (RotorPy's
+    controller; the scenario's own is flat_dynamic, which (b) and (c) fly) (Hummingbird, NDEAT, the
     paper's sine at 1 m, 1 ms output samples), real-time factor RTF = simulated s / wall s:
     - eatrun's scipy engine (``eatrun.simulate``: LSODA, its time series and metrics), with the
       Python right-hand side (``simulation.rhs: python``, what ``eatrun simulate`` uses) and with
@@ -85,22 +86,23 @@ def eatrun_scipy(duration: float) -> dict[str, float]:
 
     out = {}
     for rhs in ("python", "compiled"):
-        sc = eatrun.load_scenario(SCENARIO, overrides={"simulation.rhs": rhs})
+        sc = eatrun.load_scenario(SCENARIO, overrides={"simulation.rhs": rhs, "controller.type": "se3"})
         run = eatrun.simulate(sc)  # the first call compiles or loads what it needs
         assert run.status == "completed", run.status
         out[rhs] = best(lambda sc=sc: eatrun.simulate(sc), N_SCIPY)
     return out
 
 
-def eatrun_compiled(rtol: float | None = None, output_dt: float | None = None) -> tuple[float, float, dict[str, float]]:
+def eatrun_compiled(rtol: float | None = None, output_dt: float | None = None,
+                    controller: str | None = None) -> tuple[float, float, dict[str, float]]:
     """(duration s, best wall time s of run_one, counters) of the compiled DP5 kernel, at the
-    scenario's rtol and output_dt unless given."""
+    scenario's rtol, output_dt and controller unless given."""
     from eatrun.engine import compiled as C
     from eatrun.scenario.build import build_loop, initial_state
     from eatrun.scenario.load import load_scenario
     from eatrun.sweeps.tasks import step_grid
 
-    s = load_scenario(SCENARIO).scenario
+    s = load_scenario(SCENARIO, [f"controller.type={controller}"] if controller else []).scenario
     loop = build_loop(s)
     sim = s.simulation
     spec = C.kernel_spec(loop, sim.divergence_bound, rtol or sim.rtol, sim.atol, sim.max_step, sim.max_steps,
@@ -188,9 +190,9 @@ def part_a() -> None:
     """(a): the real-time factors and their ratios."""
     import importlib.metadata as md
 
-    dur, kernel, counts = eatrun_compiled()
-    print(f"(a) one {dur:g} s run of quadrotor_delayed (Hummingbird, se3, NDEAT, 1 ms samples), real-time factor "
-          f"RTF = simulated / wall time:")
+    dur, kernel, counts = eatrun_compiled(controller="se3")  # RotorPy's controller, like for like
+    print(f"(a) one {dur:g} s run of quadrotor_delayed under --set controller.type=se3 (Hummingbird, NDEAT, 1 ms "
+          f"samples), real-time factor RTF = simulated / wall time:")
     rtf_k = dur / kernel
     print(f"    eatrun compiled DP5 (kernel_spec + run_one, metrics at every sample; best of {N_REPEATS}): "
           f"{kernel * 1e3:.1f} ms wall, RTF {rtf_k:.0f}; {counts['steps']:.0f} steps "
