@@ -197,9 +197,11 @@ def summary(stats: SweepStats, spec: Any, info: dict[str, Any], figures: Sequenc
     if engines.get("scipy"):
         why = ("--keep-logs asks for full run folders, which the scipy engine writes"
                if info.get("keep_logs") else
-               "the compiled kernels do not cover their loop (model, path, method, rate-law form or perturbation), "
-               "so they ran one by one on the scipy engine (eatrun.scenario.build.run, LSODA), in a process pool: "
-               "slower, but the reference engine")
+               "the compiled kernels do not cover their loop (model, path, method, rate-law form or perturbation"
+               + ("; under --scheme rk4 also a transport delay or a path whose velocity jumps, which need dp5"
+                  if info.get("scheme", "dp5") == "rk4" else "")
+               + "), so they ran one by one on the scipy engine (eatrun.scenario.build.run, LSODA), in a process "
+               "pool: slower, but the reference engine")
         lines.append(f"{engines['scipy']} runs used the scipy engine: {why}.")
     if engines.get("compiled"):
         if info.get("scheme", "dp5") == "rk4":

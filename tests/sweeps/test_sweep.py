@@ -326,6 +326,7 @@ def test_uncovered_loop_falls_back_to_scipy(tmp_path: Path) -> None:
     df = pd.read_parquet(out / "sweep.parquet")
     assert len(df) == 4 and set(df["engine"]) == {"scipy"}
     assert "used the scipy engine" in (out / "summary.md").read_text()
+    assert "under --scheme rk4 also a transport delay" in (out / "summary.md").read_text()
     ref = compute_metrics(run(with_overrides(scenario(text), ["initial.error.x=1", "tracking.method=sdeat"]).scenario),
                           0.05)
     assert df.iloc[3]["iae"] == ref["iae"]
