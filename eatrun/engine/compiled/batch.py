@@ -20,7 +20,7 @@ from eatrun.engine.compiled.spec import KernelSpec, structure_ints
 
 def _key(k: KernelKey | KernelSpec, scheme: int | None = None) -> KernelKey:
     key = k.key if isinstance(k, KernelSpec) else k
-    if (key.delay or key.slides) and scheme is not None and scheme != integrate.SCHEME_DP5:
+    if scheme is not None and not supports(key, scheme):
         raise ValueError("a loop with a transport delay or a path whose velocity jumps runs on the dp5 scheme only "
                          "(the delay's state history is DP5's dense output; the hold of r at a jump is DP5's)")
     return key
@@ -29,8 +29,8 @@ def _key(k: KernelKey | KernelSpec, scheme: int | None = None) -> KernelKey:
 def supports(kernel: KernelKey | KernelSpec, scheme: int) -> bool:
     """The scheme can run this loop (a transport delay needs DP5's dense output, a path whose
     velocity jumps its hold of r)."""
-    key = _key(kernel)
-    return not ((key.delay or key.slides) and scheme != integrate.SCHEME_DP5)
+    key = kernel.key if isinstance(kernel, KernelSpec) else kernel
+    return scheme == integrate.SCHEME_DP5 or not (key.delay or key.slides)
 
 
 def run_batch(kernel: KernelKey | KernelSpec, Y0: np.ndarray, F: np.ndarray, t0: float, dt: float, n_steps: int,

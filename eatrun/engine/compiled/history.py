@@ -50,6 +50,13 @@ def size(n: int, cap: int) -> int:
     return N_HH + 2 * n + cap * (2 + 5 * n)
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def dense_value(y_s: float, h: float, x: float, q0: float, q1: float, q2: float, q3: float) -> float:
+    """A DP5 step's dense output at t_s + x h: y_s + h x (q0 + x (q1 + x (q2 + x q3))), one
+    state (the integrator's samples and this history both read it)."""
+    return y_s + h * x * (q0 + x * (q1 + x * (q2 + x * q3)))
+
+
 @njit(cache=True, error_model="numpy")
 def history_reset(H: np.ndarray, t0: float, y0: np.ndarray) -> None:
     """Empty the ring; the pre-history is y0 (constant before t0)."""
@@ -116,9 +123,9 @@ def history_at(H: np.ndarray, t: float) -> int:
     q = e + 2 + n
     for i in range(n):
         k = q + 4 * i
-        H[o_s + i] = H[e + 2 + i] + h * x * (H[k] + x * (H[k + 1] + x * (H[k + 2] + x * H[k + 3])))
+        H[o_s + i] = dense_value(H[e + 2 + i], h, x, H[k], H[k + 1], H[k + 2], H[k + 3])
     return o_s
 
 
 __all__ = ["HH_CAP", "HH_COUNT", "HH_FAIL", "HH_N", "HH_T0", "N_HH", "MIN_MEAN_STEP", "capacity", "size",
-           "history_reset", "history_push", "history_at"]
+           "dense_value", "history_reset", "history_push", "history_at"]

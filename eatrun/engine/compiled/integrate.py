@@ -79,7 +79,7 @@ from eatrun.engine.compiled.generate import (
     S_U,
     S_V,
 )
-from eatrun.engine.compiled.history import HH_FAIL, history_push, history_reset
+from eatrun.engine.compiled.history import HH_FAIL, dense_value, history_push, history_reset
 from eatrun.engine.compiled.jit import njit
 from eatrun.engine.compiled.slide import DP5_STALL_STEP, MAX_HOLDS, _first_step, _released, _restart, _trapped
 from eatrun.engine.compiled.views import _fold_views
@@ -446,8 +446,8 @@ def _integrate_dp5(ev: object, vw: object, y: np.ndarray, ynew: np.ndarray, yt: 
                         and n_holds < MAX_HOLDS and _trapped(ev, t, y, yt, F, dy, s, H, ir, n):
                     # the step collapsed where r is trapped at a jump: hold r (Filippov), start again
                     held, n_holds, reason = n > 0, n_holds + 1, 0
-                    nfev += _restart(ev, t, t_end, y, yt, ynew, dy, K, s, F, H, rtol, atol, hmax, held, ir)
-                    h_abs = K[1, 0]
+                    m, h_abs = _restart(ev, t, t_end, y, yt, ynew, dy, K, s, F, H, rtol, atol, hmax, held, ir)
+                    nfev += m
                     continue
                 status, t_event = 1, t
                 break
@@ -473,7 +473,7 @@ def _integrate_dp5(ev: object, vw: object, y: np.ndarray, ynew: np.ndarray, yt: 
                         have_q = True
                     x = (tk - t) / h
                     for i in range(n):
-                        yt[i] = y[i] + h * x * (Q[i, 0] + x * (Q[i, 1] + x * (Q[i, 2] + x * Q[i, 3])))
+                        yt[i] = dense_value(y[i], h, x, Q[i, 0], Q[i, 1], Q[i, 2], Q[i, 3])
                 reason = _bad(yt, bound)
                 if reason != 0:
                     status, t_event = 1, tk
@@ -507,8 +507,8 @@ def _integrate_dp5(ev: object, vw: object, y: np.ndarray, ynew: np.ndarray, yt: 
                     held, t_moved = n < 0, t
                 else:
                     continue
-                nfev += _restart(ev, t, t_end, y, yt, ynew, dy, K, s, F, H, rtol, atol, hmax, held, ir)
-                h_abs = K[1, 0]
+                m, h_abs = _restart(ev, t, t_end, y, yt, ynew, dy, K, s, F, H, rtol, atol, hmax, held, ir)
+                nfev += m
     _finish(M, status, t_event, reason, nfev, F[F_HOLD])
     M[M_N_HOLDS] = n_holds
     M[M_N_STEPS] = n_acc

@@ -125,9 +125,8 @@ def _fresh_cache() -> None:
         pass
     try:
         folder.mkdir(exist_ok=True)
-        for pattern in ("rows.*.nb[ic]", "integrate.*.nb[ic]", "views.*.nb[ic]", "history.*.nb[ic]",
-                        "slide.*.nb[ic]"):
-            for f in folder.glob(pattern):
+        for m in _DEPENDENCIES:
+            for f in folder.glob(f"{m}.*.nb[ic]"):
                 f.unlink()
         stamp.write_text(digest)
     except OSError:  # a read-only install: numba then falls back to its own cache location

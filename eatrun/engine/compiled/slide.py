@@ -89,17 +89,16 @@ def _first_step(ev: object, t: float, t_end: float, y: np.ndarray, yt: np.ndarra
 @njit(cache=True, error_model="numpy")
 def _restart(ev: object, t: float, t_end: float, y: np.ndarray, yt: np.ndarray, ynew: np.ndarray,
              dy: np.ndarray, K: np.ndarray, s: np.ndarray, F: np.ndarray, H: np.ndarray, rtol: float,
-             atol: float, hmax: float, held: bool, ir: int) -> int:
+             atol: float, hmax: float, held: bool, ir: int) -> tuple[int, float]:
     """Start the integration again at (t, y) (r held or not), as the scipy engine starts a new
-    solver: K[0] = f(t, y) and the first step, returned in K[1, 0]; the evaluations made."""
+    solver: K[0] = f(t, y); returns the evaluations made and the first step (s)."""
     n = y.shape[0]
     ev(t, y, F, dy, s, H)
     if held:
         dy[ir] = 0.0
     for i in range(n):
         K[0, i] = dy[i]
-    K[1, 0] = _first_step(ev, t, t_end, y, yt, ynew, dy, K, s, F, H, rtol, atol, hmax, held, ir)
-    return 2
+    return 2, _first_step(ev, t, t_end, y, yt, ynew, dy, K, s, F, H, rtol, atol, hmax, held, ir)
 
 
 @njit(cache=True, error_model="numpy")
