@@ -2,7 +2,8 @@
 
 Two engines, one contract:
 
-- ``LSODA`` (the default) runs ODEPACK's LSODA through :func:`scipy.integrate.odeint`, whose
+- ``LSODA`` (the default) runs ODEPACK's LSODA through :func:`scipy.integrate.odeint` (called as
+  :func:`eatrun.engine.odepack.odeint`, which skips scipy.integrate's 0.5 s package import), whose
   Fortran loop calls the Python right-hand side with no per-step Python overhead (about 8x
   faster than stepping ``scipy.integrate.LSODA``: benchmarks/bench_simulate.py). Output
   samples are LSODA's own interpolant at the grid ``k * output_dt``. Every sample is then
@@ -31,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from eatrun.engine.odepack import odeint
 from eatrun.model.system import ClosedLoop, LoopSignals
 from eatrun.util.xp import SCALAR
 
@@ -290,8 +292,6 @@ def _odeint_rhs(loop: ClosedLoop, settings: SolverSettings) -> tuple[Any, tuple[
 def _run_odeint(loop: ClosedLoop, y0: np.ndarray, t_out: np.ndarray,
                 settings: SolverSettings, holds: list[list[float]] | None = None) -> tuple[Any, ...]:
     """LSODA through ``odeint``; hands over to :func:`_run_stepped` at the first bad sample."""
-    from scipy.integrate import odeint
-
     bound = settings.divergence_bound
     f, args, guard = _odeint_rhs(loop, settings)
 
@@ -301,11 +301,8 @@ def _run_odeint(loop: ClosedLoop, y0: np.ndarray, t_out: np.ndarray,
         ok = True
     else:
 
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            sol, info = odeint(f, y0, t_out, args=args, tfirst=True, rtol=settings.rtol, atol=settings.atol,
-                               full_output=True, hmax=0.0 if math.isinf(settings.max_step) else settings.max_step,
-                               mxstep=50_000)
+        sol, info = odeint(f, y0, t_out, args, rtol=settings.rtol, atol=settings.atol,
+                           hmax=0.0 if math.isinf(settings.max_step) else settings.max_step, mxstep=50_000)
         Y = sol.T
         ok = info["message"].startswith("Integration successful")
         reached = len(t_out)
