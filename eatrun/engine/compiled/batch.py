@@ -8,11 +8,13 @@ ints ``I`` come from the key.
 from __future__ import annotations
 
 import os
+import time
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import numpy as np
 
+from eatrun.engine.compiled import perloop
 from eatrun.engine.compiled import rows as integrate
 from eatrun.engine.compiled.generate import KernelKey, load
 from eatrun.engine.compiled.spec import KernelSpec, structure_ints
@@ -38,23 +40,38 @@ def run_batch(kernel: KernelKey | KernelSpec, Y0: np.ndarray, F: np.ndarray, t0:
               threads: int | None = None) -> None:
     """Integrate every row of Y0 / F / tol into the rows of M and Yout (see
     :func:`eatrun.engine.compiled.integrate.run_rows`), on ``threads`` threads (default: one per
-    core), each running a contiguous slice of the rows (the compiled loop releases the GIL)."""
+    core), each running a contiguous slice of the rows (the compiled loop releases the GIL).
+
+    DP5 runs on the loop's own integrator (:mod:`eatrun.engine.compiled.perloop`: ``ev`` inlined,
+    the same results to the bit) when numba's cache holds it, else on the shared one; a loop that
+    has cost more than :data:`perloop.AFTER_S` core-seconds on the shared one in this process gets
+    its own compiled in the background for later blocks and sweeps."""
     key = _key(kernel, scheme)
     mod = load(key)
     I = structure_ints(key)
     Y0, F, tol = (np.ascontiguousarray(a, dtype=np.float64) for a in (Y0, F, tol))
     n = Y0.shape[0]
     k = max(1, min(threads or os.cpu_count() or 1, n))
+    own = perloop.available(key) if scheme == integrate.SCHEME_DP5 else None
+    if own is not None:
+        def part(a: int, b: int) -> None:
+            own(Y0[a:b], I, F[a:b], t0, dt, n_steps, sample_every, tol[a:b], M[a:b], Yout[a:b])
+    else:
+        shared = integrate.rows_kernel(scheme)
+
+        def part(a: int, b: int) -> None:
+            shared(mod.ev, mod.vw, Y0[a:b], I, F[a:b], t0, dt, n_steps, sample_every, tol[a:b], M[a:b], Yout[a:b])
+    start = time.perf_counter()
     if k == 1:
-        integrate.rows_kernel(scheme)(mod.ev, mod.vw, Y0, I, F, t0, dt, n_steps, sample_every, tol, M, Yout)
-        return
-    rows = integrate.rows_kernel(scheme)
-    cuts = np.linspace(0, n, k + 1).astype(int)
-    with ThreadPoolExecutor(max_workers=k) as pool:
-        jobs = [pool.submit(rows, mod.ev, mod.vw, Y0[a:b], I, F[a:b], t0, dt, n_steps, sample_every,
-                            tol[a:b], M[a:b], Yout[a:b]) for a, b in zip(cuts[:-1], cuts[1:]) if b > a]
-        for j in jobs:
-            j.result()
+        part(0, n)
+    else:
+        cuts = np.linspace(0, n, k + 1).astype(int)
+        with ThreadPoolExecutor(max_workers=k) as pool:
+            jobs = [pool.submit(part, a, b) for a, b in zip(cuts[:-1], cuts[1:]) if b > a]
+            for j in jobs:
+                j.result()
+    if own is None and scheme == integrate.SCHEME_DP5:
+        perloop.note_work(key, (time.perf_counter() - start) * k)
 
 
 def run_one(kernel: KernelKey | KernelSpec, y0: np.ndarray, F: np.ndarray, t0: float, dt: float, n_steps: int,

@@ -44,9 +44,14 @@ SPECIALISED: tuple[tuple[ModuleType, str], ...] = (
     (rows, "_one_dp5"), (rows, "_rows_dp5"))
 """The functions that take ``ev`` or ``vw`` (or call one that does) on the DP5 rows path, in
 definition order (callees first)."""
-INLINE_EV = ("_integrate_dp5",)
-"""Where ``ev`` is inlined by numba (its flags equal the function's: a numba-inlined callee is
-compiled with its caller's flags). Elsewhere ``ev`` is a direct call to its own machine code."""
+INLINE = {"_integrate_dp5": "ev"}
+"""Where the loop's ``ev`` / ``vw`` is inlined by numba, if its compile flags equal the caller's
+(a numba-inlined callee is compiled with its caller's flags; :func:`_same_flags`); elsewhere it
+is a direct call to its own machine code. The caller must declare its ``fastmath``: a function
+that does not inherits its caller's (numba's ``inherit_if_not_set``), so ``_fold_views`` runs
+with the DP5 loop's flags, and ``vw`` inlined there (tried: a further 3-4 % per run) moved
+``path_error_final`` of Table 1 by 2e-21 m (vw is compiled strict on its own)."""
+_FLAG_KEYS = ("error_model", "_nrt", "fastmath", "boundscheck")
 ALIASES = {"_dp5_jit": "_one_dp5"}
 """Dispatcher names in the specialised functions' bodies -> the specialised function."""
 ENTRY = "_rows_dp5"
@@ -84,6 +89,15 @@ def _flags(mod: ModuleType, name: str) -> dict[str, Any]:
     return opts
 
 
+def _where(name: str) -> tuple[ModuleType, str]:
+    return next((m, n) for m, n in SPECIALISED if n == name)
+
+
+def _loop_flags(d: Any) -> dict[str, Any]:
+    """The compile flags of the loop module's dispatcher ``d`` (ev or vw)."""
+    return dict(d.targetoptions)
+
+
 def _flags_text(opts: dict[str, Any]) -> str:
     """njit keywords as deterministic text (a set of fastmath flags sorted: the module's name hashes it)."""
     parts = []
@@ -97,9 +111,18 @@ def _flags_text(opts: dict[str, Any]) -> str:
 class _Specialise(ast.NodeTransformer):
     """Drop the ``ev``/``vw`` parameters and arguments; name the specialised callees; inline ``ev``."""
 
-    def __init__(self, names: set[str], inline_ev: bool) -> None:
-        self.names, self.inline_ev = names, inline_ev
+    def __init__(self, names: set[str], inline: str | None) -> None:
+        self.names, self.inline = names, inline
         self.used: set[str] = set()
+        self.depth = 0
+
+    def _loop(self, node: ast.AST) -> ast.AST:
+        self.depth += 1
+        self.generic_visit(node)
+        self.depth -= 1
+        return node
+
+    visit_For = visit_While = _loop
 
     def visit_FunctionDef(self, node: ast.FunctionDef) -> ast.AST:
         node.args.args = [a for a in node.args.args if a.arg not in ("ev", "vw")]
@@ -119,8 +142,8 @@ class _Specialise(ast.NodeTransformer):
 
     def visit_Name(self, node: ast.Name) -> ast.AST:
         node.id = ALIASES.get(node.id, node.id)
-        if self.inline_ev and node.id == "ev":
-            node.id = "_ev_inline"
+        if node.id == self.inline and self.depth > 0:  # the calls in the step loop, not the one-off first
+            node.id = f"_{self.inline}_inline"
         self.used.add(node.id)
         return node
 
@@ -130,43 +153,52 @@ def _sources_digest() -> str:
                                    for m in _DEPENDENCIES)).hexdigest()[:16]
 
 
+def _same_flags(a: dict[str, Any], b: dict[str, Any]) -> bool:
+    def norm(v: Any) -> Any:
+        return sorted(v) if isinstance(v, (set, frozenset, list, tuple)) else v
+
+    return all(norm(a.get(k)) == norm(b.get(k)) for k in _FLAG_KEYS)
+
+
 def specialised_source(loop_module: str) -> str:
     """The text of the per-loop DP5 rows module of the generated module ``loop_module``
     (``eatrun_kernels.k_...``): :data:`SPECIALISED` from their source, with ``ev``/``vw`` its."""
     names = {n for _, n in SPECIALISED} | set(ALIASES)
-    defined = {n for _, n in SPECIALISED} | {"ev", "vw", "_ev_inline"}
+    loop = importlib.import_module(loop_module)
+    inlined = {fn: arg for fn, arg in INLINE.items()
+               if "fastmath" in _flags(*_where(fn)) and _same_flags(_loop_flags(getattr(loop, arg)), _flags(*_where(fn)))}
+    defined = {n for _, n in SPECIALISED} | {"ev", "vw"} | {f"_{a}_inline" for a in inlined.values()}
     imports: dict[str, tuple[str, Any]] = {}
     bodies = []
     for mod, name in SPECIALISED:
-        tree = ast.parse(textwrap.dedent(inspect.getsource(getattr(mod, name).py_func if hasattr(getattr(mod, name), "py_func")
-                                                           else getattr(mod, name))))
-        fn = tree.body[0]
-        tr = _Specialise(names, name in INLINE_EV)
+        obj = getattr(mod, name)
+        fn = ast.parse(textwrap.dedent(inspect.getsource(getattr(obj, "py_func", obj)))).body[0]
+        tr = _Specialise(names, inlined.get(name))
         tr.visit(fn)
         for n in sorted(tr.used - defined):
             if n in vars(mod):
-                obj = vars(mod)[n]
+                val = vars(mod)[n]
                 prev = imports.get(n)
-                if prev is not None and prev[1] is not obj:
+                if prev is not None and prev[1] is not val:
                     raise RuntimeError(f"perloop: {n} means different objects in {prev[0]} and {mod.__name__}")
-                imports[n] = (mod.__name__, obj)
+                imports[n] = (mod.__name__, val)
         bodies.append(f"@njit({_flags_text(_flags(mod, name))})\n{ast.unparse(fn)}\n")
-    ev_opts = _flags(integrate, "_integrate_dp5")
-    ev_flags = {k: v for k, v in ev_opts.items() if k in ("error_model", "_nrt", "fastmath")}
     L = [f'"""Generated by eatrun {__version__} (eatrun.engine.compiled.perloop); do not edit.',
-         "", f"The DP5 rows integrator of {loop_module}, its ev inlined.", '"""',
+         "", f"The DP5 rows integrator of {loop_module}, with {', '.join(sorted(set(inlined.values()))) or 'nothing'} "
+         "inlined.", '"""',
          f"# sources of eatrun.engine.compiled ({', '.join(_DEPENDENCIES)}): {_sources_digest()}",
          "from eatrun.engine.compiled.jit import njit",
-         f"from {loop_module} import ev, vw, FASTMATH as _EV_FASTMATH"]
+         f"from {loop_module} import ev, vw"]
     by_mod: dict[str, list[str]] = {}
     for n, (m, _) in sorted(imports.items()):
         if n != "njit":
             by_mod.setdefault(m, []).append(n)
     for m, ns in sorted(by_mod.items()):
         L.append(f"from {m} import {', '.join(ns)}")
-    L += ["", f"assert sorted(_EV_FASTMATH) == {sorted(ev_flags.get('fastmath', set()))!r}, "
-          "'ev and the DP5 loop must share fastmath flags to inline ev'",
-          f"_ev_inline = njit({_flags_text({**ev_flags, 'inline': 'always'})})(ev.py_func)", ""]
+    L.append("")
+    for arg in sorted(set(inlined.values())):
+        opts = {k: v for k, v in _loop_flags(getattr(loop, arg)).items() if k in _FLAG_KEYS and v is not None}
+        L.append(f"_{arg}_inline = njit({_flags_text({**opts, 'inline': 'always'})})({arg}.py_func)")
     L += ["\n" + b for b in bodies]
     L += [f"rows_dp5 = {ENTRY}", ""]
     return "\n".join(L)
@@ -239,6 +271,28 @@ def compile_now(key: KernelKey) -> Any:
     return d
 
 
+_PROBED: set[KernelKey] = set()
+_REPROBED: set[KernelKey] = set()
+
+
+def available(key: KernelKey) -> Any:
+    """:func:`cached`, probing numba's cache once per process and loop structure, and once more
+    after a background compile started here has ended; None where the module cannot be written
+    (:func:`specialised_source` reads the package's source)."""
+    fn = _READY.get(key)
+    if fn is not None or not enabled():
+        return fn
+    if key in _PROBED:
+        if key in _REPROBED or not finished(key):
+            return None
+        _REPROBED.add(key)
+    _PROBED.add(key)
+    try:
+        return cached(key)
+    except (OSError, RuntimeError, SyntaxError):
+        return None
+
+
 _WORK: dict[KernelKey, float] = {}
 _JOBS: dict[KernelKey, subprocess.Popen[bytes]] = {}
 
@@ -296,5 +350,5 @@ def finished(key: KernelKey) -> bool:
     return job is not None and job.poll() is not None
 
 
-__all__ = ["AFTER_S", "ENV", "SPECIALISED", "cached", "compile_now", "enabled", "finished", "module", "note_work",
+__all__ = ["AFTER_S", "ENV", "SPECIALISED", "available", "cached", "compile_now", "enabled", "finished", "module", "note_work",
            "prefetch", "specialised_source"]
