@@ -10,10 +10,13 @@ Prints:
     and the kernels of both batch schemes on one core against it: ``rk4`` (the same RK4 loop,
     metrics on) and ``dp5`` (Dormand-Prince 5(4) at the scenario's rtol = 1e-8 / atol = 1e-10,
     the sweep default), with their right-hand-side calls and their position error against a
-    DOP853 run at rtol 1e-12;
+    DOP853 run at rtol 1e-12; then the loop's own DP5 integrator (``eatrun.engine.compiled.perloop``,
+    ``ev`` inlined; compiled here if numba's cache lacks it) against the shared one, A/B in the
+    same seconds, with the check that both give the same metrics and final state to the bit;
 (b) 10,000 such runs (one method, metrics only): each kernel alone (``run_batch`` on 2 cores)
     and the whole ``eatrun sweep --monte-carlo 10000`` command (dp5, twice), with the per-core ratio
-    to C (goals: under 15 s, at most 2x C per core);
+    to C (goals: under 15 s, at most 2x C per core); dp5 on the shared and on the per-loop
+    integrator (``EATRUN_PERLOOP=0`` / default), the sweeps alternating;
 (c) the peak memory of that sweep process (goal < 2 GiB);
 (d) the time from starting ``eatrun sweep`` (1,000 runs, warm numba cache) to its first saved
     rows (goal < 2 s), and where that time goes;
@@ -25,9 +28,9 @@ Prints:
 (g) ``eatrun simulate scenarios/pvtol_delayed.yaml`` as a whole process (goal <= 0.67 s).
 
 Run: ``python benchmarks/bench_sweep.py`` (about 6 minutes; ``BENCH_PERTURBED_RUNS`` and
-``BENCH_SCIPY_RUNS`` change the run counts of (e)), or ``--only-first [K]`` for (d) alone (K
-repeats, default 2). Timings are the best of a few repeats where cheap; other work on the
-machine inflates all of them. The sweeps run the ``eatrun`` next to this Python.
+``BENCH_SCIPY_RUNS`` change the run counts of (e)), ``--only-first [K]`` for (d) alone (K
+repeats, default 2), or ``--only-ab`` for (a) and (b) alone. Timings are the best of a few
+repeats where cheap; other work on the machine inflates all of them. The sweeps run the ``eatrun`` next to this Python.
 """
 
 from __future__ import annotations
@@ -213,10 +216,40 @@ def part_a(C, spec, y0, loop, workdir: Path) -> float:  # type: ignore[no-untype
                   f"at the samples: V, sigma, u and the clipping the metrics fold), C {c5 / n_c * 1e9:.0f} ns ({n_c}, "
                   f"none at the samples: it folds position metrics only) = {one / n_k / (c5 / n_c):.2f}x; the kernel's "
                   f"steps alone would cost about {(n_k - 7500) * one / n_k / c5:.2f}x C DP5")
+            part_a_perloop(C, spec, y0, one, c5, c5_calls, M, yk)
     return per_run
 
 
-def part_b_kernel(C, spec, y0, c_per_run: float, scheme: str) -> None:  # type: ignore[no-untyped-def]
+def part_a_perloop(C, spec, y0, shared_one: float, c5: float, c5_calls: int, M_shared, y_shared) -> None:  # type: ignore[no-untyped-def]
+    """(a) the loop's own DP5 integrator (eatrun.engine.compiled.perloop: ev inlined) beside the shared one."""
+    from eatrun.engine.compiled import perloop
+    from eatrun.engine.compiled.generate import load
+
+    t0 = time.perf_counter()
+    own = perloop.cached(spec.key)
+    how = "loaded from numba's cache"
+    if own is None:
+        own, how = perloop.compile_now(spec.key), "compiled (cold)"
+    took = time.perf_counter() - t0
+    mod, I = load(spec.key), C.structure_ints(spec.key)
+    shared = C.rows_kernel(C.SCHEME_DP5)
+    Y0, F, tol = y0[None, :].copy(), spec.F[None, :].copy(), np.array([0.05])
+    M1, Y1, M2, Y2 = np.zeros((1, C.N_M)), np.zeros((1, 9)), np.zeros((1, C.N_M)), np.zeros((1, 9))
+    a, b = [], []
+    for _ in range(3):  # A/B in the same seconds
+        a.append(best(lambda: shared(mod.ev, mod.vw, Y0, I, F, 0.0, 1e-3, 7500, 1, tol, M1, Y1), 20))
+        b.append(best(lambda: own(Y0, I, F, 0.0, 1e-3, 7500, 1, tol, M2, Y2), 20))
+    sh, pl = min(a), min(b)
+    same = np.array_equal(M1.view(np.int64), M2.view(np.int64)) and np.array_equal(Y1.view(np.int64),
+                                                                                   Y2.view(np.int64))
+    n_k = int(M2[0, C.M_NFEV])
+    print(f"    numba dp5 per-loop kernel (ev inlined; {how} in {took:.2f} s): {pl * 1e3:.2f} ms per run against the "
+          f"shared {sh * 1e3:.2f} ms ({sh / pl:.2f}x faster) = {pl / c5:.2f}x C DP5 (goal <= 1.5x); per loop "
+          f"evaluation {pl / n_k * 1e9:.0f} ns = {pl / n_k / (c5 / c5_calls):.2f}x C's; metrics and final state "
+          f"{'bit-identical to' if same else 'DIFFERENT from'} the shared kernel's")
+
+
+def part_b_kernel(C, spec, y0, c_per_run: float, scheme: str, label: str = "") -> None:  # type: ignore[no-untyped-def]
     rng = np.random.default_rng(7)
     Y0 = np.repeat(y0[None, :], N_BIG, axis=0)
     Y0[:, 0] += rng.uniform(-0.5, 0.5, N_BIG)  # different runs (x offsets about the Table 1 start)
@@ -229,7 +262,7 @@ def part_b_kernel(C, spec, y0, c_per_run: float, scheme: str) -> None:  # type: 
     C.run_batch(spec, Y0, F, 0.0, 1e-3, 7500, 1, tol, M, Yout, code)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     per_core = wall * CORES / N_BIG
-    print(f"(b) {N_BIG} runs through run_batch alone, {scheme} ({CORES} cores, numba threads): {wall:.1f} s wall, "
+    print(f"(b) {N_BIG} runs through run_batch alone, {scheme}{label} ({CORES} cores, numba threads): {wall:.1f} s wall, "
           f"{per_core * 1e3:.2f} ms per run per core = {per_core / c_per_run:.2f}x C per core "
           f"(C itself would need {c_per_run * N_BIG / CORES:.1f} s on {CORES} cores)")
     print(f"    CPU time {cpu:.1f} s = {cpu / N_BIG * 1e3:.2f} ms per run = {cpu / N_BIG / c_per_run:.2f}x C; "
@@ -277,6 +310,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--only-first", type=int, nargs="?", const=2, default=None, metavar="K",
                     help="measure (d) alone, K times (default 2)")
+    ap.add_argument("--only-ab", action="store_true", help="measure (a) and (b) alone")
     args = ap.parse_args()
     if args.only_first is not None:
         with tempfile.TemporaryDirectory() as d:
@@ -291,22 +325,41 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as d:
         work = Path(d)
         c_per_run = part_a(C, spec, y0, loop, work)
+        from eatrun.engine.compiled import perloop
+
         for scheme in C.SCHEMES:
-            part_b_kernel(C, spec, y0, c_per_run, scheme)
+            if scheme != "dp5":
+                part_b_kernel(C, spec, y0, c_per_run, scheme)
+                continue
+            for flag, label in (("0", " (shared integrator)"), ("1", " (per-loop integrator)")):
+                os.environ[perloop.ENV] = flag  # run_batch takes the per-loop one once cached (part a)
+                part_b_kernel(C, spec, y0, c_per_run, scheme, label)
+        os.environ.pop(perloop.ENV)
 
         run_sweep_cli(8, work / "warm")  # make sure the numba cache is warm for the subprocesses
         before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-        big = [run_sweep_cli(N_BIG, work / f"big{k}") for k in range(2)]  # two runs: one can be unlucky
+        big, shared_big = [], []  # two runs each, alternating (A/B): one can be unlucky
+        for k in range(2):
+            shared_big.append(run_sweep_cli(N_BIG, work / f"big-shared{k}", env={perloop.ENV: "0"}))
+            big.append(run_sweep_cli(N_BIG, work / f"big{k}"))
         peak_kib = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+        wall_s, _, _, man_s = min(shared_big, key=lambda b: b[0])
+        print(f"    eatrun sweep --monte-carlo {N_BIG} with {perloop.ENV}=0 (the shared integrator): {wall_s:.1f} s wall "
+              f"(best of 2, the other {max(b[0] for b in shared_big):.1f} s), integrate "
+              f"{man_s['timings_s']['tasks']:.1f} s")
         wall, _, _, man = min(big, key=lambda b: b[0])
         t = man["timings_s"]
         per_core = t["tasks"] * CORES / N_BIG
-        print(f"    eatrun sweep --monte-carlo {N_BIG} (dp5, one method, metrics only, files and figures): {wall:.1f} s wall "
+        print(f"    eatrun sweep --monte-carlo {N_BIG} (dp5 on the per-loop integrator, one method, metrics only, files and "
+              f"figures): {wall:.1f} s wall "
               f"(best of 2, the other {max(b[0] for b in big):.1f} s; goal < 15 s) "
               f"(validate {t['validate']:.1f} s, build {t['build']:.1f} s, integrate {t['tasks']:.1f} s, "
               f"write {t['write']:.1f} s, start-up and imports {wall - man['wall_time_s']:.1f} s); "
               f"integration {per_core * 1e3:.2f} ms per run per core = {per_core / c_per_run:.2f}x C; "
               f"CPU time of the sweep process {t['cpu_this_process']:.1f} s")
+        if args.only_ab:
+            print(f"machine: {CORES} cores; load average now {os.getloadavg()[0]:.2f}")
+            return
         print(f"(c) peak memory of that sweep process: {peak_kib / 1024:.0f} MiB (ru_maxrss"
               + (", the largest child so far" if before else "") + "); goal < 2048 MiB")
         part_d(work, 2)

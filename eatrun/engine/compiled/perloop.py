@@ -279,8 +279,10 @@ def available(key: KernelKey) -> Any:
     """:func:`cached`, probing numba's cache once per process and loop structure, and once more
     after a background compile started here has ended; None where the module cannot be written
     (:func:`specialised_source` reads the package's source)."""
+    if not enabled():
+        return None
     fn = _READY.get(key)
-    if fn is not None or not enabled():
+    if fn is not None:
         return fn
     if key in _PROBED:
         if key in _REPROBED or not finished(key):
