@@ -12,6 +12,9 @@ package compiles them; it holds no model of its own.
 - :mod:`~eatrun.engine.compiled.integrate`: the integrators (DP5 with error control, RK4) and
   the metrics folded in at the output samples, compiled once for every loop (``ev`` and ``vw``
   are first-class function arguments);
+- :mod:`~eatrun.engine.compiled.perloop`: a loop's own DP5 rows integrator (the same functions,
+  its ``ev`` inlined; the same results to the bit), compiled in the background for loops swept
+  at length and used by :func:`run_batch` once cached;
 - :mod:`~eatrun.engine.compiled.batch`: :func:`run_batch` (threads over runs), :func:`run_one`,
   :func:`run_one_samples`, :func:`rhs`;
 - :mod:`~eatrun.engine.compiled.views`: the path error, schedule error, mission end, settling
