@@ -17,6 +17,7 @@ when every run has an integer (``nfev``, ``n_steps``), or text (``status``, ``me
 from __future__ import annotations
 
 import csv
+import functools
 import io
 import json
 import math
@@ -39,21 +40,21 @@ CSV_SLICE = 4096
 KINDS = ("int", "float", "bool", "str", "text")
 
 
+@functools.cache
+def _kind_of_type(t: type) -> str:
+    if issubclass(t, bool):
+        return "bool"
+    if issubclass(t, (int, np.integer)):
+        return "int"
+    if issubclass(t, (float, np.floating)) or t is type(None):
+        return "float"
+    return "str" if issubclass(t, str) else "text"
+
+
 def value_kind(values: Iterable[Any]) -> str:
     """The column kind of some values: ``bool``, ``int``, ``float`` (numbers, None as NaN),
     ``str``, or ``text`` (anything else, stored as its YAML/JSON text)."""
-    kinds = set()
-    for v in values:
-        if isinstance(v, bool):
-            kinds.add("bool")
-        elif isinstance(v, (int, np.integer)):
-            kinds.add("int")
-        elif isinstance(v, (float, np.floating)) or v is None:
-            kinds.add("float")
-        elif isinstance(v, str):
-            kinds.add("str")
-        else:
-            kinds.add("text")
+    kinds = {_kind_of_type(t) for t in set(map(type, values))}  # a type at a time, not a value
     if not kinds:
         return "float"
     if len(kinds) == 1:

@@ -35,7 +35,7 @@ from eatrun.sweeps.spec import (
     SweepSpec,
 )
 from eatrun.sweeps.tasks import CompiledBlock, ScipyChunk, TaskResult, plan_tasks, run_task
-from eatrun.sweeps.validate import iter_runs
+from eatrun.sweeps.validate import KEEP_VALIDATED, RunDef, drain, iter_runs
 from eatrun.util.progress import Progress
 
 # --------------------------------------------------------------------------- execution
@@ -321,10 +321,11 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
               figure_process: Any = False) -> SweepOutcome:
     """Run a sweep and write its folder.
 
-    Memory does not grow with the number of runs: the runs are validated in one pass that keeps
-    nothing, then built, integrated and saved block by block (at most a few blocks in flight),
-    and the tables, summary and figures are made from the saved blocks
-    (:func:`eatrun.report.sweep.write_results`).
+    Memory does not grow with the number of runs: the runs are validated in one pass (that
+    keeps them only for a sweep of at most :data:`eatrun.sweeps.validate.KEEP_VALIDATED` runs;
+    a larger one validates each run again as it is built), then built, integrated and saved
+    block by block (at most a few blocks in flight), and the tables, summary and figures are
+    made from the saved blocks (:func:`eatrun.report.sweep.write_results`).
 
     Parameters
     ----------
@@ -422,9 +423,15 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
         _prefetch_integrators(scheme)
     source = PointSource(spec)
     t_val = time.perf_counter()
-    everything = np.ones(total, dtype=bool)
-    for _ in iter_runs(loaded, spec, skip=everything, source=source):  # raises before anything is written
-        pass
+    # Validation raises before anything is written. Up to KEEP_VALIDATED runs, the validated runs
+    # are kept for building (validating again costs a sweep of 10,000 runs about 0.8 s); above
+    # it, nothing is kept and the runs are validated again as they are built.
+    kept: list[RunDef] | None = None
+    if total - int(done.sum()) <= KEEP_VALIDATED:
+        kept = list(iter_runs(loaded, spec, skip=done, source=source))
+    else:
+        for _ in iter_runs(loaded, spec, skip=np.ones(total, dtype=bool), source=source):
+            pass
     timings = {"validate": time.perf_counter() - t_val, "build": 0.0, "tasks": 0.0, "write": 0.0}
     ex = _Executor(scheduler, jobs)  # connects to the scheduler before anything is written
     from eatrun.report.sweep import Painter
@@ -483,7 +490,8 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
         logs_dir = out / "runs" if keep_logs else None
         if logs_dir is not None:
             logs_dir.mkdir(exist_ok=True)
-        todo = (r for r in iter_runs(loaded, spec, skip=done, source=source) if copies.canonical(r.index) == r.index)
+        runs = iter_runs(loaded, spec, skip=done, source=source) if kept is None else drain(kept)
+        todo = (r for r in runs if copies.canonical(r.index) == r.index)
         tasks = plan_tasks(todo, loaded, block, logs_dir, scheme)
         first = True
         while True:

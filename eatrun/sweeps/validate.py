@@ -35,6 +35,19 @@ class RunDef:
     """The initial state, when validation computed it for this run's loop (else None)."""
 
 
+KEEP_VALIDATED = 20_000
+"""Sweeps of at most this many runs to do keep their validated runs (a few kB each) for
+building; larger ones validate each run again as it is built, so memory does not grow with
+the number of runs (:func:`eatrun.sweeps.execute.run_sweep`)."""
+
+
+def drain(runs: list[RunDef]) -> Iterator[RunDef]:
+    """The runs in order, each let go of as it is taken."""
+    runs.reverse()
+    while runs:
+        yield runs.pop()
+
+
 def _option_of(key: str | None, spec: SweepSpec) -> str:
     for a in spec.grid:
         if key and (key == a.key or key.startswith(a.key + ".") or a.key.startswith(key + ".")):

@@ -316,6 +316,31 @@ def test_monte_carlo_sweep_and_divergence_rows(tmp_path: Path) -> None:
     pd.testing.assert_frame_equal(df, pd.read_parquet(again / "sweep.parquet"))
 
 
+def test_kept_and_revalidated_runs_give_the_same_rows(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A sweep above KEEP_VALIDATED validates its runs again while it builds them; the rows are
+    the same as when the validated runs are kept (grid and draws, two methods, a failing run)."""
+    f = _write(tmp_path, PVTOL)
+    args = [str(f), "--methods", "tt,ndeat", "--monte-carlo", "4", "--seed", "5",
+            "--draw", "initial.error.x=uniform(-2,2)", "--draw", "simulation.divergence_bound=choice(30, 1e6)"]
+    passes = []
+    real = S_execute.iter_runs
+
+    def counted(*a, **k):  # type: ignore[no-untyped-def]
+        passes.append(1)
+        return real(*a, **k)
+
+    monkeypatch.setattr(S_execute, "iter_runs", counted)
+    assert _sweep(*args, "--out", str(tmp_path / "kept"))[0] == 0
+    assert len(passes) == 1
+    monkeypatch.setattr(S_execute, "KEEP_VALIDATED", 0)
+    assert _sweep(*args, "--out", str(tmp_path / "again"))[0] == 0
+    assert len(passes) == 3
+    kept, again = (pd.read_parquet(tmp_path / d / "sweep.parquet") for d in ("kept", "again"))
+    assert len(kept) == 8 and set(kept["status"]) == {"completed", "diverged"}
+    pd.testing.assert_frame_equal(kept, again)
+    assert (tmp_path / "kept" / "sweep.csv").read_bytes() == (tmp_path / "again" / "sweep.csv").read_bytes()
+
+
 def test_uncovered_loop_falls_back_to_scipy(tmp_path: Path) -> None:
     text = INTEGRATOR + "perturbations: {delay: {u: 0.05}}\nsimulation: {duration: 2}\n"  # a delay: DP5 only
     f = _write(tmp_path, text)
