@@ -14,6 +14,7 @@ import platform
 import secrets
 import shutil
 import sys
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -194,7 +195,9 @@ def write_csv(path: Path, cols: dict[str, np.ndarray]) -> None:
 
 def read_csv(path: Path) -> dict[str, np.ndarray]:
     """Read a ``timeseries.csv`` back into float columns."""
-    with open(path, encoding="utf-8") as f:
+    with open(path, encoding="utf-8") as f, warnings.catch_warnings():
+        # a file without rows is reported by the caller (its missing columns), not as numpy's warning
+        warnings.filterwarnings("ignore", message="loadtxt: input contained no data", category=UserWarning)
         names = f.readline().strip().split(",")
         arr = np.loadtxt(f, delimiter=",", ndmin=2)
     return {n: arr[:, i] for i, n in enumerate(names)}
