@@ -156,12 +156,36 @@ def c_parameters(loop) -> np.ndarray:  # type: ignore[no-untyped-def]
                            [loop.rate.k_sigma], gains, lo, hi]).astype(float)
 
 
-def c_dp5(workdir: Path) -> tuple[float, int]:
+SAMPLES_EVALUATED = """
+#ifdef EVAL_SAMPLES   /* as the kernel does: the loop evaluated at each sample (all 9 components) */
+                { double o[NS], acc = 0.0; rhs(ts, v, mode, o);
+                  for (int j = 0; j < NS; j++) acc += o[j];
+                  eval_sink += acc; R->nfev++; }
+#endif"""
+"""Inserted into pvtol_dp5.c after a sample's interpolation (built with -DALL9 -DEVAL_SAMPLES):
+the C program then also evaluates the closed loop at each of the 7,501 samples, as the kernel
+does for the metrics that need V, sigma and u (the job done like for like)."""
+
+
+def c_dp5(workdir: Path, like_kernel: bool = False) -> tuple[float, int]:
     """Seconds per run and right-hand-side calls of ../shared/perf/pvtol_dp5.c (scipy RK45's
-    algorithm in C, the Table 1 NDEAT case), built here with cc -O2."""
+    algorithm in C, the Table 1 NDEAT case), built here with cc -O2; ``like_kernel``: with the
+    loop also evaluated at every sample (:data:`SAMPLES_EVALUATED`)."""
     src = ROOT.parent / "shared" / "perf" / "pvtol_dp5.c"
-    exe = workdir / "pvtol_dp5"
-    subprocess.run(["cc", "-O2", f"-I{src.parent}", "-o", str(exe), str(src), "-lm"], check=True)
+    exe = workdir / ("pvtol_dp5_samples" if like_kernel else "pvtol_dp5")
+    flags: list[str] = []
+    if like_kernel:
+        anchor = "#ifdef ALL9\n                for (int c = 0; c < NC; c++) series[ns][c] = v[c];\n#endif"
+        text = src.read_text()
+        if anchor not in text:
+            raise SystemExit(f"{src}: the sample loop changed; update SAMPLES_EVALUATED's anchor")
+        text = text.replace(anchor, anchor + SAMPLES_EVALUATED).replace(
+            "typedef struct { long nfev", "static volatile double eval_sink;\ntypedef struct { long nfev", 1)
+        src = workdir / "pvtol_dp5_samples.c"
+        src.write_text(text)
+        flags = ["-DALL9", "-DEVAL_SAMPLES"]
+    subprocess.run(["cc", "-O2", *flags, f"-I{ROOT.parent / 'shared' / 'perf'}", "-o", str(exe), str(src), "-lm"],
+                   check=True)
     runs = []
     for _ in range(3):
         out = subprocess.run([str(exe), "500", "1"], capture_output=True, text=True, check=True).stdout.split("\n")
@@ -216,11 +240,15 @@ def part_a(C, spec, y0, loop, workdir: Path) -> float:  # type: ignore[no-untype
                   f"at the samples: V, sigma, u and the clipping the metrics fold), C {c5 / n_c * 1e9:.0f} ns ({n_c}, "
                   f"none at the samples: it folds position metrics only) = {one / n_k / (c5 / n_c):.2f}x; the kernel's "
                   f"steps alone would cost about {(n_k - 7500) * one / n_k / c5:.2f}x C DP5")
-            part_a_perloop(C, spec, y0, one, c5, c5_calls, M, yk)
+            c5s, c5s_calls = c_dp5(workdir, like_kernel=True)
+            print(f"      C DP5 evaluating the loop at every sample as well (like for like): {c5s * 1e3:.2f} ms per run, "
+                  f"{c5s_calls} right-hand-side calls; the shared kernel = {one / c5s:.2f}x it")
+            part_a_perloop(C, spec, y0, one, c5, c5_calls, M, yk, c5s)
     return per_run
 
 
-def part_a_perloop(C, spec, y0, shared_one: float, c5: float, c5_calls: int, M_shared, y_shared) -> None:  # type: ignore[no-untyped-def]
+def part_a_perloop(C, spec, y0, shared_one: float, c5: float, c5_calls: int, M_shared, y_shared,  # type: ignore[no-untyped-def]
+                   c5_samples: float) -> None:
     """(a) the loop's own DP5 integrator (eatrun.engine.compiled.perloop: ev inlined) beside the shared one."""
     from eatrun.engine.compiled import perloop
     from eatrun.engine.compiled.generate import load
@@ -246,7 +274,8 @@ def part_a_perloop(C, spec, y0, shared_one: float, c5: float, c5_calls: int, M_s
     print(f"    numba dp5 per-loop kernel (ev inlined; {how} in {took:.2f} s): {pl * 1e3:.2f} ms per run against the "
           f"shared {sh * 1e3:.2f} ms ({sh / pl:.2f}x faster) = {pl / c5:.2f}x C DP5 (goal <= 1.5x); per loop "
           f"evaluation {pl / n_k * 1e9:.0f} ns = {pl / n_k / (c5 / c5_calls):.2f}x C's; metrics and final state "
-          f"{'bit-identical to' if same else 'DIFFERENT from'} the shared kernel's")
+          f"{'bit-identical to' if same else 'DIFFERENT from'} the shared kernel's; like for like (C evaluating the "
+          f"samples too) {pl / c5_samples:.2f}x")
 
 
 def part_b_kernel(C, spec, y0, c_per_run: float, scheme: str, label: str = "") -> None:  # type: ignore[no-untyped-def]
@@ -355,7 +384,9 @@ def main() -> None:
               f"(best of 2, the other {max(b[0] for b in big):.1f} s; goal < 15 s) "
               f"(validate {t['validate']:.1f} s, build {t['build']:.1f} s, integrate {t['tasks']:.1f} s, "
               f"write {t['write']:.1f} s, start-up and imports {wall - man['wall_time_s']:.1f} s); "
-              f"integration {per_core * 1e3:.2f} ms per run per core = {per_core / c_per_run:.2f}x C; "
+              f"integration {per_core * 1e3:.2f} ms per run per core = {per_core / c_per_run:.2f}x C; the whole command "
+              f"{wall * CORES / N_BIG * 1e3:.2f} ms per run per core = {wall * CORES / N_BIG / c_per_run:.2f}x C RK4 "
+              f"(goal <= 1.2x); "
               f"CPU time of the sweep process {t['cpu_this_process']:.1f} s")
         if args.only_ab:
             print(f"machine: {CORES} cores; load average now {os.getloadavg()[0]:.2f}")
