@@ -48,17 +48,19 @@ from eatrun.model.paths.extent import COARSE_POINTS, COARSE_STEP, NEWTON_STEPS, 
 # --------------------------------------------------------------------------- the F row's header
 H_NAMES = ("bound", "rtol", "atol", "hmax", "max_steps", "hold", "win0", "win1", "search", "path_w",
            "path_end", "end_x", "end_y", "path_offset", "r0_table", "table_h", "table_n", "table_offset", "end_z",
-           "history_cap")
+           "history_cap", "knot_t0", "knot_dt0", "knot_t1", "knot_dt1")
 """Slots 0.. of every run's parameter row: the divergence bound on |y|; DP5 tolerances, largest
 step (s, inf: none) and step budget; metrics.hold_time (s), metrics.window (s, NaN: none),
 metrics.path_search (units of r, NaN: path_w, the path's default half-width); the path's end
 (units of r, inf: none) and end point (m); where the path's parameters start; the grid-search
 table of path positions (first node, spacing, nodes, offset; 0 nodes: none); the end point's z (a
 3D plant's); the capacity (steps) of the state history a transport delay reads (0: no delay;
-:mod:`eatrun.engine.compiled.history`)."""
+:mod:`eatrun.engine.compiled.history`); the first sample time and spacing (s; spacing 0: none) of
+up to two grids of sampled profiles (sensor noise, random wind), whose knots the DP5 steps end on."""
 (F_BOUND, F_RTOL, F_ATOL, F_HMAX, F_MAXSTEPS, F_HOLD, F_WIN0, F_WIN1, F_SEARCH, F_PATH_W, F_PATH_END,
  F_END_X, F_END_Y, F_PATH_OFFSET, F_TABLE_R0, F_TABLE_H, F_TABLE_N, F_TABLE_OFFSET, F_END_Z,
- F_HCAP) = range(len(H_NAMES))
+ F_HCAP, F_KNOT_T0, F_KNOT_DT0, F_KNOT_T1, F_KNOT_DT1) = range(len(H_NAMES))
+N_KNOT_GRIDS = 2
 N_HEAD = len(H_NAMES)
 
 # --------------------------------------------------------------------------- I: the structure ints

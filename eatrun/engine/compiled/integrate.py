@@ -28,8 +28,8 @@ from eatrun.engine.compiled.columns import (
     M_MAX_TD,
     M_MIN_TD,
     M_MIN_Y,
-    M_N_REJECTED,
     M_N_HOLDS,
+    M_N_REJECTED,
     M_N_SAMPLES,
     M_N_STEPS,
     M_NFEV,
@@ -58,6 +58,7 @@ from eatrun.engine.compiled.generate import (
     F_BOUND,
     F_HMAX,
     F_HOLD,
+    F_KNOT_T0,
     F_MAXSTEPS,
     F_RTOL,
     I_ALT,
@@ -70,6 +71,7 @@ from eatrun.engine.compiled.generate import (
     I_R,
     I_SLIDE,
     I_TD,
+    N_KNOT_GRIDS,
     S_A,
     S_APRE,
     S_RX,
@@ -135,13 +137,18 @@ def _bad(y: np.ndarray, bound: float) -> int:
     return 0
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath=False)
 def _sample(t: float, y: np.ndarray, s: np.ndarray, tol: float, I: np.ndarray, F: np.ndarray, M: np.ndarray,
             vw: object) -> None:
     """Fold the sample at time t (state y, signals s of its evaluation) into the running
     metrics M (definitions as :func:`eatrun.analysis.metrics.compute_metrics`: IAE and ISE by
     the trapezoid rule over the samples, convergence time = first sample of the final stretch
-    below ``tol``, clipping counted per sample)."""
+    below ``tol``, clipping counted per sample).
+
+    Strict arithmetic (``fastmath=False``, not the DP5 loop's flags it would inherit): where the
+    loop's ``ev`` is inlined (:mod:`eatrun.engine.compiled.perloop`), LLVM could otherwise fuse
+    ``y - s[S_RX]`` with the multiply in ``ev`` that made the reference position, and the metrics
+    would depend on which integrator ran."""
     ex = y[I[I_PX]] - s[S_RX]
     if I[I_PZ] >= 0:
         ey = y[I[I_PY]] - s[S_RY]
@@ -287,6 +294,25 @@ def _init_metrics(M: np.ndarray, I: np.ndarray) -> None:
     M[M_T_COMPLETE] = np.nan
 
 
+@njit(cache=True, error_model="numpy")
+def _next_knot(t: float, F: np.ndarray) -> float:
+    """The first knot after t of the loop's sampled profiles (F[F_KNOT_T0 + 2 j], spacing
+    F[F_KNOT_T0 + 2 j + 1]; spacing 0: no grid), s; inf without any. A profile is linear
+    between its knots, so the right-hand side's slope jumps there: a DP5 step that ends on
+    each knot never straddles one (no rejected steps shrinking onto the kink)."""
+    out = math.inf
+    for j in range(N_KNOT_GRIDS):
+        dt = F[F_KNOT_T0 + 2 * j + 1]
+        if dt > 0.0:
+            t0 = F[F_KNOT_T0 + 2 * j]
+            k = max(math.floor((t - t0) / dt) + 1.0, 0.0)  # constant before its first sample
+            tk = t0 + k * dt
+            if tk <= t:  # t on a knot up to rounding
+                tk = t0 + (k + 1.0) * dt
+            out = min(out, tk)
+    return out
+
+
 @njit(cache=True, error_model="numpy", _nrt=False, fastmath=DP5_FASTMATH)
 def _integrate_dp5(ev: object, vw: object, y: np.ndarray, ynew: np.ndarray, yt: np.ndarray, dy: np.ndarray,
                    K: np.ndarray, Q: np.ndarray, s: np.ndarray, I: np.ndarray, F: np.ndarray, t0: float,
@@ -313,6 +339,10 @@ def _integrate_dp5(ev: object, vw: object, y: np.ndarray, ynew: np.ndarray, yt: 
     after, r' = 0 (sigma = 0 at the samples) until sigma just after r turns positive, each hold
     and release starting the integration again as a new scipy solver would.
 
+    A loop with sampled profiles (sensor noise, random wind: linear between samples) ends a step
+    on each of their knots (:func:`_next_knot`) instead of straddling it, where the slope of the
+    right-hand side jumps (the step then resumes at the length it wanted before the cut).
+
     A loop with a transport delay (``I[I_DELAY]``) reads the state history ``H``
     (:mod:`eatrun.engine.compiled.history`): every accepted step is appended to it with its
     dense output before its samples are evaluated; F[F_HMAX] is then at most the shortest
@@ -330,6 +360,7 @@ def _integrate_dp5(ev: object, vw: object, y: np.ndarray, ynew: np.ndarray, yt: 
     t = t0
     history_reset(H, t0, y)
     delayed = I[I_DELAY] != 0
+    knots = F[F_KNOT_T0 + 1] > 0.0 or F[F_KNOT_T0 + 3] > 0.0
     # sample 0 and f(t0, y0)
     reason = _bad(y, bound)
     if reason == 0:
@@ -365,6 +396,8 @@ def _integrate_dp5(ev: object, vw: object, y: np.ndarray, ynew: np.ndarray, yt: 
                 h_abs = min_step
             rejected = False
             accepted = False
+            on_knot = False
+            h_want = h_abs
             while not accepted:
                 if h_abs < min_step:
                     reason = REASON_STEP_SMALL
@@ -375,6 +408,11 @@ def _integrate_dp5(ev: object, vw: object, y: np.ndarray, ynew: np.ndarray, yt: 
                 t_new = t + h_abs
                 if t_new > t_end:
                     t_new = t_end
+                on_knot = False
+                if knots:
+                    t_knot = _next_knot(t, F)
+                    if t_new > t_knot:
+                        t_new, on_knot = t_knot, knots
                 h = t_new - t
                 h_abs = abs(h)
                 # stages 2-7 through one call site of the loop's evaluation; the coefficients are
@@ -432,6 +470,8 @@ def _integrate_dp5(ev: object, vw: object, y: np.ndarray, ynew: np.ndarray, yt: 
                     if rejected:
                         factor = min(1.0, factor)
                     h_abs *= factor
+                    if on_knot and not rejected and h_abs < h_want:  # cut short to a knot: the step it wanted
+                        h_abs = h_want
                     accepted = True
                     n_acc += 1
                 else:
@@ -500,7 +540,8 @@ def _integrate_dp5(ev: object, vw: object, y: np.ndarray, ynew: np.ndarray, yt: 
             if t >= t_end:
                 break
             if slide:  # as the scipy engine: hold r where a collapsing step finds it trapped, release it
-                if not held and h < DP5_STALL_STEP * max(1.0, abs(t)) and t > t_moved + 1e-9 and n_holds < MAX_HOLDS \
+                if not held and not on_knot and h < DP5_STALL_STEP * max(1.0, abs(t)) and t > t_moved + 1e-9 \
+                        and n_holds < MAX_HOLDS \
                         and _trapped(ev, t, y, yt, F, dy, s, H, ir, n):
                     held, n_holds = n > 0, n_holds + 1
                 elif held and _released(ev, t, y, yt, F, dy, s, H, ir, n):

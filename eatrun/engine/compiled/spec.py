@@ -29,6 +29,7 @@ from eatrun.engine.compiled.generate import (
     F_HCAP,
     F_HMAX,
     F_HOLD,
+    F_KNOT_T0,
     F_MAXSTEPS,
     F_PATH_END,
     F_PATH_OFFSET,
@@ -57,6 +58,7 @@ from eatrun.engine.compiled.generate import (
     MAX_RATE_PARAMS,
     N_HEAD,
     N_I,
+    N_KNOT_GRIDS,
     KernelKey,
     _ref,
 )
@@ -228,6 +230,12 @@ def kernel_spec(loop: Any, divergence_bound: float, rtol: float = 1e-8, atol: fl
     head[F_RTOL], head[F_ATOL] = rtol, atol
     head[F_HMAX] = min([math.inf if max_step is None else max_step, *taus])  # a delay reads only the accepted past
     head[F_HCAP] = capacity(max(taus, default=0.0))
+    grids = sorted({(float(prof.t0), float(prof.dt)) for prof in (noise.profile if noise is not None else None,
+                                                                  getattr(wind, "random", None)) if prof is not None})
+    if len(grids) > N_KNOT_GRIDS:  # pragma: no cover - two sampled profiles at most today
+        raise ValueError(f"{len(grids)} profile grids; the DP5 knot rule takes {N_KNOT_GRIDS}")
+    for j, (t0_j, dt_j) in enumerate(grids):  # the DP5 steps end on their knots (integrate._next_knot)
+        head[F_KNOT_T0 + 2 * j], head[F_KNOT_T0 + 2 * j + 1] = t0_j, dt_j
     head[F_MAXSTEPS] = max_steps
     head[F_HOLD] = DEFAULT_HOLD_TIME
     head[F_WIN0] = head[F_WIN1] = head[F_SEARCH] = math.nan

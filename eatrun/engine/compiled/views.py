@@ -57,7 +57,7 @@ from eatrun.engine.compiled.generate import (
 from eatrun.engine.compiled.jit import njit
 
 
-@njit(cache=True, error_model="numpy", _nrt=False)
+@njit(cache=True, error_model="numpy", _nrt=False, fastmath=False)  # strict, as _sample (see there)
 def _fold_views(t: float, y: np.ndarray, I: np.ndarray, F: np.ndarray, tol: float, e: float, k: int,
                 M: np.ndarray, vw: object) -> None:
     """Fold sample k's path error, schedule error, |r - t|, mission end and metrics.window
