@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -336,3 +338,23 @@ def test_the_cache_check_sees_the_compiled_integrators() -> None:
 
     C.rows_kernel(C.SCHEME_DP5)
     assert rows._cached(C.SCHEME_DP5)
+
+
+def test_stale_integrators_are_dropped_under_numba_cache_dir(tmp_path: Path) -> None:
+    """With NUMBA_CACHE_DIR set, the sources stamp and the stale machine code are looked for in
+    numba's folder there, not beside the sources (where numba would not look)."""
+    import subprocess
+    import sys
+
+    code = ("from eatrun.engine.compiled import rows\n"
+            "folder = rows._cache_folder()\n"
+            "folder.mkdir(parents=True, exist_ok=True)\n"
+            "(folder / 'integrate._integrate_dp5-1.py311.nbi').write_bytes(b'stale')\n"
+            "(folder / 'rows.sources.sha256').write_text('an older text')\n"
+            "rows._fresh_cache()\n"
+            "print(str(folder), (folder / 'integrate._integrate_dp5-1.py311.nbi').exists(),\n"
+            "      len((folder / 'rows.sources.sha256').read_text()))\n")
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         env={**env, "NUMBA_CACHE_DIR": str(tmp_path)}).stdout.split()
+    assert out[0].startswith(str(tmp_path)) and out[1:] == ["False", "64"]

@@ -103,20 +103,32 @@ _DEPENDENCIES = ("rows", "integrate", "views", "columns", "generate", "sincos", 
 """The modules whose code the compiled integrators contain (this one and what it inlines)."""
 
 
+def _cache_folder() -> Any:
+    """The folder where numba keeps this package's machine code: ``__pycache__`` beside the
+    sources, or its mirror under ``NUMBA_CACHE_DIR`` (or numba's fallback for a read-only
+    install); every module of this folder shares it."""
+    from pathlib import Path
+
+    try:
+        return Path(njit(cache=True)(_history)._cache._cache_path)
+    except Exception:  # noqa: BLE001 - numba's cache internals: the default place
+        return Path(__file__).parent / "__pycache__"
+
+
 @functools.cache
 def _fresh_cache() -> None:
     """Drop numba's cached integrators when any module they are compiled from changed.
 
     numba checks only the modification time of this file; a change in views.py or columns.py
-    alone would otherwise load machine code built from the old text."""
+    alone would otherwise load machine code built from the old text. The stamp and the files
+    are in numba's own cache folder (:func:`_cache_folder`), so ``NUMBA_CACHE_DIR`` is covered."""
     import hashlib
     import importlib
     import inspect
-    from pathlib import Path
 
     digest = hashlib.sha256(b"".join(inspect.getsource(importlib.import_module(f"eatrun.engine.compiled.{m}")).encode()
                                      for m in _DEPENDENCIES)).hexdigest()
-    folder = Path(__file__).parent / "__pycache__"
+    folder = _cache_folder()
     stamp = folder / "rows.sources.sha256"
     try:
         if stamp.read_text() == digest:
@@ -124,7 +136,7 @@ def _fresh_cache() -> None:
     except OSError:
         pass
     try:
-        folder.mkdir(exist_ok=True)
+        folder.mkdir(parents=True, exist_ok=True)
         for m in _DEPENDENCIES:
             for f in folder.glob(f"{m}.*.nb[ic]"):
                 f.unlink()
