@@ -42,8 +42,11 @@ def test_next_knot(grids: tuple[tuple[float, float], ...], t: float, knot: float
 def test_the_spec_names_the_profile_grids() -> None:
     s = scenario(PVTOL, "perturbations.sensor_noise={std: {x: 0.01}, sample_time: 0.002}",
                  "perturbations.wind={random_std: [0.2, 0.2], sample_time: 0.01}", "seed=3").scenario
-    F = C.kernel_spec(build_loop(s), 1e6).F
+    F = C.kernel_spec(build_loop(s), 1e6, duration=7.5).F
     assert list(F[F_KNOT_T0:F_KNOT_T0 + 4]) == [0.0, 0.002, 0.0, 0.01]
+    # a grid whose knots alone would take over half of max_steps is left out (free steps there)
+    F = C.kernel_spec(build_loop(s), 1e6, duration=7.5, max_steps=6000).F
+    assert list(F[F_KNOT_T0:F_KNOT_T0 + 4]) == [0.0, 0.01, 0.0, 0.0]
     assert not C.kernel_spec(build_loop(scenario(PVTOL).scenario), 1e6).F[F_KNOT_T0:F_KNOT_T0 + 4].any()
 
 
@@ -57,7 +60,7 @@ def test_a_noisy_loop_steps_onto_its_knots_and_keeps_its_accuracy() -> None:
     s = scenario(PVTOL, "tracking.method=ndeat", "simulation.duration=1",
                  "perturbations.sensor_noise={std: {x: 0.01, theta: 0.002}}", "seed=4").scenario
     loop = build_loop(s)
-    spec = C.kernel_spec(loop, 1e6)
+    spec = C.kernel_spec(loop, 1e6, duration=1.0)
     y0 = initial_state(s, loop)
     t = np.round(np.arange(1001) * 1e-3, 12)
     G = np.array([math.inf])

@@ -230,8 +230,12 @@ def kernel_spec(loop: Any, divergence_bound: float, rtol: float = 1e-8, atol: fl
     head[F_RTOL], head[F_ATOL] = rtol, atol
     head[F_HMAX] = min([math.inf if max_step is None else max_step, *taus])  # a delay reads only the accepted past
     head[F_HCAP] = capacity(max(taus, default=0.0))
+    # The DP5 steps end on the knots of each sampled profile's grid (integrate._next_knot), unless
+    # the grid is so dense that its knots alone would take half the step budget: its steps are
+    # then free to straddle them, as without the rule (a run never fails for the rule's sake).
     grids = sorted({(float(prof.t0), float(prof.dt)) for prof in (noise.profile if noise is not None else None,
-                                                                  getattr(wind, "random", None)) if prof is not None})
+                                                                  getattr(wind, "random", None))
+                    if prof is not None and duration / float(prof.dt) <= 0.5 * max_steps})
     if len(grids) > N_KNOT_GRIDS:  # pragma: no cover - two sampled profiles at most today
         raise ValueError(f"{len(grids)} profile grids; the DP5 knot rule takes {N_KNOT_GRIDS}")
     for j, (t0_j, dt_j) in enumerate(grids):  # the DP5 steps end on their knots (integrate._next_knot)
