@@ -524,38 +524,49 @@ _LOADED: dict[KernelKey, ModuleType] = {}
 _LOCK = threading.Lock()
 
 
+def memoized(cache: dict[KernelKey, ModuleType], lock: Any, key: KernelKey,
+             make: Any) -> ModuleType:
+    """``cache[key]``, made by ``make()`` under ``lock`` the first time (once across threads)."""
+    mod = cache.get(key)
+    if mod is None:
+        with lock:
+            mod = cache.get(key)
+            if mod is None:
+                mod = cache[key] = make()
+    return mod
+
+
 def load(key: KernelKey) -> ModuleType:
     """The generated module of ``key``: written (atomically) and imported if need be."""
-    mod = _LOADED.get(key)
-    if mod is not None:
-        return mod
-    with _LOCK:
-        mod = _LOADED.get(key)
-        if mod is not None:
-            return mod
+    def make() -> ModuleType:
         from eatrun.engine.compiled.primitives import register_helpers
 
         register_helpers()
-        text = kernel_source(key)
-        name = "k_" + hashlib.sha256(text.encode()).hexdigest()[:24]
-        root = cache_root()
-        folder = root / PACKAGE
-        folder.mkdir(parents=True, exist_ok=True)
-        init = folder / "__init__.py"
-        if not init.exists():
-            init.write_text('"""eatrun\'s generated kernel modules (see eatrun.engine.compiled.generate)."""\n')
-        path = folder / f"{name}.py"
-        if not path.exists():
-            tmp = folder / f".{name}.{os.getpid()}.{threading.get_ident()}.tmp"
-            tmp.write_text(text, encoding="utf-8")
-            os.replace(tmp, path)  # atomic: another process may be writing the same file
-        if str(root) not in sys.path:
-            sys.path.insert(0, str(root))
-        importlib.invalidate_caches()
-        mod = importlib.import_module(f"{PACKAGE}.{name}")
-        _LOADED[key] = mod
-        return mod
+        return import_source("k", kernel_source(key))
+
+    return memoized(_LOADED, _LOCK, key, make)
 
 
-__all__ = ["EV_SIG", "VW_SIG", "RHS_SIG", "H_NAMES", "N_HEAD", "N_I", "N_S", "KernelKey", "cache_root",
+def import_source(prefix: str, text: str) -> ModuleType:
+    """The module of source ``text``, written (atomically, if not there yet) as
+    ``{prefix}_<hash of text>.py`` in :data:`PACKAGE` under :func:`cache_root`, and imported."""
+    name = f"{prefix}_" + hashlib.sha256(text.encode()).hexdigest()[:24]
+    root = cache_root()
+    folder = root / PACKAGE
+    folder.mkdir(parents=True, exist_ok=True)
+    init = folder / "__init__.py"
+    if not init.exists():
+        init.write_text('"""eatrun\'s generated kernel modules (see eatrun.engine.compiled.generate)."""\n')
+    path = folder / f"{name}.py"
+    if not path.exists():
+        tmp = folder / f".{name}.{os.getpid()}.{threading.get_ident()}.tmp"
+        tmp.write_text(text, encoding="utf-8")
+        os.replace(tmp, path)  # atomic: another process may be writing the same file
+    if str(root) not in sys.path:
+        sys.path.insert(0, str(root))
+    importlib.invalidate_caches()
+    return importlib.import_module(f"{PACKAGE}.{name}")
+
+
+__all__ = ["EV_SIG", "VW_SIG", "RHS_SIG", "H_NAMES", "N_HEAD", "N_I", "N_S", "KernelKey", "cache_root", "import_source", "memoized",
            "kernel_source", "load"]

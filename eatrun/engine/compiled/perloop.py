@@ -35,8 +35,8 @@ from types import ModuleType
 from typing import Any
 
 from eatrun import __version__
-from eatrun.engine.compiled import history, integrate, rows, slide, views
-from eatrun.engine.compiled.generate import PACKAGE, KernelKey, cache_root, load
+from eatrun.engine.compiled import integrate, rows, slide, views
+from eatrun.engine.compiled.generate import PACKAGE, KernelKey, cache_root, import_source, load, memoized
 
 SPECIALISED: tuple[tuple[ModuleType, str], ...] = (
     (slide, "_sigma_around"), (slide, "_trapped"), (slide, "_released"), (slide, "_first_step"),
@@ -210,26 +210,7 @@ _LOCK = threading.Lock()
 
 def module(key: KernelKey) -> ModuleType:
     """The per-loop module of ``key`` (written and imported if need be; nothing is compiled)."""
-    mod = _LOADED.get(key)
-    if mod is not None:
-        return mod
-    loop = load(key)
-    with _LOCK:
-        mod = _LOADED.get(key)
-        if mod is not None:
-            return mod
-        text = specialised_source(loop.__name__)
-        name = "p_" + hashlib.sha256(text.encode()).hexdigest()[:24]
-        folder = cache_root() / PACKAGE
-        path = folder / f"{name}.py"
-        if not path.exists():
-            tmp = folder / f".{name}.{os.getpid()}.{threading.get_ident()}.tmp"
-            tmp.write_text(text, encoding="utf-8")
-            os.replace(tmp, path)
-        importlib.invalidate_caches()
-        mod = importlib.import_module(f"{PACKAGE}.{name}")
-        _LOADED[key] = mod
-        return mod
+    return memoized(_LOADED, _LOCK, key, lambda: import_source("p", specialised_source(load(key).__name__)))
 
 
 def _signature() -> Any:
