@@ -11,12 +11,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from concurrent.futures import Future
 from pathlib import Path
 from typing import Any
 
 from eatrun.io.output import write_text
 from eatrun.report.sweep_figures import write_figures
-from eatrun.report.sweep_rows import merge_blocks
+from eatrun.report.sweep_rows import merge_blocks, parquet_csv
 from eatrun.report.sweep_stats import ECDF_POINTS, SweepStats, ecdf_points, sweep_stats
 
 __all__ = ["ECDF_POINTS", "FIXED_HEAD", "METRIC_KEYS", "STATUS_COLS", "TAIL_KEYS", "Painter", "columns", "csv_text",
@@ -93,12 +94,16 @@ def write_results(out: Path, partial: Path, spec: Any, info: dict[str, Any],
         The statistics of the summary.
     """
     keys = tuple(spec.keys)
-    merge_blocks(partial, out / "sweep.parquet", out / "sweep.csv", lambda names: columns(names, keys))
-    stats = sweep_stats(out / "sweep.parquet", spec, ECDF_POINTS)
-    if painter is not None:
-        figures = painter.draw(out / "figures", stats, spec, formats)
-    else:
+    if painter is None:
+        merge_blocks(partial, out / "sweep.parquet", out / "sweep.csv", lambda names: columns(names, keys))
+        stats = sweep_stats(out / "sweep.parquet", spec, ECDF_POINTS)
         figures = write_figures(out / "figures", stats, spec, formats)
+    else:  # the painter draws while this process writes the CSV (from the parquet)
+        merge_blocks(partial, out / "sweep.parquet", None, lambda names: columns(names, keys))
+        stats = sweep_stats(out / "sweep.parquet", spec, ECDF_POINTS)
+        drawn = painter.submit(out / "figures", stats, spec, formats)
+        parquet_csv(out / "sweep.parquet", out / "sweep.csv")
+        figures = drawn.result()
     write_text(out / "summary.md", summary(stats, spec, info, figures))
     return stats
 
@@ -130,15 +135,15 @@ class Painter:
                                         initializer=_painter_imports)
         self.pool.submit(int)  # start the process (and its import) now
 
-    def draw(self, folder: Path, stats: SweepStats, spec: Any, formats: Sequence[str]) -> list[Path]:
-        """:func:`write_figures` in the painter's process; returns its result."""
+    def submit(self, folder: Path, stats: SweepStats, spec: Any, formats: Sequence[str]) -> Future[list[Path]]:
+        """:func:`write_figures` started in the painter's process; the future of its result."""
         from types import SimpleNamespace as NS
 
         # what write_figures reads of the SweepSpec, as plain objects: unpickling the spec itself
         # would import eatrun.sweeps and the scenario models there (0.3 s)
         light = NS(keys=tuple(spec.keys), monte_carlo=spec.monte_carlo, grid=[NS(key=a.key) for a in spec.grid],
                    draws=[NS(key=d.key, spec=d.spec) for d in spec.draws])
-        return self.pool.submit(write_figures, folder, stats, light, tuple(formats)).result()
+        return self.pool.submit(write_figures, folder, stats, light, tuple(formats))
 
     def close(self, cancel: bool) -> None:
         """Stop the process (idempotent) and wait for it to exit (so that no semaphore of its pool

@@ -306,33 +306,58 @@ def iter_merged(partial: Path, order: Order, window: int = WINDOW) -> tuple[Any,
     return schema, tables()
 
 
-def merge_blocks(partial: Path, parquet_path: Path, csv_path: Path, order: Order, window: int = WINDOW) -> int:
-    """Write ``sweep.parquet`` (a row group per window) and ``sweep.csv`` from the block files,
-    in run order, columns in ``order``, both atomically; returns the number of rows."""
+def merge_blocks(partial: Path, parquet_path: Path, csv_path: Path | None, order: Order,
+                 window: int = WINDOW) -> int:
+    """Write ``sweep.parquet`` (a row group per window) and, unless ``csv_path`` is None,
+    ``sweep.csv`` from the block files, in run order, columns in ``order``, both atomically;
+    returns the number of rows (:func:`parquet_csv` writes the CSV later from the parquet)."""
     import pyarrow.parquet as pq
 
     schema, tables = iter_merged(partial, order, window)
     count = [0]
 
     def both(fp: Any) -> None:
-        def rows_csv(fc: Any) -> None:
-            w = csv.writer(fc, lineterminator="\n")
-            w.writerow(schema.names)
+        def rows_csv(fc: Any | None) -> None:
+            if fc is not None:
+                csv.writer(fc, lineterminator="\n").writerow(schema.names)
             with pq.ParquetWriter(fp, schema) as writer:
                 for t in tables:
                     writer.write_table(t, row_group_size=max(t.num_rows, 1))
-                    for start in range(0, t.num_rows, CSV_SLICE):  # Python objects for a slice at a time
-                        fc.write(csv_rows(t.slice(start, CSV_SLICE)))
+                    if fc is not None:
+                        _write_csv_rows(fc, t)
                     count[0] += t.num_rows
 
-        atomic_write(csv_path, rows_csv)
+        if csv_path is None:
+            rows_csv(None)
+        else:
+            atomic_write(csv_path, rows_csv)
 
     atomic_write(parquet_path, both, mode="wb")
     return count[0]
 
 
+def _write_csv_rows(fc: Any, table: Any) -> None:
+    for start in range(0, table.num_rows, CSV_SLICE):  # Python objects for a slice at a time
+        fc.write(csv_rows(table.slice(start, CSV_SLICE)))
+
+
+def parquet_csv(parquet_path: Path, csv_path: Path) -> None:
+    """Write ``sweep.csv`` (atomically) from ``sweep.parquet``, a row group at a time: the same
+    text :func:`merge_blocks` writes from the blocks."""
+    import pyarrow.parquet as pq
+
+    pf = pq.ParquetFile(parquet_path)
+
+    def rows_csv(fc: Any) -> None:
+        csv.writer(fc, lineterminator="\n").writerow(pf.schema_arrow.names)
+        for i in range(pf.num_row_groups):
+            _write_csv_rows(fc, pf.read_row_group(i))
+
+    atomic_write(csv_path, rows_csv)
+
+
 __all__ = ["BLOCK_GLOB", "TEXT_COLUMNS", "WINDOW", "engine_counts", "block_files", "block_table", "csv_rows", "done_runs", "iter_merged", "key_kinds",
-           "merge_blocks", "next_seq", "read_blocks", "unified_schema", "value_kind", "write_block",
+           "merge_blocks", "next_seq", "parquet_csv", "read_blocks", "unified_schema", "value_kind", "write_block",
            "yaml_text"]
 
 

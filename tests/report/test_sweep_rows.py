@@ -105,3 +105,24 @@ def test_saving_a_block_does_not_import_pandas(tmp_path: Path) -> None:
             "print('pandas' in sys.modules)")
     res = subprocess.run([sys.executable, "-c", code, str(tmp_path)], capture_output=True, text=True, check=True)
     assert res.stdout.strip() == "False" and (tmp_path / "rows-000000.parquet").is_file()
+
+
+def test_csv_from_the_parquet_is_the_csv_of_the_merge(tmp_path: Path) -> None:
+    """parquet_csv (the CSV written while the painter draws) gives the text merge_blocks writes,
+    over several blocks and merge windows, with nulls, text, -0.0 and unicode."""
+    from eatrun.report.sweep_rows import merge_blocks, parquet_csv
+
+    rows = _rows(90)
+    (tmp_path / "partial").mkdir()
+    for seq, a in enumerate(range(0, 90, 25)):  # blocks saved out of run order
+        write_block(tmp_path / "partial", seq, list(reversed(rows[a:a + 25])), KINDS)
+
+    def order(names: list[str]) -> list[str]:
+        return sorted(names)
+
+    n = merge_blocks(tmp_path / "partial", tmp_path / "a.parquet", tmp_path / "a.csv", order, window=32)
+    assert merge_blocks(tmp_path / "partial", tmp_path / "b.parquet", None, order, window=32) == n == 90
+    parquet_csv(tmp_path / "b.parquet", tmp_path / "b.csv")
+    assert (tmp_path / "a.parquet").read_bytes() == (tmp_path / "b.parquet").read_bytes()
+    text = (tmp_path / "a.csv").read_bytes()
+    assert text == (tmp_path / "b.csv").read_bytes() and text.count(b"\n") == 91 and "漢".encode() in text

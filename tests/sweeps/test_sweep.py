@@ -258,6 +258,8 @@ def test_figures_drawn_in_a_separate_process_are_the_same_files(tmp_path: Path,
     assert here == there and Path("figures/distributions.png") in here
     assert pd.read_parquet(tmp_path / "here" / "sweep.parquet").drop(columns=[]).equals(
         pd.read_parquet(tmp_path / "there" / "sweep.parquet"))
+    # there the CSV is written from the parquet while the painter draws: the same text
+    assert (tmp_path / "here" / "sweep.csv").read_bytes() == (tmp_path / "there" / "sweep.csv").read_bytes()
 
 
 def test_csv_text_is_pandas_to_csv_byte_for_byte() -> None:
