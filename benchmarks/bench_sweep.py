@@ -22,7 +22,8 @@ Prints:
     rows (goal < 2 s), and where that time goes;
 (e) 10,000-run sweeps of ``unicycle_circle`` and of ``pvtol_delayed`` with gusts and random wind,
     with ``actuator_lag`` and with ``delay`` (compiled since session 8; a loop the kernels do not cover runs BENCH_SCIPY_RUNS on scipy), each per
-    simulated second against the Table 1 sweep (goal <= 3x); also the C DP5 program of
+    simulated second against the Table 1 sweep (goal <= 3x), both on the shared integrator
+    (``EATRUN_PERLOOP=0``, so no background compile runs meanwhile); also the C DP5 program of
     ``../shared/perf`` next to the DP5 kernel (goal: kernel <= 1.5x);
 (f) first use: a 1,000-run Table 1 sweep with empty kernel and numba caches (goal < 15 s);
 (g) ``eatrun simulate scenarios/pvtol_delayed.yaml`` as a whole process (goal <= 0.67 s).
@@ -394,7 +395,7 @@ def main() -> None:
         print(f"(c) peak memory of that sweep process: {peak_kib / 1024:.0f} MiB (ru_maxrss"
               + (", the largest child so far" if before else "") + "); goal < 2048 MiB")
         part_d(work, 2)
-        part_e(work, per_core)
+        part_e(work, man_s["timings_s"]["tasks"] * CORES / N_BIG)  # shared integrator on both sides
         part_f(work)
     part_g()
     print(f"machine: {CORES} cores; load average now {os.getloadavg()[0]:.2f} (other work inflates every figure)")
@@ -416,8 +417,13 @@ N_SCIPY = int(os.environ.get("BENCH_SCIPY_RUNS", "1000"))
 
 
 def part_e(work: Path, table1_per_core: float) -> None:
-    """(e) 10,000-run sweeps of perturbed loops, per simulated second against the Table 1 sweep."""
+    """(e) 10,000-run sweeps of perturbed loops, per simulated second against the Table 1 sweep,
+    both on the shared integrator (``EATRUN_PERLOOP=0``): like for like whatever numba's cache
+    holds, and no per-loop compile started in the background to slow the parts that follow."""
+    from eatrun.engine.compiled import perloop
     from eatrun.scenario.load import load_scenario
+
+    shared = {perloop.ENV: "0"}
 
     t1 = table1_per_core / 7.5
     for name, scen, extra, draws in PERTURBED:
@@ -425,18 +431,19 @@ def part_e(work: Path, table1_per_core: float) -> None:
         s = load_scenario(scen, sets).scenario
         import shutil
 
-        _, _, _, warm = run_sweep_cli(8, work / "e-warm", scenario=scen, extra=extra, draws=draws)  # compiles once
+        _, _, _, warm = run_sweep_cli(8, work / "e-warm", scenario=scen, extra=extra, draws=draws,  # compiles once
+                                      env=shared)
         shutil.rmtree(work / "e-warm", ignore_errors=True)
         # scipy runs: fewer, the cost per run is what matters
         n = N_PERTURBED if str(warm.get("engine", "")).startswith("compiled") else N_SCIPY
-        wall, _, _, man = run_sweep_cli(n, work / "e-big", scenario=scen, extra=extra, draws=draws)
+        wall, _, _, man = run_sweep_cli(n, work / "e-big", scenario=scen, extra=extra, draws=draws, env=shared)
         engine = man.get("engine", "?")
         shutil.rmtree(work / "e-big", ignore_errors=True)
         per_core = man["timings_s"]["tasks"] * CORES / n
         per_sim_s = per_core / s.simulation.duration
         print(f"(e) {name}: {n} runs of {s.simulation.duration:g} s, {wall:.1f} s wall, engine {engine}: "
               f"{per_core * 1e3:.2f} ms per run per core = {per_sim_s * 1e3:.3f} ms per simulated second = "
-              f"{per_sim_s / t1:.2f}x the Table 1 sweep's (goal <= 3x)")
+              f"{per_sim_s / t1:.2f}x the Table 1 sweep's (goal <= 3x; both on the shared integrator)")
 
 
 def part_f(work: Path) -> None:
