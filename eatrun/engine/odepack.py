@@ -22,6 +22,7 @@ import importlib.machinery
 import importlib.util
 import math
 import sys
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -92,9 +93,7 @@ def _solver() -> Callable[..., tuple[np.ndarray, dict[str, Any]]]:
 
 def _public(func: Callable[..., Any], y0: np.ndarray, t: np.ndarray, args: tuple[Any, ...], rtol: float,
             atol: float, hmax: float, mxstep: int) -> tuple[np.ndarray, dict[str, Any]]:
-    import warnings
-
-    import scipy.integrate
+    import scipy.integrate  # the public path: only when the direct call failed its check
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

@@ -94,13 +94,13 @@ def write_results(out: Path, partial: Path, spec: Any, info: dict[str, Any],
         The statistics of the summary.
     """
     keys = tuple(spec.keys)
+    # with a painter, the CSV is written from the parquet while it draws
+    merge_blocks(partial, out / "sweep.parquet", out / "sweep.csv" if painter is None else None,
+                 lambda names: columns(names, keys))
+    stats = sweep_stats(out / "sweep.parquet", spec, ECDF_POINTS)
     if painter is None:
-        merge_blocks(partial, out / "sweep.parquet", out / "sweep.csv", lambda names: columns(names, keys))
-        stats = sweep_stats(out / "sweep.parquet", spec, ECDF_POINTS)
         figures = write_figures(out / "figures", stats, spec, formats)
-    else:  # the painter draws while this process writes the CSV (from the parquet)
-        merge_blocks(partial, out / "sweep.parquet", None, lambda names: columns(names, keys))
-        stats = sweep_stats(out / "sweep.parquet", spec, ECDF_POINTS)
+    else:
         drawn = painter.submit(out / "figures", stats, spec, formats)
         parquet_csv(out / "sweep.parquet", out / "sweep.csv")
         figures = drawn.result()

@@ -360,7 +360,7 @@ def _integrate_dp5(ev: object, vw: object, y: np.ndarray, ynew: np.ndarray, yt: 
     t = t0
     history_reset(H, t0, y)
     delayed = I[I_DELAY] != 0
-    knots = F[F_KNOT_T0 + 1] > 0.0 or F[F_KNOT_T0 + 3] > 0.0
+    knots = _next_knot(t0, F) < math.inf  # the loop has a sampled profile's grid
     # sample 0 and f(t0, y0)
     reason = _bad(y, bound)
     if reason == 0:

@@ -238,7 +238,7 @@ def kernel_spec(loop: Any, divergence_bound: float, rtol: float = 1e-8, atol: fl
                     if prof is not None and duration / float(prof.dt) <= 0.5 * max_steps})
     if len(grids) > N_KNOT_GRIDS:  # pragma: no cover - two sampled profiles at most today
         raise ValueError(f"{len(grids)} profile grids; the DP5 knot rule takes {N_KNOT_GRIDS}")
-    for j, (t0_j, dt_j) in enumerate(grids):  # the DP5 steps end on their knots (integrate._next_knot)
+    for j, (t0_j, dt_j) in enumerate(grids):
         head[F_KNOT_T0 + 2 * j], head[F_KNOT_T0 + 2 * j + 1] = t0_j, dt_j
     head[F_MAXSTEPS] = max_steps
     head[F_HOLD] = DEFAULT_HOLD_TIME
