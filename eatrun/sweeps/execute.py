@@ -6,13 +6,9 @@ from __future__ import annotations
 
 import json
 import math
-import multiprocessing
-import os
 import shutil
-import threading
 import time
-from collections.abc import Callable
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
@@ -23,18 +19,17 @@ from eatrun import __version__
 from eatrun.errors import OutputError, ScenarioError
 from eatrun.model.provenance import plugin_provenance
 from eatrun.scenario.sections import LoadedScenario
+from eatrun.sweeps.executor import Executor
 from eatrun.sweeps.spec import (
-    DASK_RESUBMIT,
     DEFAULT_BLOCK,
     MAX_RK4_DT,
     PAINTER_RUNS,
     PARTIAL,
     SCHEMES,
     PointSource,
-    SweepError,
     SweepSpec,
 )
-from eatrun.sweeps.tasks import CompiledBlock, ScipyChunk, TaskResult, plan_tasks, run_task
+from eatrun.sweeps.tasks import CompiledBlock, TaskResult, plan_tasks
 from eatrun.sweeps.validate import KEEP_VALIDATED, RunDef, drain, iter_runs
 from eatrun.util.progress import Progress
 
@@ -120,159 +115,6 @@ class SweepOutcome:
     """``--resume`` of a sweep that was already complete: nothing was run or written."""
 
 
-class _Executor:
-    """Runs tasks locally (compiled: in this process, one block at a time in a worker thread,
-    the kernel's numba threads on every core; scipy: a process pool) or on Dask.
-
-    The worker thread lets the main thread build the next block and save the last block's rows
-    while a block integrates (the kernel releases the GIL), instead of leaving a core idle.
-    :attr:`limit` tasks at most are in flight (:meth:`full`), so the tasks waiting to run never
-    hold more than a few blocks' arrays, whatever the size of the sweep.
-
-    On Dask, a task whose worker died is run again: the scheduler itself reschedules the tasks
-    of a lost worker, and one it gave up on (``KilledWorker``, after
-    ``distributed.scheduler.allowed-failures`` deaths) is submitted again, up to
-    :data:`DASK_RESUBMIT` times. A task's result depends only on its arrays, so a rerun task
-    gives the same rows."""
-
-    def __init__(self, scheduler: str | None, jobs: int) -> None:
-        self.jobs = jobs if jobs > 0 else (os.cpu_count() or 1)
-        self.client: Any = None
-        self.pool: ProcessPoolExecutor | None = None
-        self.thread: Any = None
-        self.pending: set[Any] = set()
-        self.tasks: dict[Any, tuple[CompiledBlock | ScipyChunk, int]] = {}
-        """Dask future -> (its task, times resubmitted)."""
-        self.error: BaseException | None = None
-        self.ready: list[TaskResult] = []
-        self.limit = max(3, 2 * self.jobs)
-        self.finished = threading.Condition()
-        """Notified when a Dask future finishes."""
-        if scheduler is not None:
-            try:
-                from dask.distributed import Client
-            except ImportError:
-                raise SweepError("--scheduler needs dask.distributed; install it with pip install 'eatrun[dask]'") \
-                    from None
-            try:  # not the default client: a caller's own client keeps that role
-                self.client = Client(scheduler, timeout=10, set_as_default=False)
-            except (OSError, TimeoutError, ValueError) as exc:
-                raise SweepError(f"cannot connect to the Dask scheduler {scheduler}: {exc}") from None
-            try:
-                threads = sum(self.client.nthreads().values())
-            except Exception:  # noqa: BLE001 - a scheduler that cannot say: assume a few
-                threads = 4
-            self.limit = max(4, 2 * threads + 2)
-
-    def full(self) -> bool:
-        """Whether :attr:`limit` tasks are in flight (collect some before submitting more)."""
-        return len(self.pending) >= self.limit
-
-    def _dask_submit(self, task: CompiledBlock | ScipyChunk, tries: int) -> None:
-        f = self.client.submit(run_task, task, pure=False)
-        self.pending.add(f)
-        self.tasks[f] = (task, tries)
-        f.add_done_callback(self._notify)  # (run on this client's loop: no other client's loop touches f)
-
-    def _notify(self, _: Any) -> None:
-        with self.finished:
-            self.finished.notify_all()
-
-    def submit(self, task: CompiledBlock | ScipyChunk) -> None:
-        if self.client is not None:
-            self._dask_submit(task, 0)
-        elif isinstance(task, CompiledBlock):
-            if self.thread is None:
-                from concurrent.futures import ThreadPoolExecutor
-
-                self.thread = ThreadPoolExecutor(max_workers=1, thread_name_prefix="eatrun-kernel")
-            self.pending.add(self.thread.submit(run_task, task))
-        elif self.jobs == 1:
-            self.ready.append(run_task(task))
-        else:
-            if self.pool is None:  # spawn: this process runs numba threads, which a fork would copy badly
-                from eatrun.util.signals import ignore_sigint
-
-                self.pool = ProcessPoolExecutor(max_workers=self.jobs, mp_context=multiprocessing.get_context("spawn"),
-                                                initializer=ignore_sigint)
-            self.pending.add(self.pool.submit(run_task, task))
-
-    def _lost_worker(self, f: Any, exc: BaseException) -> bool:
-        """On Dask: ``f`` failed because its worker died; submit its task again (True) unless
-        it has been resubmitted :data:`DASK_RESUBMIT` times."""
-        if self.client is None or f not in self.tasks:
-            return False
-        try:
-            from distributed import KilledWorker
-        except ImportError:  # pragma: no cover - the client exists, so distributed does
-            return False
-        task, tries = self.tasks.pop(f)
-        if not isinstance(exc, KilledWorker) or tries >= DASK_RESUBMIT:
-            return False
-        self._dask_submit(task, tries + 1)
-        return True
-
-    def collect(self, block: bool) -> list[TaskResult]:
-        """Finished results; with ``block``, wait for at least one if any is pending."""
-        out, self.ready = self.ready, []
-        if self.pending and (block and not out):
-            if self.client is not None:  # not distributed.wait: it runs on the default client's loop
-                with self.finished:
-                    while not any(f.done() for f in self.pending):
-                        self.finished.wait(timeout=1.0)
-                done = {f for f in self.pending if f.done()}
-            else:
-                done, _ = wait(self.pending, return_when=FIRST_COMPLETED)
-        else:
-            done = {f for f in self.pending if f.done()}
-        error: BaseException | None = None
-        for f in done:
-            self.pending.discard(f)
-            exc = f.exception()
-            if exc is None:
-                out.append(f.result())
-                self.tasks.pop(f, None)
-            elif self._lost_worker(f, exc):
-                continue
-            elif error is None:
-                error = exc
-        if error is not None:  # the caller saves the finished results first (see raise_error)
-            self.error = error
-        return out
-
-    def raise_error(self) -> None:
-        """Raise the first exception a task ended with (after its siblings' rows were saved)."""
-        if self.error is not None:
-            error, self.error = self.error, None
-            raise error
-
-    def salvage(self) -> list[TaskResult]:
-        """After :meth:`close`: the results of tasks that finished meanwhile."""
-        out, self.ready = self.ready, []
-        for f in list(self.pending):
-            if f.done() and not f.cancelled() and f.exception() is None:
-                out.append(f.result())
-            self.pending.discard(f)
-        return out
-
-    def close(self, cancel: bool) -> None:
-        """Shut the executors down (idempotent). The process pool is waited for, so that its
-        workers and semaphores are gone before the process exits (no resource-tracker warning)."""
-        if self.client is not None:
-            if cancel and self.pending:
-                self.client.cancel(list(self.pending))
-            self.client.close()
-            self.client = None
-            self.pending.clear()  # Dask futures are gone with the client
-            self.tasks.clear()
-        if self.pool is not None:
-            self.pool.shutdown(wait=True, cancel_futures=cancel)
-            self.pool = None
-        if self.thread is not None:  # a block already integrating finishes (under a second)
-            self.thread.shutdown(wait=True, cancel_futures=cancel)
-            self.thread = None
-
-
 def read_partial(partial: Path) -> tuple[list[dict[str, Any]], int]:
     """Rows saved in ``OUT/.partial`` (missing values NaN) and the next file number (for tests and
     small sweeps; a sweep itself reads only their ``run`` column, :func:`eatrun.report.sweep_rows.done_runs`)."""
@@ -321,11 +163,15 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
               figure_process: Any = False) -> SweepOutcome:
     """Run a sweep and write its folder.
 
-    Memory does not grow with the number of runs: the runs are validated in one pass (that
-    keeps them only for a sweep of at most :data:`eatrun.sweeps.validate.KEEP_VALIDATED` runs;
-    a larger one validates each run again as it is built), then built, integrated and saved
-    block by block (at most a few blocks in flight), and the tables, summary and figures are
-    made from the saved blocks (:func:`eatrun.report.sweep.write_results`).
+    Nothing is written before every run is valid. A sweep of at most
+    :data:`eatrun.sweeps.validate.KEEP_VALIDATED` runs validates them as it builds them and
+    integrates the first blocks meanwhile (the idle core would otherwise wait for validation,
+    about 0.9 s for 10,000 runs), holding their rows until the last run is valid; then it
+    creates the folder (``force`` removes the old one only then) and saves them. A larger sweep
+    validates every run first, keeping nothing, then each again as it is built, so memory does
+    not grow with the number of runs. Runs are built, integrated and saved block by block (at
+    most a few blocks in flight), and the tables, summary and figures are made from the saved
+    blocks (:func:`eatrun.report.sweep.write_results`).
 
     Parameters
     ----------
@@ -423,17 +269,21 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
         _prefetch_integrators(scheme)
     source = PointSource(spec)
     t_val = time.perf_counter()
-    # Validation raises before anything is written. Up to KEEP_VALIDATED runs, the validated runs
-    # are kept for building (validating again costs a sweep of 10,000 runs about 0.8 s); above
-    # it, nothing is kept and the runs are validated again as they are built.
+    # Validation raises before anything is written: a sweep of up to
+    # KEEP_VALIDATED runs to do validates them as it builds them, integrating the first blocks
+    # meanwhile, and holds their rows until the last run is validated; with --keep-logs (whose
+    # tasks write run folders) it validates them all first and keeps them; a larger sweep
+    # validates them all first, keeps nothing and validates each again as it is built.
+    remaining = total - int(done.sum())
+    overlap = remaining <= KEEP_VALIDATED and not keep_logs
     kept: list[RunDef] | None = None
-    if total - int(done.sum()) <= KEEP_VALIDATED:
+    if not overlap and remaining <= KEEP_VALIDATED:
         kept = list(iter_runs(loaded, spec, skip=done, source=source))
-    else:
+    elif not overlap:
         for _ in iter_runs(loaded, spec, skip=np.ones(total, dtype=bool), source=source):
             pass
     timings = {"validate": time.perf_counter() - t_val, "build": 0.0, "tasks": 0.0, "write": 0.0}
-    ex = _Executor(scheduler, jobs)  # connects to the scheduler before anything is written
+    ex = Executor(scheduler, jobs)  # connects to the scheduler before anything is written
     from eatrun.report.sweep import Painter
 
     skipped = int(done.sum())
@@ -450,15 +300,26 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
     ok = False
     n_done = skipped
     engines: dict[str, int] = {}
+    held: list[TaskResult] = []
+    """Results that finished before the last run was validated (written once it is)."""
+    opened = False
     try:
-        if out.exists() and force and not resume:
-            shutil.rmtree(out)
-        try:
-            partial.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise OutputError(f"{out}: cannot create the sweep folder: {exc.strerror}") from None
-        write_json(partial / "sweep.json", identity)
         rate_t0 = time.perf_counter()
+
+        def open_folder() -> None:
+            """Create the folder (every run is valid by now) and save the held results."""
+            nonlocal opened
+            if out.exists() and force and not resume:
+                shutil.rmtree(out)
+            try:
+                partial.mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                raise OutputError(f"{out}: cannot create the sweep folder: {exc.strerror}") from None
+            write_json(partial / "sweep.json", identity)
+            opened = True
+            report()
+            while held:
+                save(held.pop(0))
 
         def report(final: bool = False) -> None:
             if progress is None:
@@ -471,6 +332,9 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
 
         def save(res: TaskResult) -> None:
             nonlocal seq, n_done
+            if not opened:
+                held.append(res)
+                return
             timings["tasks"] += res.wall_s
             rows = []
             for index, m in zip(res.indices, res.metrics):
@@ -486,18 +350,26 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
             engines[res.engine] = engines.get(res.engine, 0) + len(rows)
             report()
 
-        report()
+        validating = {"done": not overlap, "s": 0.0}
+        if not overlap:
+            open_folder()
         logs_dir = out / "runs" if keep_logs else None
         if logs_dir is not None:
             logs_dir.mkdir(exist_ok=True)
-        runs = iter_runs(loaded, spec, skip=done, source=source) if kept is None else drain(kept)
+        if overlap:
+            runs = _validated(iter_runs(loaded, spec, skip=done, source=source), validating)
+        else:
+            runs = iter_runs(loaded, spec, skip=done, source=source) if kept is None else drain(kept)
         todo = (r for r in runs if copies.canonical(r.index) == r.index)
         tasks = plan_tasks(todo, loaded, block, logs_dir, scheme)
         first = True
         while True:
-            t_build = time.perf_counter()
+            t_build, v0 = time.perf_counter(), validating["s"]
             task = next(tasks, None)
-            timings["build"] += time.perf_counter() - t_build
+            timings["build"] += time.perf_counter() - t_build - (validating["s"] - v0)
+            if validating["done"] and not opened:
+                timings["validate"] += validating["s"]
+                open_folder()
             if task is None:
                 break
             ex.submit(task)
@@ -508,7 +380,7 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
                 # a local compiled first block (FIRST_BLOCK runs, a few ms) is saved as soon as it is
                 # done, before the next block is built: the first rows come at once. Not a scipy chunk
                 # or a Dask task: waiting for those would leave the other workers idle meanwhile.
-                wait_first = isinstance(task, CompiledBlock) and ex.client is None
+                wait_first = isinstance(task, CompiledBlock) and ex.client is None and opened
                 first = False
             for res in ex.collect(block=ex.full() or wait_first):
                 save(res)
@@ -586,6 +458,19 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
     report(final=True)
     return SweepOutcome(out, total, stats.status_counts, dict(sorted(stats.engines.items())), info["wall_time_s"],
                         skipped, {"timings_s": timings})
+
+
+def _validated(runs: Iterator[RunDef], state: dict[str, Any]) -> Iterator[RunDef]:
+    """The runs of ``runs``, with the seconds spent validating them added up in ``state["s"]``
+    and ``state["done"]`` set once the last one is validated."""
+    while True:
+        t0 = time.perf_counter()
+        r = next(runs, None)
+        state["s"] += time.perf_counter() - t0
+        if r is None:
+            state["done"] = True
+            return
+        yield r
 
 
 def _engine_text(engines: dict[str, int], scheme: str) -> str:

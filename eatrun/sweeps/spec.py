@@ -15,8 +15,11 @@ Pipeline (no printing here; progress goes through a callback):
    loader (the same steps as :func:`eatrun.scenario.load.load_scenario_text`, with the base file
    parsed once); an invalid combination raises :class:`~eatrun.errors.ScenarioError` naming
    ``<--grid>`` or ``<--draw>`` and the key, before anything is written. The points come by
-   index (:class:`PointSource`) and nothing is kept: the runs are validated in a first pass, and
-   again as step 3 builds them.
+   index (:class:`PointSource`). A sweep of up to :data:`eatrun.sweeps.validate.KEEP_VALIDATED`
+   runs validates them as step 3 builds them, its first blocks integrating meanwhile: their
+   rows are held in memory, and the folder is created only once the last run is valid (with
+   ``--keep-logs``, whose tasks write run folders, it validates them all first). A larger sweep
+   keeps nothing: its runs are validated in a first pass, and again as step 3 builds them.
 3. Runs are built (:func:`eatrun.scenario.build.build_loop`, :func:`eatrun.engine.compiled.spec.kernel_spec`) in
    order and grouped by kernel structure (same ``I``, RK4 step and number of steps); each
    group is cut into blocks (:class:`CompiledBlock`) that :func:`run_task` integrates with

@@ -36,9 +36,11 @@ class RunDef:
 
 
 KEEP_VALIDATED = 20_000
-"""Sweeps of at most this many runs to do keep their validated runs (a few kB each) for
-building; larger ones validate each run again as it is built, so memory does not grow with
-the number of runs (:func:`eatrun.sweeps.execute.run_sweep`)."""
+"""Sweeps of at most this many runs to do validate each run once, as it is built, and integrate
+their first blocks meanwhile, holding the rows until the last run is valid (with ``--keep-logs``:
+validated first and kept, a few kB each); larger ones validate every run first, keeping nothing,
+then each again as it is built, so memory does not grow with the number of runs
+(:func:`eatrun.sweeps.execute.run_sweep`)."""
 
 
 def drain(runs: list[RunDef]) -> Iterator[RunDef]:
@@ -68,7 +70,7 @@ def validate_runs(loaded: LoadedScenario, spec: SweepSpec, skip: Any = None) -> 
 def iter_runs(loaded: LoadedScenario, spec: SweepSpec, skip: Any = None,
               source: PointSource | None = None) -> Iterator[RunDef]:
     """Every run of the sweep in index order, each validated by the scenario loader as it comes
-    (nothing is kept: a sweep validates all its runs in one pass, then again as it builds them).
+    (nothing is kept; see :data:`KEEP_VALIDATED` for how a sweep uses it).
 
     The base text is parsed once; the first point of each method goes through the loader's
     own steps (:func:`eatrun.scenario.yamlio.apply_overrides`, :func:`eatrun.scenario.load.resolve`) with the

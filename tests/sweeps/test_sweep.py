@@ -20,6 +20,7 @@ from eatrun.errors import ScenarioError
 from eatrun.scenario.build import build_loop, initial_state, run
 from eatrun.scenario.load import with_overrides
 from eatrun.sweeps import execute as S_execute
+from eatrun.sweeps import executor as S_executor
 
 runner = CliRunner()
 needs_numba = pytest.mark.skipif(not C.HAVE_NUMBA, reason="numba not installed")
@@ -343,6 +344,33 @@ def test_kept_and_revalidated_runs_give_the_same_rows(tmp_path: Path, monkeypatc
     assert (tmp_path / "kept" / "sweep.csv").read_bytes() == (tmp_path / "again" / "sweep.csv").read_bytes()
 
 
+def test_invalid_late_run_writes_nothing_though_blocks_ran(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Runs are validated while the first blocks integrate: a run found invalid after blocks were
+    submitted still leaves nothing written (their rows were held), and an existing folder that
+    --force would replace is left as it was."""
+    submitted: list[int] = []
+    real = S_executor.Executor.submit
+
+    def counted(self, task):  # type: ignore[no-untyped-def]
+        submitted.append(len(task.indices))
+        return real(self, task)
+
+    monkeypatch.setattr(S_executor.Executor, "submit", counted)
+    loaded = scenario(PVTOL, "simulation.duration=1")
+    values = ",".join(f"{0.05 * k:g}" for k in range(12)) + ",-2"  # the last delta is below -1
+    spec = S.make_spec(["tt"], [f"perturbations.delta={values}"])
+    out = tmp_path / "late"
+    with pytest.raises(ScenarioError) as exc:
+        S.run_sweep(loaded, spec, out, block=2, formats=("png",))
+    assert exc.value.file == "<--grid>" and exc.value.key == "perturbations.delta" and "run 12" in exc.value.message
+    assert sum(submitted) >= 2 and not out.exists()
+    out.mkdir()
+    (out / "keep.txt").write_text("old results")
+    with pytest.raises(ScenarioError):
+        S.run_sweep(loaded, spec, out, block=2, formats=("png",), force=True)
+    assert [f.name for f in out.iterdir()] == ["keep.txt"]
+
+
 def test_uncovered_loop_falls_back_to_scipy(tmp_path: Path) -> None:
     text = INTEGRATOR + "perturbations: {delay: {u: 0.05}}\nsimulation: {duration: 2}\n"  # a delay: DP5 only
     f = _write(tmp_path, text)
@@ -390,7 +418,7 @@ def test_interrupt_then_resume_skips_saved_rows(tmp_path: Path, monkeypatch: pyt
             raise KeyboardInterrupt
         return real(task)
 
-    monkeypatch.setattr(S_execute, "run_task", flaky)
+    monkeypatch.setattr(S_executor, "run_task", flaky)
     code, _, stderr = _sweep(*args)
     assert code == 130 and "--resume" in stderr
     # the blocks run in a worker thread, so blocks after the interrupted one may have finished
@@ -399,7 +427,7 @@ def test_interrupt_then_resume_skips_saved_rows(tmp_path: Path, monkeypatch: pyt
     n_saved = len(saved)
     assert 4 <= n_saved <= 8 and n_saved % 4 == 0 and not (out / "sweep.parquet").exists()
     assert _sweep(*args)[0] == 2  # exists: neither --resume nor --force
-    monkeypatch.setattr(S_execute, "run_task", real)
+    monkeypatch.setattr(S_executor, "run_task", real)
     code, stdout, stderr = _sweep(*args, "--resume")
     assert code == 0, stderr
     assert f"{n_saved} resumed" in stdout
@@ -490,17 +518,19 @@ def test_dask_worker_killed_mid_sweep_costs_nothing(tmp_path: Path, allowed_fail
 
     distributed = pytest.importorskip("distributed")
     dask = pytest.importorskip("dask")
-    loaded = scenario(PVTOL, "simulation.duration=2")
+    # blocks that take longer to integrate than their runs to validate (blocks are still in flight
+    # when the last run is validated)
+    loaded = scenario(PVTOL, "simulation.duration=6")
     spec = S.make_spec(["ndeat", "sdeat"], [], ["initial.error.x=uniform(-2,2)"], 40, 5)
-    local = S.run_sweep(loaded, spec, tmp_path / "local", block=4, formats=("png",))
+    local = S.run_sweep(loaded, spec, tmp_path / "local", block=8, formats=("png",))
     killed: list[tuple[str, int]] = []
     with dask.config.set({"distributed.scheduler.allowed-failures": allowed_failures}), \
             distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
                                      silence_logs=50) as cl, distributed.Client(cl) as client:
         pids = client.run(os.getpid)
 
-        def kill_one(p: S.SweepProgress) -> None:
-            if killed or p.done == 0:
+        def kill_one(p: S.SweepProgress) -> None:  # the first report comes once every run is validated,
+            if killed:                                 # with blocks in flight since validation began
                 return
             busy = {w: len(keys) for w, keys in client.processing().items() if keys}
             if busy:
@@ -508,7 +538,7 @@ def test_dask_worker_killed_mid_sweep_costs_nothing(tmp_path: Path, allowed_fail
                 os.kill(pids[w], signal.SIGKILL)
                 killed.append((w, busy[w]))
 
-        remote = S.run_sweep(loaded, spec, tmp_path / "dask", block=4, scheduler=cl.scheduler_address,
+        remote = S.run_sweep(loaded, spec, tmp_path / "dask", block=8, scheduler=cl.scheduler_address,
                              formats=("png",), progress=kill_one)
     assert killed and killed[0][1] >= 1, killed  # a worker died holding at least one task
     a = pd.read_parquet(local.folder / "sweep.parquet")
