@@ -313,7 +313,7 @@ def load_run_input(path: Path, overrides: list[str] | None = None, rerun: bool =
     """
     if rerun:
         return load_for_rerun(path, overrides)
-    from eatrun.io.mcap.reader import is_mcap_file
+    from eatrun.io.mcap.schemas import is_mcap_file
 
     if Path(path).is_file() and is_mcap_file(Path(path)):
         raise ScenarioError("this is an MCAP log, not a scenario", file=str(path),

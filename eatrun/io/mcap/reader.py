@@ -17,7 +17,14 @@ import zstandard
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
-from eatrun.io.mcap.schemas import _MAGIC, _NONFINITE_VALUE, METADATA_NAME, RESOLVED_ATTACHMENT, McapLogError
+from eatrun.io.mcap.schemas import (  # noqa: F401 (is_mcap_file: re-exported)
+    _MAGIC,
+    _NONFINITE_VALUE,
+    METADATA_NAME,
+    RESOLVED_ATTACHMENT,
+    McapLogError,
+    is_mcap_file,
+)
 from eatrun.io.mcap.writer import write_mcap_from_folder
 
 
@@ -66,19 +73,6 @@ def _eatrun_metadata(reader: Any, path: Path) -> dict[str, str]:
     raise McapLogError(f"{path}: not an eatrun log (no '{METADATA_NAME}' metadata record)")
 
 
-def is_mcap_file(path: Path) -> bool:
-    """Whether ``path`` is a file that starts with the MCAP magic bytes (complete or not).
-
-    Parameters
-    ----------
-    path
-        Any path; a missing or unreadable one gives False.
-    """
-    try:
-        with open(path, "rb") as f:
-            return f.read(len(_MAGIC)) == _MAGIC
-    except OSError:
-        return False
 
 
 def mcap_eatrun_metadata(path: Path) -> dict[str, str]:

@@ -39,6 +39,7 @@ template, not by formatting value by value (Python's ``repr`` costs ~1 us a floa
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -68,6 +69,21 @@ _JSON_SCHEMA = "https://json-schema.org/draft/2020-12/schema"
 _MAGIC = b"\x89MCAP0\r\n"
 _NONFINITE_TEXT = {"nan": "NaN", "inf": "Infinity", "-inf": "-Infinity"}
 _NONFINITE_VALUE = {"NaN": math.nan, "Infinity": math.inf, "-Infinity": -math.inf}
+
+
+def is_mcap_file(path: str | os.PathLike[str]) -> bool:
+    """Whether ``path`` is a file that starts with the MCAP magic bytes (complete or not).
+
+    Parameters
+    ----------
+    path
+        Any path; a missing or unreadable one gives False.
+    """
+    try:
+        with open(path, "rb") as f:
+            return f.read(len(_MAGIC)) == _MAGIC
+    except OSError:
+        return False
 
 
 class McapLogError(EatrunError):
