@@ -51,8 +51,7 @@ from typing import Any
 import numpy as np
 
 from eatrun.engine.simulate import SimulationResult
-from eatrun.model.paths import CornerPath, LinePath, default_path_search, path_end
-from eatrun.model.paths.extent import COARSE_POINTS, COARSE_STEP, NEWTON_STEPS, REFINED
+from eatrun.model.paths.extent import COARSE_POINTS, COARSE_STEP, NEWTON_STEPS, REFINED, default_path_search, path_end
 from eatrun.util.xp import ARRAY
 
 DEFAULT_HOLD_TIME = 0.5
@@ -178,9 +177,10 @@ def closest_point(path: Any, pos: tuple[np.ndarray, ...] | list[np.ndarray], r: 
     pos = [np.asarray(p, dtype=float) for p in pos]
     n, dims = r.shape[0], len(pos)
     base = getattr(path, "base", path)  # a 3D plant's reference: its path, lifted to a constant z if planar
-    if isinstance(base, (LinePath, CornerPath)):
+    form = getattr(base, "closest_point_form", None)  # a line or straight pieces: exact
+    if form in ("line", "polyline"):
         own = pos if getattr(base, "dims", 2) == 3 else pos[:2]  # at constant z the planar projection is exact
-        s = (_line_closest if isinstance(base, LinePath) else _polyline_closest)(base, own, r, half_width)
+        s = (_line_closest if form == "line" else _polyline_closest)(base, own, r, half_width)
         return np.sqrt(_sq_dist(path, s, pos)), s
     if not math.isfinite(half_width):
         raise ValueError(f"the closest-point search on a {type(path).__name__} needs a finite window")

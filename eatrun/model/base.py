@@ -18,6 +18,7 @@ Python floats (inside the solver) or numpy arrays (over output samples or sweep 
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from typing import Any, NamedTuple, Protocol
 
 
@@ -59,3 +60,17 @@ class Controller(Protocol):
         """Why u(q, r) is undefined at the state q and the path's flat output ``ref`` at r (the
         run then ends ``diverged``), or None."""
         ...
+
+
+@dataclass(frozen=True)
+class PlantSpec:
+    """What a plant module registers (its ``SPEC``, named by :data:`eatrun.model.plants.PLANTS`)."""
+
+    plant: type
+    controllers: dict[str, type]
+    """``controller.type`` -> controller class."""
+    defaults: dict[str, Any]
+    """The scenario values that differ from the generic ones."""
+    section1_methods: dict[str, type] = field(default_factory=dict)
+    initial_error_keys: tuple[str, ...] = field(kw_only=True)
+    """The ``initial.error`` keys the plant accepts (x, y in m; theta in rad)."""

@@ -10,6 +10,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 from eatrun.scenario.load import (
     LOOP_FREE_SECTIONS,
     LeafTemplate,
@@ -20,10 +22,7 @@ from eatrun.scenario.load import (
     with_overrides,
 )
 from eatrun.scenario.sections import (
-    CONTROLLER_CONFIGS,
     GENERIC_DEFAULTS,
-    PATH_CONFIGS,
-    PLANT_CONFIGS,
     TOP_KEYS,
     InitialConfig,
     InitialError,
@@ -40,6 +39,7 @@ from eatrun.scenario.sections import (
     deep_merge,
     dump_scenario,
     scenario_model,
+    scenario_model_for,
 )
 
 __all__ = [
@@ -69,5 +69,14 @@ __all__ = [
     "loop_key",
     "resolve",
     "scenario_model",
+    "scenario_model_for",
     "with_overrides",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    if name in ("CONTROLLER_CONFIGS", "PATH_CONFIGS", "PLANT_CONFIGS"):  # computed on use: they import every component
+        from eatrun.scenario import sections
+
+        return getattr(sections, name)
+    raise AttributeError(f"module 'eatrun.scenario' has no attribute {name!r}")

@@ -36,7 +36,6 @@ import numpy as np
 
 from eatrun.model.paths import PATHS
 from eatrun.model.plants.pvtol import PVTOLConfig, flat_to_state, inputs_from_flat_input
-from eatrun.scenario.quadrotor_feasibility import refuse_infeasible_quadrotor
 from eatrun.util.xp import ARRAY
 
 if TYPE_CHECKING:
@@ -266,6 +265,9 @@ def _refuse_infeasible_path(s: Scenario, locs: Any) -> None:
     """
     sat = s.perturbations.saturation
     if s.plant.type == "quadrotor" and sat.require_feasible:
+        # here, not at the top: only a quadrotor scenario imports the quadrotor's modules
+        from eatrun.scenario.quadrotor_feasibility import refuse_infeasible_quadrotor
+
         r0, r1 = horizon(s)
         refuse_infeasible_quadrotor(s, locs, _samples(r1, None, r0))
         return

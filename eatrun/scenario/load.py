@@ -30,7 +30,7 @@ from eatrun.scenario.sections import (
     Scenario,
     _copy,
     deep_merge,
-    scenario_model,
+    scenario_model_for,
 )
 from eatrun.scenario.yamlio import Locations, apply_overrides, load_yaml_text, parse_override, read_scenario_text
 from eatrun.util.inputs import InputFile, InputReader, provided_from, resolve_paths
@@ -156,8 +156,9 @@ def resolve(data: Any, locs: Locations, reader: InputReader | None = None, base_
     try:
         # strict, in JSON mode: a YAML number, string, boolean, list or mapping is taken only where
         # the schema has that JSON type (no '1.5' -> 1.5, yes -> true, true -> 1), and lists fill tuples
-        scenario = scenario_model().model_validate_json(json.dumps(merged, allow_nan=True), strict=True,
-                                                context={"inputs": reader if reader is not None else InputReader()})
+        scenario = scenario_model_for(merged).model_validate_json(
+            json.dumps(merged, allow_nan=True), strict=True,
+            context={"inputs": reader if reader is not None else InputReader()})
     except ValidationError as exc:
         for e in pydantic_errors(exc, merged, locs):
             found.add(e)

@@ -14,7 +14,7 @@ from typing import Any
 from pydantic import ValidationError
 
 from eatrun.errors import ScenarioError, ScenarioErrors
-from eatrun.scenario.sections import scenario_model
+from eatrun.scenario.sections import scenario_model_for
 from eatrun.scenario.yamlio import Locations
 
 MAX_ERRORS = 20
@@ -148,13 +148,13 @@ def pydantic_errors(exc: ValidationError, data: dict[str, Any], locs: Locations)
 
 
 def _pydantic_error(err: Any, data: dict[str, Any], locs: Locations) -> ScenarioError:
-    path, owner = _walk_model(scenario_model(), data, tuple(err["loc"]))
+    path, owner = _walk_model(scenario_model_for(data), data, tuple(err["loc"]))
     ctx = err.get("ctx") or {}
     kind = err["type"]
     allowed = None
     message = err["msg"]
     if kind == "extra_forbidden":
-        _, owner = _walk_model(scenario_model(), data, tuple(err["loc"])[:-1])
+        _, owner = _walk_model(scenario_model_for(data), data, tuple(err["loc"])[:-1])
         keys = [k for k in (owner.model_fields if owner is not None else {})]
         close = difflib.get_close_matches(str(path[-1]), keys, n=1)
         message = "unknown key" + (f" (did you mean '{close[0]}'?)" if close else "")
@@ -235,7 +235,7 @@ def list_shape(data: dict[str, Any], path: tuple[Any, ...]) -> str:
     element = isinstance(key, int) and len(path) > 1  # an item of a list of points
     if element:
         path, key = path[:-1], path[-2]
-    _, owner = _walk_model(scenario_model(), data, path[:-1])
+    _, owner = _walk_model(scenario_model_for(data), data, path[:-1])
     field = owner.model_fields.get(key) if owner is not None and isinstance(key, str) else None
     ann = field.annotation if field is not None else None
     if element:

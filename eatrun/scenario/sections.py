@@ -17,7 +17,7 @@ import copy
 from typing import Annotated, Any, Literal, Union, cast
 
 import yaml
-from pydantic import Field, create_model, field_validator, model_validator
+from pydantic import ConfigDict, Field, create_model, field_validator, model_validator
 
 from eatrun.engine.simulate import SOLVERS
 from eatrun.model.paths import PATHS
@@ -36,15 +36,20 @@ def _union(classes: list[type]) -> Any:
 
 def registered_configs() -> tuple[tuple[type, ...], ...]:
     """The pydantic ``Config`` classes of every registered plant, controller, path and
-    perturbation type (plugins included), in registry order."""
+    perturbation type (plugins included), in registry order; imports every component's module."""
     return (tuple(PLANTS.get(n).plant.Config for n in PLANTS),
             tuple(c.Config for n in PLANTS for c in PLANTS.get(n).controllers.values()),
             tuple(PATHS.get(n).Config for n in PATHS),
             tuple(PERTURBATIONS.get(n).Config for n in PERTURBATIONS))
 
 
-PLANT_CONFIGS, CONTROLLER_CONFIGS, PATH_CONFIGS, _ = (list(c) for c in registered_configs())
-"""The built-in components' configs (what :class:`Scenario` itself validates)."""
+def __getattr__(name: str) -> Any:
+    """``PLANT_CONFIGS``, ``CONTROLLER_CONFIGS``, ``PATH_CONFIGS``: the configs of every registered
+    component, computed on use (they import every component's module)."""
+    slot = {"PLANT_CONFIGS": 0, "CONTROLLER_CONFIGS": 1, "PATH_CONFIGS": 2}.get(name)
+    if slot is None:
+        raise AttributeError(f"module 'eatrun.scenario.sections' has no attribute {name!r}")
+    return list(registered_configs()[slot])
 
 
 class TrackingConfig(Strict):
@@ -242,14 +247,24 @@ class OutputsConfig(Strict):
 
 
 class Scenario(Strict):
-    """A complete, resolved scenario."""
+    """A complete, resolved scenario.
+
+    Its ``plant``, ``controller`` and ``path`` are the validated configs of the component types
+    the scenario names. This class holds the sections every scenario has; the model that
+    validates (:func:`scenario_model`) is a subclass with the component configs in place, made
+    for the types a scenario names (so loading a scenario imports only its components' modules)
+    or, for the JSON schema, for every registered one. Its instances are :class:`Scenario`
+    instances.
+    """
+
+    model_config = ConfigDict(defer_build=True)  # validated through scenario_model() only
 
     name: str = Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9_.\-]*$", max_length=100,
                       description="letters, digits, '_', '-', '.'; names the run folder")
     description: str = ""
-    plant: _union(PLANT_CONFIGS)  # type: ignore[valid-type]
-    controller: _union(CONTROLLER_CONFIGS)  # type: ignore[valid-type]
-    path: _union(PATH_CONFIGS)  # type: ignore[valid-type]
+    plant: Strict
+    controller: Strict
+    path: Strict
     tracking: TrackingConfig = TrackingConfig()
     initial: InitialConfig = InitialConfig()
     perturbations: PerturbationsConfig = PerturbationsConfig()
@@ -257,6 +272,14 @@ class Scenario(Strict):
     metrics: MetricsConfig = MetricsConfig()
     outputs: OutputsConfig = OutputsConfig()
     seed: int | None = Field(None, ge=0, description="seed of every random draw in the run")
+
+    def __reduce__(self) -> Any:
+        """Pickled by the component types it was made for (rebuilt by :func:`scenario_model` in
+        the unpickling process, which must know the same types: a plugin's, loaded)."""
+        types = _TYPES_OF.get(type(self), False)
+        if types is False:
+            return super().__reduce__()
+        return (_unpickle, (types, self.__getstate__()))
 
 
 GENERIC_DEFAULTS: dict[str, Any] = {
@@ -269,36 +292,85 @@ GENERIC_DEFAULTS: dict[str, Any] = {
 }
 TOP_KEYS = list(Scenario.model_fields)
 
-_MODELS: dict[tuple[tuple[type, ...], ...], type[Scenario]] = {
-    key: Scenario for key in [registered_configs()] if not key[3]}
-"""Registered configs -> the scenario model; :class:`Scenario` itself validates the components
-registered when this module was imported (a perturbation type needs a model of its own)."""
+ComponentTypes = tuple[str, str, str, tuple[str, ...]]
+"""The component types a scenario names: (plant.type, controller.type, path.type, the keys of
+``perturbations.custom``)."""
+
+_MODELS: dict[tuple[tuple[type, ...], ...], type[Scenario]] = {}
+"""Component configs -> the scenario model validating them (built once each)."""
+_TYPES_OF: dict[type, ComponentTypes | None] = {}
+"""A scenario model -> the component types it was made for (None: every registered one)."""
 
 
-def scenario_model() -> type[Scenario]:
-    """The scenario model of the components registered now: :class:`Scenario` itself, or, once a
-    plugin has registered a plant, controller, path or perturbation type, a subclass whose
-    ``plant``, ``controller`` and ``path`` unions and ``perturbations.custom`` values include it
-    (built once per set of registered components).
-    Validation, error mapping and the JSON schema use this model; its instances are
-    :class:`Scenario` instances."""
-    key = registered_configs()
+def _named_configs(types: ComponentTypes) -> tuple[tuple[type, ...], ...]:
+    """The configs of the component types ``types`` names, slot by slot; a slot whose name is
+    not registered (or a controller not of that plant) gets every registered config, as
+    :func:`registered_configs` gives."""
+    plant, controller, path, custom = types
+    spec = PLANTS.get(plant) if isinstance(plant, str) and plant in PLANTS else None
+    every: tuple[tuple[type, ...], ...] | None = None
+
+    def fallback(slot: int) -> tuple[type, ...]:
+        nonlocal every
+        every = every or registered_configs()
+        return every[slot]
+
+    return ((spec.plant.Config,) if spec is not None else fallback(0),
+            (spec.controllers[controller].Config,) if spec is not None and isinstance(controller, str)
+            and controller in spec.controllers else fallback(1),
+            (PATHS.get(path).Config,) if isinstance(path, str) and path in PATHS else fallback(2),
+            tuple(PERTURBATIONS.get(n).Config for n in PERTURBATIONS if n in custom))
+
+
+def scenario_model(types: ComponentTypes | None = None) -> type[Scenario]:
+    """The scenario model (a subclass of :class:`Scenario`) of the component types ``types``
+    names, or with None of every component registered now (plugins' included: the JSON schema,
+    :func:`eatrun.scenario.jsonschema.schema`).
+
+    Its ``plant``, ``controller`` and ``path`` fields take the configs of those types (a
+    discriminated union on ``type`` when there are several) and its ``perturbations.custom``
+    values those of the registered perturbation types (of ``types``: the ones it names); built
+    once per set of configs. Validation and error mapping use the model of the scenario's own
+    types (:func:`scenario_model_for`), so a scenario imports only the modules of its own
+    plant, controller and path; the types are checked against the registries before (with
+    "did you mean"), so the model of the named types validates as the model of all of them would."""
+    key = registered_configs() if types is None else _named_configs(types)
     model = _MODELS.get(key)
     if model is None:
         plants, controllers, paths, perturbations = key
-        extra: dict[str, Any] = {}
+        section: type[PerturbationsConfig] = PerturbationsConfig
         if perturbations:
             section = create_model(
                 "PerturbationsConfig", __base__=PerturbationsConfig, __doc__=PerturbationsConfig.__doc__,
                 custom=(dict[str, _union(list(perturbations))],  # type: ignore[misc]
                         Field(default_factory=dict, description=PerturbationsConfig.model_fields["custom"].description)))
-            extra["perturbations"] = (section, section())
         model = cast(type[Scenario], create_model(
-            "Scenario", __base__=Scenario, __doc__=Scenario.__doc__,
+            "Scenario", __base__=Scenario, __doc__=Scenario.__doc__, __config__=None,
             plant=(_union(list(plants)), ...), controller=(_union(list(controllers)), ...),
-            path=(_union(list(paths)), ...), **extra))
+            path=(_union(list(paths)), ...), perturbations=(section, section())))
         _MODELS[key] = model
+    _TYPES_OF.setdefault(model, types)
     return model
+
+
+def scenario_model_for(data: Any) -> type[Scenario]:
+    """:func:`scenario_model` of the component types a scenario mapping names (its ``plant``,
+    ``controller``, ``path`` ``type`` and ``perturbations.custom`` keys)."""
+    def tag(section: str) -> Any:
+        sec = data.get(section) if isinstance(data, dict) else None
+        return sec.get("type") if isinstance(sec, dict) else None
+
+    perturbations = data.get("perturbations") if isinstance(data, dict) else None
+    custom = perturbations.get("custom") if isinstance(perturbations, dict) else None
+    return scenario_model((tag("plant"), tag("controller"), tag("path"),
+                           tuple(str(k) for k in custom) if isinstance(custom, dict) else ()))
+
+
+def _unpickle(types: ComponentTypes | None, state: Any) -> Scenario:
+    model = scenario_model(types)
+    obj = model.__new__(model)
+    obj.__setstate__(state)
+    return obj
 
 
 _ATOMS = (str, int, float, bool, type(None))

@@ -1,8 +1,15 @@
-"""Name -> class registries with "did you mean ...?" errors (scipy ``METHODS`` style)."""
+"""Name -> class registries with "did you mean ...?" errors (scipy ``METHODS`` style).
+
+An entry may be registered as a ``"module:attribute"`` string: the module is imported on the
+first :meth:`Registry.get` of that name, so a process imports only the components it uses
+(a scenario's plant, controller and path), while listing the names, their docs and "did you
+mean" errors import nothing.
+"""
 
 from __future__ import annotations
 
 import difflib
+import importlib
 from collections.abc import Iterator
 from typing import Generic, TypeVar
 
@@ -44,21 +51,38 @@ class Registry(Generic[T]):
 
     def __init__(self, kind: str) -> None:
         self.kind = kind
-        self._entries: dict[str, T] = {}
+        self._entries: dict[str, T | str] = {}
         self._docs: dict[str, str] = {}
 
-    def register(self, name: str, entry: T, doc: str = "") -> T:
+    def register(self, name: str, entry: T | str, doc: str = "") -> T | str:
+        """Register ``entry`` under ``name``; a ``"module:attribute"`` string is a lazy entry,
+        imported by the first :meth:`get` of ``name``."""
         if name in self._entries:
             raise ValueError(f"{self.kind} '{name}' registered twice")
+        if isinstance(entry, str) and (entry.count(":") != 1 or not all(entry.split(":"))):
+            raise ValueError(f"{self.kind} '{name}': a lazy entry is 'module:attribute', not {entry!r}")
         self._entries[name] = entry
         self._docs[name] = doc
         return entry
 
     def get(self, name: str) -> T:
         try:
-            return self._entries[name]
+            entry = self._entries[name]
         except (KeyError, TypeError):
             raise UnknownNameError(self.kind, name, list(self._entries)) from None
+        if isinstance(entry, str):
+            module, attr = entry.split(":")
+            entry = getattr(importlib.import_module(module), attr)
+            self._entries[name] = entry
+        return entry
+
+    def is_loaded(self, name: str) -> bool:
+        """Whether the entry of ``name`` is registered and imported (not a pending lazy one)."""
+        return name in self._entries and not isinstance(self._entries[name], str)
+
+    def lazy_targets(self) -> dict[str, str]:
+        """Name -> ``"module:attribute"`` of each lazy entry not imported yet."""
+        return {n: e for n, e in self._entries.items() if isinstance(e, str)}
 
     def doc(self, name: str) -> str:
         return self._docs.get(name, "")

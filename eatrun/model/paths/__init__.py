@@ -11,36 +11,51 @@ its config (:func:`~eatrun.model.paths.yaw.lift_z`) and every path with the yaw 
 its ``yaw`` key (:mod:`~eatrun.model.paths.yaw`).
 
 Adding a path: write a class with a pydantic ``Config`` and ``flat`` in one of those files
-(or a new one), and add one ``PATHS.register`` line here.
+(or a new one), and add one ``PATHS.register`` line here naming it (``"module:Class"``): its
+module is imported when a scenario names the path type (the first ``PATHS.get``), so a run
+imports only its own path's module. The classes and helpers below are importable from here
+too; they are loaded from their module on first use (PEP 562).
 """
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from eatrun.errors import EatrunError
-from eatrun.model.paths.analytic import ArcPath, CirclePath, Flat, LemniscatePath, LinePath, SinePath
 from eatrun.model.paths.extent import default_path_search, path_end
-from eatrun.model.paths.min_snap import MinSnapPath
-from eatrun.model.paths.piecewise import CornerPath, WaypointsPath, read_waypoints_csv
-from eatrun.model.paths.spatial import HelixPath, LissajousPath
-from eatrun.model.paths.yaw import Yaw, YawConfig, lift_z, yaw_fixed, yaw_tangent
 from eatrun.util.registry import Registry
 
+if TYPE_CHECKING:
+    from eatrun.model.paths.analytic import ArcPath, CirclePath, Flat, LemniscatePath, LinePath, SinePath
+    from eatrun.model.paths.min_snap import MinSnapPath
+    from eatrun.model.paths.piecewise import CornerPath, WaypointsPath, read_waypoints_csv
+    from eatrun.model.paths.spatial import HelixPath, LissajousPath
+    from eatrun.model.paths.yaw import Yaw, YawConfig, lift_z, yaw_fixed, yaw_tangent
+
 PATHS: Registry[type] = Registry("path type")
-PATHS.register("sine", SinePath, "x = x0 + A sin(w r), y = y0 (paper Test 1)")
-PATHS.register("circle", CirclePath, "constant-speed circle (paper Test 2: equidistant path)")
-PATHS.register("line", LinePath, "straight line at constant velocity (3D with a 3-element start and velocity)")
-PATHS.register("arc", ArcPath, "constant-speed circular arc (sweep in rad), continuing on its circle")
-PATHS.register("lemniscate", LemniscatePath, "figure eight (lemniscate of Gerono), one loop per period")
-PATHS.register("corner", CornerPath, "straight segments between corner points, unsmoothed (velocity jumps; C12)")
-PATHS.register("waypoints", WaypointsPath, "smooth C4 mission through waypoints (inline or CSV) at a cruise speed")
-PATHS.register("helix", HelixPath, "3D: helix about a vertical axis at constant speed, climb per turn")
-PATHS.register("lissajous", LissajousPath, "3D: a sinusoid per axis (preset figure8: horizontal figure eight)")
-PATHS.register("min_snap", MinSnapPath, "3D: minimum-snap degree-7 mission through waypoints, rest to rest")
+PATHS.register("sine", "eatrun.model.paths.analytic:SinePath", "x = x0 + A sin(w r), y = y0 (paper Test 1)")
+PATHS.register("circle", "eatrun.model.paths.analytic:CirclePath",
+               "constant-speed circle (paper Test 2: equidistant path)")
+PATHS.register("line", "eatrun.model.paths.analytic:LinePath",
+               "straight line at constant velocity (3D with a 3-element start and velocity)")
+PATHS.register("arc", "eatrun.model.paths.analytic:ArcPath",
+               "constant-speed circular arc (sweep in rad), continuing on its circle")
+PATHS.register("lemniscate", "eatrun.model.paths.analytic:LemniscatePath",
+               "figure eight (lemniscate of Gerono), one loop per period")
+PATHS.register("corner", "eatrun.model.paths.piecewise:CornerPath",
+               "straight segments between corner points, unsmoothed (velocity jumps; C12)")
+PATHS.register("waypoints", "eatrun.model.paths.piecewise:WaypointsPath",
+               "smooth C4 mission through waypoints (inline or CSV) at a cruise speed")
+PATHS.register("helix", "eatrun.model.paths.spatial:HelixPath",
+               "3D: helix about a vertical axis at constant speed, climb per turn")
+PATHS.register("lissajous", "eatrun.model.paths.spatial:LissajousPath",
+               "3D: a sinusoid per axis (preset figure8: horizontal figure eight)")
+PATHS.register("min_snap", "eatrun.model.paths.min_snap:MinSnapPath",
+               "3D: minimum-snap degree-7 mission through waypoints, rest to rest")
 
 
 def path_positions(path: Any, r: np.ndarray, dims: int = 2) -> tuple[np.ndarray, ...] | None:
@@ -84,3 +99,25 @@ def path_positions(path: Any, r: np.ndarray, dims: int = 2) -> tuple[np.ndarray,
 __all__ = ["PATHS", "path_positions", "ArcPath", "CirclePath", "CornerPath", "Flat", "HelixPath", "LemniscatePath",
            "LinePath", "LissajousPath", "MinSnapPath", "SinePath", "WaypointsPath", "Yaw", "YawConfig",
            "default_path_search", "lift_z", "path_end", "read_waypoints_csv", "yaw_fixed", "yaw_tangent"]
+
+_MODULE_OF = {
+    **dict.fromkeys(("ArcPath", "CirclePath", "Flat", "LemniscatePath", "LinePath", "SinePath"), "analytic"),
+    "MinSnapPath": "min_snap",
+    **dict.fromkeys(("CornerPath", "WaypointsPath", "read_waypoints_csv"), "piecewise"),
+    **dict.fromkeys(("HelixPath", "LissajousPath"), "spatial"),
+    **dict.fromkeys(("Yaw", "YawConfig", "lift_z", "yaw_fixed", "yaw_tangent"), "yaw"),
+}
+"""The names of ``__all__`` defined in a submodule -> that module (of this package)."""
+
+
+def __getattr__(name: str) -> Any:
+    module = _MODULE_OF.get(name)
+    if module is None:
+        raise AttributeError(f"module 'eatrun.model.paths' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"eatrun.model.paths.{module}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

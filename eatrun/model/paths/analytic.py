@@ -36,6 +36,7 @@ from typing import Any, ClassVar, Literal
 import numpy as np
 from pydantic import Field, ValidationInfo, field_validator, model_validator
 
+from eatrun.model.paths.extent import OTHER_PATH_SEARCH
 from eatrun.model.paths.yaw import PlanarPathKeys, SpatialPathKeys
 from eatrun.util.xp import kernel_helper, sincos
 
@@ -101,6 +102,10 @@ class KernelPath:
     distance_kernel: ClassVar[Any] = None
     """The closed-form distance to the path over a search window (the compiled engine's path
     error), or None: the compiled engine searches a grid (see ``line_distance``)."""
+    closest_point_form: ClassVar[str | None] = None
+    """The exact closest point the path error uses instead of a grid search
+    (:func:`eatrun.analysis.metrics.closest_point`): ``"line"`` (a line, also in 3D),
+    ``"polyline"`` (straight pieces: the corner path), or None."""
     params: tuple[float, ...]
 
     def flat(self, r: Any, order: int, xp: Any) -> Flat:
@@ -307,6 +312,11 @@ class SinePath(KernelPath):
         c = self.config
         _set(self, params=(c.amplitude, c.omega, c.offset[0], c.offset[1], 0.0 if c.axis == "x" else 1.0))
 
+    def default_search(self) -> float:
+        """Default closest-point window (units of r): half a period, pi / omega (the window holds the
+        whole segment flown back and forth)."""
+        return math.pi / self.config.omega
+
     @property
     def duration(self) -> float | None:
         """None: the sine is defined for every r."""
@@ -361,6 +371,10 @@ class CirclePath(KernelPath):
         w = (c.speed / c.radius) * (1.0 if c.direction == "ccw" else -1.0)
         _set(self, params=(c.center[0], c.center[1], c.radius, w, c.start_angle))
 
+    def default_search(self) -> float:
+        """Default closest-point window (units of r): half a lap."""
+        return math.pi * self.config.radius / self.config.speed
+
     @property
     def duration(self) -> float | None:
         """None: the circle is defined for every r."""
@@ -385,6 +399,7 @@ class LinePath(KernelPath):
     name: ClassVar[str] = "line"
     kernel: ClassVar[Any] = staticmethod(line_flat)
     distance_kernel: ClassVar[Any] = staticmethod(line_distance)
+    closest_point_form: ClassVar[str | None] = "line"
 
     class Config(PlanarPathKeys):
         type: Literal["line"] = "line"
@@ -426,6 +441,10 @@ class LinePath(KernelPath):
         (x0, y0), (vx, vy) = self.config.start, self.config.velocity
         _set(self, params=(x0, y0, vx, vy))
 
+    def default_search(self) -> float:
+        """Default closest-point window: infinite (the exact projection onto the whole line)."""
+        return math.inf
+
     @property
     def duration(self) -> float | None:
         """length / |velocity| (unit r) with a ``length``; else None (defined for every r)."""
@@ -450,6 +469,11 @@ class Line3Path(LinePath, KernelPath3):
     def __post_init__(self) -> None:
         (x0, y0, z0), (vx, vy, vz) = self.config.start, self.config.velocity  # type: ignore[misc]
         _set(self, params=(x0, y0, z0, vx, vy, vz))
+
+    def default_search(self) -> float:
+        """Default closest-point window (units of r): :data:`~eatrun.model.paths.extent.OTHER_PATH_SEARCH`
+        (a 3D line has no closed-form distance; it is grid-searched)."""
+        return OTHER_PATH_SEARCH
 
     def flat_high(self, r: Any, order: int, xp: Any) -> Flat3:  # type: ignore[override]
         x0, y0, z0, vx, vy, vz = self.params
@@ -497,6 +521,10 @@ class ArcPath(KernelPath):
         w = math.copysign(c.speed / c.radius, c.sweep)
         _set(self, params=(c.center[0], c.center[1], c.radius, w, c.start_angle))
 
+    def default_search(self) -> float:
+        """Default closest-point window (units of r): half a lap of its circle."""
+        return math.pi * self.config.radius / self.config.speed
+
     @property
     def duration(self) -> float:
         """|sweep| radius / speed (unit r): the end of the arc."""
@@ -535,6 +563,10 @@ class LemniscatePath(KernelPath):
     def __post_init__(self) -> None:
         c = self.config
         _set(self, params=(c.center[0], c.center[1], c.size, 2.0 * math.pi / c.period, c.phase))
+
+    def default_search(self) -> float:
+        """Default closest-point window (units of r): half a period."""
+        return 0.5 * self.config.period
 
     @property
     def duration(self) -> float | None:

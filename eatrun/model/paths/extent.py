@@ -9,8 +9,6 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from eatrun.model.paths.analytic import ArcPath, CirclePath, LemniscatePath, Line3Path, LinePath, SinePath
-from eatrun.model.paths.spatial import HelixPath, LissajousPath
 from eatrun.util.xp import SCALAR
 
 COARSE_STEP = 0.1
@@ -40,24 +38,13 @@ def default_path_search(path: Any) -> float:
     lissajous curve's moving axes (the figure eight's whole loop), and for a 3D line (no
     closed-form distance) :data:`OTHER_PATH_SEARCH`. Any other path: :data:`OTHER_PATH_SEARCH`.
     A 3D plant's reference (:class:`~eatrun.model.paths.reference3d.Reference3D`) searches as
-    its path (``base``).
+    its path (``base``). A path class with a period, or with no end, says its window by a
+    ``default_search()`` method; the others (with a ``duration``) need none.
     """
     path = getattr(path, "base", path)
-    if isinstance(path, HelixPath):
-        return math.pi / abs(path.params[4])  # half a turn
-    if isinstance(path, LissajousPath):
-        moving = [abs(w) for a, w in zip(path.config.amplitudes, path.config.frequencies) if a != 0.0 and w != 0.0]
-        return math.pi / min(moving) if moving else OTHER_PATH_SEARCH
-    if isinstance(path, Line3Path):
-        return OTHER_PATH_SEARCH
-    if isinstance(path, SinePath):
-        return math.pi / path.config.omega
-    if isinstance(path, (CirclePath, ArcPath)):
-        return math.pi * path.config.radius / path.config.speed  # half a lap
-    if isinstance(path, LemniscatePath):
-        return 0.5 * path.config.period
-    if isinstance(path, LinePath):
-        return math.inf
+    own = getattr(path, "default_search", None)  # a path class's own window (the analytic and 3D paths)
+    if callable(own):
+        return float(own())
     duration = getattr(path, "duration", None)
     return float(duration) if duration is not None and duration > 0 else OTHER_PATH_SEARCH
 

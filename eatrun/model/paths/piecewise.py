@@ -105,6 +105,7 @@ class CornerPath(KernelPath):
     name: ClassVar[str] = "corner"
     kernel: ClassVar[Any] = staticmethod(corner_flat)
     distance_kernel: ClassVar[Any] = staticmethod(corner_distance)
+    closest_point_form: ClassVar[str | None] = "polyline"
     velocity_jumps: ClassVar[bool] = True
     """The reference velocity jumps at the corners: a rate law can trap r there (sigma > 0
     before, < 0 after); both engines then hold r (Filippov sliding: the scipy engine's stepped

@@ -17,6 +17,7 @@ from typing import Any, ClassVar, Literal
 from pydantic import Field, model_validator
 
 from eatrun.model.paths.analytic import Flat3, KernelPath3, _eval_terms, _set, _trig_terms, fill_defaults
+from eatrun.model.paths.extent import OTHER_PATH_SEARCH
 from eatrun.model.paths.yaw import SpatialPathKeys
 from eatrun.util.xp import kernel_helper, sincos
 
@@ -68,6 +69,10 @@ class HelixPath(KernelPath3):
         w_abs = c.speed / math.hypot(c.radius, h)
         w = w_abs if c.direction == "ccw" else -w_abs
         _set(self, params=(c.center[0], c.center[1], c.center[2], c.radius, w, c.start_angle, h * w_abs))
+
+    def default_search(self) -> float:
+        """Default closest-point window (units of r): half a turn."""
+        return math.pi / abs(self.params[4])
 
     @property
     def duration(self) -> float | None:
@@ -147,6 +152,13 @@ class LissajousPath(KernelPath3):
     def __post_init__(self) -> None:
         c = self.config
         _set(self, params=(*c.center, *c.amplitudes, *c.frequencies, *c.phases))
+
+    def default_search(self) -> float:
+        """Default closest-point window (units of r): half the longest period of the moving axes
+        (the figure eight's whole loop); :data:`~eatrun.model.paths.extent.OTHER_PATH_SEARCH`
+        when no axis moves."""
+        moving = [abs(w) for a, w in zip(self.config.amplitudes, self.config.frequencies) if a != 0.0 and w != 0.0]
+        return math.pi / min(moving) if moving else OTHER_PATH_SEARCH
 
     @property
     def duration(self) -> float | None:

@@ -19,7 +19,7 @@ from typing import Any, ClassVar, Literal
 
 from pydantic import Field
 
-from eatrun.model.base import ControlOutput
+from eatrun.model.base import ControlOutput, PlantSpec
 from eatrun.util.strict import Strict
 
 
@@ -170,3 +170,7 @@ class Section1SDEAT:
 
 SECTION1_METHODS: dict[str, type] = {"ndeat": Section1NDEAT, "sdeat": Section1SDEAT}
 """Section 1 forms of the rate laws (``tracking.form: section1``); TT is unchanged."""
+
+SPEC = PlantSpec(IntegratorPlant, {"proportional": ProportionalController}, DEFAULTS, SECTION1_METHODS,
+                 initial_error_keys=("x",))
+"""The registry entry (``PLANTS``, ``plant.type: integrator``)."""

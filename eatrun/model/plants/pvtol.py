@@ -28,7 +28,7 @@ from typing import Any, ClassVar, Literal
 import numpy as np
 from pydantic import Field, field_validator
 
-from eatrun.model.base import ControlOutput
+from eatrun.model.base import ControlOutput, PlantSpec
 from eatrun.util.strict import Strict
 from eatrun.util.xp import SCALAR, fabs, sincos, where
 
@@ -315,3 +315,6 @@ DEFAULTS: dict[str, Any] = {
     "simulation": {"duration": 7.5},
 }
 """Paper Section 4: K_sigma = 0.001, A_rt = 400, T_d in [0, 16] N, u2 in [-1, 1], 7.5 s."""
+
+SPEC = PlantSpec(PVTOLPlant, {"flat_linear": FlatLinearController}, DEFAULTS, initial_error_keys=("x", "y"))
+"""The registry entry (``PLANTS``, ``plant.type: pvtol``)."""

@@ -70,9 +70,11 @@ from typing import Any, ClassVar, Literal
 import numpy as np
 from pydantic import Field, PrivateAttr, ValidationInfo, field_validator, model_validator
 
-from eatrun.model.base import ControlOutput
+from eatrun.model.base import ControlOutput, PlantSpec
+from eatrun.model.plants.quadrotor import DEFAULTS as QUADROTOR_DEFAULTS
 from eatrun.model.plants.quadrotor import (  # noqa: F401 (flat_to_state, rot_to_quat: re-exported)
     QuadrotorConfig,
+    QuadrotorPlant,
     cross3,
     dot3,
     flat_to_state,
@@ -83,6 +85,7 @@ from eatrun.model.plants.quadrotor import (  # noqa: F401 (flat_to_state, rot_to
     quat_to_rot,
     rot_to_quat,
 )
+from eatrun.model.plants.quadrotor_flat import FlatDynamicController
 from eatrun.util.inputs import read_parsed
 from eatrun.util.strict import Strict
 from eatrun.util.xp import clip, segment, sincos, where
@@ -389,3 +392,11 @@ class OpenLoopController:
     def singular_reason(self, q: tuple[float, ...], ref: Any = None) -> str | None:
         """Never: replayed commands are always defined."""
         return None
+
+
+SPEC = PlantSpec(QuadrotorPlant, {"flat_dynamic": FlatDynamicController, "se3": SE3Controller,
+                                  "open_loop": OpenLoopController},
+                 QUADROTOR_DEFAULTS, initial_error_keys=("x", "y", "z"))
+"""The registry entry (``PLANTS``, ``plant.type: quadrotor``): the plant of
+:mod:`eatrun.model.plants.quadrotor` with its three controllers (this module's and
+:mod:`eatrun.model.plants.quadrotor_flat`'s)."""

@@ -51,7 +51,7 @@ from typing import Any, ClassVar, Literal
 
 from pydantic import Field
 
-from eatrun.model.base import ControlOutput
+from eatrun.model.base import ControlOutput, PlantSpec
 from eatrun.util.strict import Strict
 from eatrun.util.xp import fabs, sincos, sqrt, where
 
@@ -260,3 +260,7 @@ unclipped inputs (enable it with perturbations.saturation.limits: {u1: [lo, hi],
 Path: a circle of radius 2 m at 1 m/s starting at (0, -2) heading +x. Initial errors e_x = -1.5 m
 (the robot 1.5 m behind) and e_theta = 1 rad; 20 s.
 """
+
+SPEC = PlantSpec(UnicyclePlant, {"morin_samson": MorinSamsonController}, DEFAULTS,
+                 initial_error_keys=("x", "y", "theta"))
+"""The registry entry (``PLANTS``, ``plant.type: unicycle``)."""
