@@ -4,12 +4,15 @@ function-level imports included, and no module is oversized.
 The graph is built from the source (``ast``), not by importing: an edge m -> X for every
 ``import X`` / ``from X import name`` anywhere in m (a name that is a submodule counts as that
 module), and, because importing ``a.b.c`` first imports the packages ``a.b`` and ``a``, an edge
-m -> each eatrun package above X.
+m -> each eatrun package above X. A lazy registry entry (``REG.register(name, "eatrun.x.y:attr")``,
+imported on first use by :class:`eatrun.util.registry.Registry`) is an import of ``eatrun.x.y``
+too, so it obeys the same layers and makes no cycle.
 """
 
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 import pytest
@@ -79,13 +82,32 @@ def _targets(name: str, node: ast.AST, me: str) -> list[str]:
     return out
 
 
+_LAZY_ENTRY = re.compile(r"(eatrun(?:\.\w+)+):\w+")
+
+
+def _lazy_entries(node: ast.AST) -> list[str]:
+    """The modules of the ``"module:attribute"`` arguments of a ``register(...)`` call."""
+    if not (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute) and node.func.attr == "register"):
+        return []
+    return [m[1] for a in node.args if isinstance(a, ast.Constant) and isinstance(a.value, str)
+            and (m := _LAZY_ENTRY.fullmatch(a.value))]
+
+
 def import_graph() -> dict[str, set[str]]:
     graph: dict[str, set[str]] = {m: set() for m in MODULES}
     for m, p in MODULES.items():
         for node in ast.walk(ast.parse(p.read_text(encoding="utf-8"))):
             if isinstance(node, (ast.Import, ast.ImportFrom)):
                 graph[m].update(_targets(m, node, m))
+            for target in _lazy_entries(node):
+                graph[m].update(_targets(m, ast.Import(names=[ast.alias(name=target)]), m))
     return graph
+
+
+def test_lazy_registry_entries_are_edges() -> None:
+    graph = import_graph()
+    assert {"eatrun.model.plants.pvtol", "eatrun.model.plants.quadrotor_control"} <= graph["eatrun.model.plants"]
+    assert {"eatrun.model.paths.analytic", "eatrun.model.paths.min_snap"} <= graph["eatrun.model.paths"]
 
 
 def _layer(m: str) -> int:

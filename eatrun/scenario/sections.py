@@ -435,7 +435,12 @@ class LoadedScenario:
         self.provenance = dict(provenance or {})
 
     def resolved_yaml(self) -> str:
-        return dump_scenario(self.scenario)
+        """:func:`dump_scenario` of :attr:`scenario` (made once per scenario object: the run folder's
+        ``scenario.resolved.yaml`` and the log's attachment are the same text)."""
+        cached = self.__dict__.get("_resolved")
+        if cached is None or cached[0] is not self.scenario:
+            cached = self._resolved = (self.scenario, dump_scenario(self.scenario))
+        return cached[1]
 
     def sha256(self) -> str:
         """The scenario hash: of the text and of every file it read (:func:`eatrun.util.inputs.scenario_sha256`)."""
