@@ -26,7 +26,7 @@ Prints:
     (``EATRUN_PERLOOP=0``, so no background compile runs meanwhile); also the C DP5 program of
     ``../shared/perf`` next to the DP5 kernel (goal: kernel <= 1.5x);
 (f) first use: a 1,000-run Table 1 sweep with empty kernel and numba caches (goal < 15 s);
-(g) ``eatrun simulate scenarios/pvtol_delayed.yaml`` as a whole process (goal <= 0.67 s).
+(g) ``eatrun simulate scenarios/pvtol_delayed.yaml`` as a whole process, bytecode cached (goal <= 0.67 s).
 
 Run: ``python benchmarks/bench_sweep.py`` (about 6 minutes; ``BENCH_PERTURBED_RUNS`` and
 ``BENCH_SCIPY_RUNS`` change the run counts of (e)), ``--only-first [K]`` for (d) alone (K
@@ -341,12 +341,20 @@ def main() -> None:
     ap.add_argument("--only-first", type=int, nargs="?", const=2, default=None, metavar="K",
                     help="measure (d) alone, K times (default 2)")
     ap.add_argument("--only-ab", action="store_true", help="measure (a) and (b) alone")
+    ap.add_argument("--only-g", action="store_true", help="measure (g) alone, beside the C DP5 program (load)")
     args = ap.parse_args()
     if args.only_first is not None:
         with tempfile.TemporaryDirectory() as d:
             run_sweep_cli(8, Path(d) / "warm")
             part_d(Path(d), args.only_first)
         print(f"machine: {CORES} cores; load average now {os.getloadavg()[0]:.2f} (other work inflates every figure)")
+        return
+    if args.only_g:
+        with tempfile.TemporaryDirectory() as d:
+            c5, _ = c_dp5(Path(d))
+        part_g()
+        print(f"machine: C DP5 {c5 * 1e3:.2f} ms per run now (0.97 ms on a quiet machine); load average "
+              f"{os.getloadavg()[0]:.2f}")
         return
     from eatrun.scenario.warmup import warm_up
 
@@ -456,16 +464,23 @@ def part_f(work: Path) -> None:
 
 
 def part_g() -> None:
-    """(g) ``eatrun simulate scenarios/pvtol_delayed.yaml`` as a whole process (median of 5)."""
+    """(g) ``eatrun simulate scenarios/pvtol_delayed.yaml`` as a whole process (median of 7), with
+    the bytecode of eatrun's modules cached as an installed package has it: in a temporary
+    ``PYTHONPYCACHEPREFIX`` (warmed by a first run), whatever ``PYTHONDONTWRITEBYTECODE`` says (with
+    it set and an editable install, every process compiles eatrun's sources again, about 0.17 s)."""
     walls = []
     with tempfile.TemporaryDirectory() as d:
-        for k in range(5):
+        env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+        env["PYTHONPYCACHEPREFIX"] = f"{d}/pyc"
+        for k in range(8):
             t0 = time.perf_counter()
-            subprocess.run([EATRUN, "simulate", str(SCENARIO), "--out", f"{d}/s{k}"], check=True,
+            subprocess.run([EATRUN, "simulate", str(SCENARIO), "--out", f"{d}/s{k}"], check=True, env=env,
                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-            walls.append(time.perf_counter() - t0)
-    print(f"(g) eatrun simulate scenarios/pvtol_delayed.yaml, whole process: median {sorted(walls)[2]:.2f} s of 5 "
-          f"(goal: no slower than 0.67 s; it runs on the scipy engine and never waits for a compile)")
+            if k:  # the first run writes the bytecode
+                walls.append(time.perf_counter() - t0)
+    print(f"(g) eatrun simulate scenarios/pvtol_delayed.yaml, whole process: median {sorted(walls)[3]:.2f} s of 7 "
+          f"(min {min(walls):.2f} s; goal: no slower than 0.67 s; it runs on the scipy engine and never waits for a "
+          f"compile)")
 
 
 if __name__ == "__main__":
