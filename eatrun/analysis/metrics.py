@@ -119,6 +119,39 @@ def _line_closest(path: Any, pos: list[np.ndarray], r: np.ndarray, w: float) -> 
     return np.clip(s, r - w, r + w) if math.isfinite(w) else s
 
 
+def _sine_closest(path: Any, pos: list[np.ndarray], r: np.ndarray, w: float) -> np.ndarray:
+    """The exact closest parameter on the sine path (the segment |x - x0| <= A flown back and
+    forth), within [r - w, r + w].
+
+    D(s) = (u - A sin(omega s))^2 + v^2 (u, v: the position relative to (x0, y0) along and across
+    the path's axis) is least, over every s, where sin(omega s) = clip(u / A, -1, 1); of those
+    roots the one nearest r is taken (two of them are equally near the position whenever the
+    window holds both: the robot's own passage is the meaningful one, and its tangent gives
+    the cross-track sign). Elsewhere D has no interior minimum (its other critical points, the
+    far turning points, are maxima), so a window holding no root has its least D at an end."""
+    c = path.config
+    A, om = float(c.amplitude), float(c.omega)
+    along = 0 if c.axis == "x" else 1
+    if along >= len(pos) or A == 0.0:  # the path's coordinate is constant where the plant sees it
+        return r.copy()
+    u = pos[along] - float(c.offset[along])
+    lo, hi = r - w, r + w
+    b1 = np.arcsin(np.clip(u / A, -1.0, 1.0))
+    best = np.full(r.shape, np.nan)
+    gap = np.full(r.shape, np.inf)
+    two_pi = 2.0 * math.pi
+    for b in (b1, math.pi - b1):  # the two branches of the roots: b + 2 pi k
+        s = (b + two_pi * np.round((om * r - b) / two_pi)) / om  # the branch's root nearest r
+        inside = (s >= lo) & (s <= hi) & (np.abs(s - r) < gap)
+        best = np.where(inside, s, best)
+        gap = np.where(inside, np.abs(s - r), gap)
+    none = np.isnan(best)
+    if none.any():  # no root in the window: the nearer end
+        d_lo, d_hi = _sq_dist(path, lo, pos), _sq_dist(path, hi, pos)
+        best = np.where(none, np.where(d_hi < d_lo, hi, lo), best)
+    return best
+
+
 def _polyline_closest(path: Any, pos: list[np.ndarray], r: np.ndarray, w: float) -> np.ndarray:
     """The exact closest parameter on a corner path (straight pieces, the first and the last
     extended as lines), within [r - w, r + w]: the best clamped projection over the pieces."""
@@ -148,7 +181,8 @@ def closest_point(path: Any, pos: tuple[np.ndarray, ...] | list[np.ndarray], r: 
     """Distance from positions to the path, and the parameter of the closest point.
 
     The closest point is searched over s in [r - half_width, r + half_width] (one window per
-    sample). A line is projected exactly. Any other path: a coarse grid over the window (nodes
+    sample). A line is projected exactly, and so is the sine path (the segment it flies back
+    and forth: :func:`_sine_closest`). Any other path: a coarse grid over the window (nodes
     of one uniform grid over the whole run, spacing :data:`COARSE_STEP` within
     :data:`COARSE_POINTS` points per window, the path evaluated once per node; the window's
     two ends added), then each of the :data:`REFINED` lowest local minima of the grid is
@@ -178,9 +212,10 @@ def closest_point(path: Any, pos: tuple[np.ndarray, ...] | list[np.ndarray], r: 
     n, dims = r.shape[0], len(pos)
     base = getattr(path, "base", path)  # a 3D plant's reference: its path, lifted to a constant z if planar
     form = getattr(base, "closest_point_form", None)  # a line or straight pieces: exact
-    if form in ("line", "polyline"):
+    if form in ("line", "polyline", "sine"):
         own = pos if getattr(base, "dims", 2) == 3 else pos[:2]  # at constant z the planar projection is exact
-        s = (_line_closest if form == "line" else _polyline_closest)(base, own, r, half_width)
+        closest = {"line": _line_closest, "polyline": _polyline_closest, "sine": _sine_closest}[form]
+        s = closest(base, own, r, half_width)
         return np.sqrt(_sq_dist(path, s, pos)), s
     if not math.isfinite(half_width):
         raise ValueError(f"the closest-point search on a {type(path).__name__} needs a finite window")

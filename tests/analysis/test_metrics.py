@@ -108,6 +108,36 @@ def test_sine_path_is_a_segment() -> None:
     assert inner.sum() > 100 and np.array_equal(np.sign(ser.e_path[inner]), expected[inner])
 
 
+@pytest.mark.parametrize("axis", ["x", "y"])
+def test_sine_closest_point_is_the_passage_nearest_r(axis: str) -> None:
+    """Over a point of the segment both passages (going and coming back) are equally near; the
+    closest point is the one nearest the method's r, the robot's own passage, so the sign of the
+    path error follows the reference's direction of travel at r (+ left of it). A generic
+    search picks either passage (it did, at about half the samples of every sine scenario)."""
+    from eatrun.analysis.metrics import signed_cross_track
+
+    Cfg = PATHS.get("sine").Config
+    path = PATHS.get("sine")(Cfg(axis=axis, offset=(0.3, -0.2)))
+    A, om = path.config.amplitude, path.config.omega
+    r = np.linspace(0.05, 9.95, 397)
+    along = 0.3 + A * np.sin(om * r) if axis == "x" else -0.2 + A * np.sin(om * r)
+    off = np.where(np.arange(r.size) % 2 == 0, 0.25, -0.25)  # across the path, both sides
+    pos = [along, -0.2 + off] if axis == "x" else [0.3 + off, along]
+    w = default_path_search(path)
+    dist, r_path = closest_point(path, pos, r, w)
+    assert np.max(np.abs(dist - 0.25)) < 1e-12
+    assert np.max(np.abs(r_path - r)) < 1e-6  # asin near the turning points: about sqrt(eps)
+    e = signed_cross_track(path, pos, r_path, dist)
+    travel = np.sign(np.cos(om * r))  # + where the reference moves along +axis
+    left = off if axis == "x" else -off  # travelling +x, left is +y; travelling +y, left is -x
+    keep = np.abs(np.cos(om * r)) > 1e-3
+    assert np.array_equal(np.sign(e[keep]), (np.sign(left) * travel)[keep])
+    # beyond the segment's end the nearer turning point is the closest point, within the window
+    d_end, s_end = closest_point(path, [np.array([0.3 + A + 0.5]), np.array([-0.2])] if axis == "x"
+                                 else [np.array([0.3]), np.array([-0.2 + A + 0.5])], np.array([0.4]), w)
+    assert d_end[0] == pytest.approx(0.5, abs=1e-12) and s_end[0] == pytest.approx(math.pi / 2 / om, abs=1e-9)
+
+
 def test_circle_radius_minus_distance() -> None:
     """Counter-clockwise circle: the path error is R - |p - c| (inside, left of travel: +)."""
     res = simulate(PVTOL + "path: {type: circle, radius: 1.5, speed: 1.5}\n"

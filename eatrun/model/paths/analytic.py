@@ -105,7 +105,8 @@ class KernelPath:
     closest_point_form: ClassVar[str | None] = None
     """The exact closest point the path error uses instead of a grid search
     (:func:`eatrun.analysis.metrics.closest_point`): ``"line"`` (a line, also in 3D),
-    ``"polyline"`` (straight pieces: the corner path), or None."""
+    ``"polyline"`` (straight pieces: the corner path), ``"sine"`` (the segment the sine path
+    flies back and forth), or None."""
     params: tuple[float, ...]
 
     def flat(self, r: Any, order: int, xp: Any) -> Flat:
@@ -298,6 +299,7 @@ class SinePath(KernelPath):
     name: ClassVar[str] = "sine"
     kernel: ClassVar[Any] = staticmethod(sine_flat)
     distance_kernel: ClassVar[Any] = staticmethod(sine_distance)
+    closest_point_form: ClassVar[str | None] = "sine"
 
     class Config(PlanarPathKeys):
         type: Literal["sine"] = "sine"
