@@ -143,17 +143,19 @@ def _complete_identity(out: Path) -> dict[str, Any] | None:
     return ident if isinstance(ident, dict) else None
 
 
-def _prefetch_integrators(scheme: str) -> None:
+def _prefetch_integrators(scheme: str) -> bool:
     """The first sweep on a machine: compile the batch integrators in a background process
     while this one validates the runs and compiles the loop's module
-    (:func:`eatrun.engine.compiled.rows.prefetch`; nothing happens once they are cached)."""
+    (:func:`eatrun.engine.compiled.rows.prefetch`; nothing happens once they are cached).
+    True if this sweep will wait for that compile."""
     from eatrun.engine.compiled.jit import HAVE_NUMBA
 
     if HAVE_NUMBA:
         from eatrun.engine.compiled.integrate import SCHEMES as CODES
         from eatrun.engine.compiled.rows import prefetch
 
-        prefetch(CODES[scheme])
+        return prefetch(CODES[scheme])
+    return False
 
 
 def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: bool = False, force: bool = False,
@@ -205,8 +207,9 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
     scheme
         Integration scheme of the compiled engine, one of :data:`SCHEMES`.
     figure_process
-        True: draw the figures of a sweep of :data:`PAINTER_RUNS` runs or more in a spawned
-        process started at the outset; a :class:`eatrun.report.sweep.Painter`: draw them there
+        True: draw the figures of a sweep of :data:`PAINTER_RUNS` runs or more, or of one that
+        waits for the batch integrators' first compile, in a spawned process started at the
+        outset; a :class:`eatrun.report.sweep.Painter`: draw them there
         (the CLI starts one before it loads the scenario); closed when the sweep ends. Off by
         default: a spawned process re-imports the caller's main module, which a script without
         an ``if __name__ == "__main__":`` guard does not survive.
@@ -265,8 +268,7 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
     elif out.exists() and any(out.iterdir()) and not force:
         raise OutputError(f"{out}: output folder exists; choose another --out, pass --resume to continue it, "
                           "or --force to replace it")
-    if not keep_logs and scheduler is None:
-        _prefetch_integrators(scheme)
+    compiling = not keep_logs and scheduler is None and _prefetch_integrators(scheme)
     source = PointSource(spec)
     t_val = time.perf_counter()
     # Validation raises before anything is written: a sweep of up to
@@ -288,7 +290,9 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
 
     skipped = int(done.sum())
     painter = figure_process if isinstance(figure_process, Painter) else None
-    if figure_process is True and total - skipped >= PAINTER_RUNS and formats:
+    # a figure process for a large sweep, or for one that will wait for the integrators' first
+    # compile (matplotlib's import then overlaps the wait, not the end)
+    if figure_process is True and (total - skipped >= PAINTER_RUNS or compiling) and formats:
         painter = Painter()
     kinds = key_kinds(spec)
     from eatrun.sweeps.axes import Copies, inert_keys

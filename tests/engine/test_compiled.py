@@ -323,11 +323,11 @@ def test_prefetch_compiles_in_the_background_only_when_the_cache_lacks_the_integ
     monkeypatch.setattr(rows.subprocess, "Popen", Job)
     monkeypatch.setattr(rows, "_PREFETCH", {})
     monkeypatch.setattr(rows, "_cached", lambda scheme: True)
-    rows.prefetch(C.SCHEME_DP5)
+    assert rows.prefetch(C.SCHEME_DP5) is False
     assert started == []  # cached: nothing to do
     monkeypatch.setattr(rows, "_cached", lambda scheme: False)
-    rows.prefetch(C.SCHEME_DP5)
-    rows.prefetch(C.SCHEME_DP5)  # one process per scheme
+    assert rows.prefetch(C.SCHEME_DP5) is True
+    assert rows.prefetch(C.SCHEME_DP5) is True  # one process per scheme; the sweep still waits for it
     assert len(started) == 1 and started[0][-1].endswith(f"rows_kernel({C.SCHEME_DP5})")
     rows.rows_kernel.__wrapped__(C.SCHEME_DP5)  # waits for the background compile, then loads it
     assert Job.waited and rows._PREFETCH == {}

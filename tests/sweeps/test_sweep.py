@@ -263,6 +263,33 @@ def test_figures_drawn_in_a_separate_process_are_the_same_files(tmp_path: Path,
     assert (tmp_path / "here" / "sweep.csv").read_bytes() == (tmp_path / "there" / "sweep.csv").read_bytes()
 
 
+@needs_numba
+def test_painter_started_for_a_small_sweep_that_waits_for_the_first_compile(tmp_path: Path,
+                                                                            monkeypatch: pytest.MonkeyPatch) -> None:
+    """Below PAINTER_RUNS the figures are drawn here, unless the sweep will wait for the batch
+    integrators' first compile (matplotlib's import then overlaps the wait)."""
+    import eatrun.report.sweep as R
+
+    started: list[int] = []
+
+    class Counted(R.Painter):
+        def __init__(self) -> None:
+            started.append(1)
+            super().__init__()
+
+    monkeypatch.setattr(R, "Painter", Counted)
+    loaded = scenario(PVTOL, "simulation.duration=1")
+    spec = S.make_spec(["tt"], [], ["initial.error.x=uniform(-1,1)"], 3, 2)
+    monkeypatch.setattr(S_execute, "_prefetch_integrators", lambda scheme: False)  # in numba's cache
+    S.run_sweep(loaded, spec, tmp_path / "warm", formats=("png",), figure_process=True)
+    assert started == []
+    monkeypatch.setattr(S_execute, "_prefetch_integrators", lambda scheme: True)  # compiling in the background
+    S.run_sweep(loaded, spec, tmp_path / "first", formats=("png",), figure_process=True)
+    assert started == [1] and (tmp_path / "first" / "figures" / "distributions.png").is_file()
+    S.run_sweep(loaded, spec, tmp_path / "api", formats=("png",))  # figure_process off: never
+    assert started == [1]
+
+
 def test_csv_text_is_pandas_to_csv_byte_for_byte() -> None:
     from eatrun.report.sweep import csv_text
 

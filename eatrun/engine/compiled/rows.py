@@ -169,22 +169,24 @@ def _cached(scheme: int) -> bool:
         return True
 
 
-def prefetch(scheme: int) -> None:
+def prefetch(scheme: int) -> bool:
     """Start compiling the rows integrator of ``scheme`` into numba's cache in a background
     process, if the cache lacks it (the first sweep on a machine): it then compiles on the
     other core while this process compiles the loop's own module (about 10 s and 2-4 s
-    here), and :func:`rows_kernel` waits for it and loads the result."""
+    here), and :func:`rows_kernel` waits for it and loads the result. True if that compile
+    was started (now or by an earlier call): this process will wait for it."""
     if scheme in _PREFETCH:
-        return
+        return True
     _fresh_cache()
     if _cached(scheme):
-        return
+        return False
     code = f"from eatrun.engine.compiled.rows import rows_kernel; rows_kernel({int(scheme)})"
     try:
         _PREFETCH[scheme] = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.DEVNULL,
                                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     except OSError:  # no process: rows_kernel compiles here
-        pass
+        return False
+    return True
 
 
 @functools.cache
