@@ -425,8 +425,8 @@ N_SCIPY = int(os.environ.get("BENCH_SCIPY_RUNS", "1000"))
 
 
 def part_e(work: Path, table1_per_core: float) -> None:
-    """(e) 10,000-run sweeps of perturbed loops, per simulated second against the Table 1 sweep,
-    both on the shared integrator (``EATRUN_PERLOOP=0``): like for like whatever numba's cache
+    """(e) 10,000-run sweeps of perturbed loops, per simulated second against a Table 1 sweep of as
+    many runs made just before each (and against the one of (b)), all on the shared integrator (``EATRUN_PERLOOP=0``): like for like whatever numba's cache
     holds, and no per-loop compile started in the background to slow the parts that follow."""
     from eatrun.engine.compiled import perloop
     from eatrun.scenario.load import load_scenario
@@ -444,6 +444,11 @@ def part_e(work: Path, table1_per_core: float) -> None:
         shutil.rmtree(work / "e-warm", ignore_errors=True)
         # scipy runs: fewer, the cost per run is what matters
         n = N_PERTURBED if str(warm.get("engine", "")).startswith("compiled") else N_SCIPY
+        # the Table 1 sweep again just before, so that the ratio compares runs of the same minute
+        # (outside load on this machine changes by 2x within a benchmark run)
+        _, _, _, ref = run_sweep_cli(N_PERTURBED, work / "e-ref", env=shared)
+        shutil.rmtree(work / "e-ref", ignore_errors=True)
+        t1_here = ref["timings_s"]["tasks"] * CORES / N_PERTURBED / 7.5
         wall, _, _, man = run_sweep_cli(n, work / "e-big", scenario=scen, extra=extra, draws=draws, env=shared)
         engine = man.get("engine", "?")
         shutil.rmtree(work / "e-big", ignore_errors=True)
@@ -451,7 +456,8 @@ def part_e(work: Path, table1_per_core: float) -> None:
         per_sim_s = per_core / s.simulation.duration
         print(f"(e) {name}: {n} runs of {s.simulation.duration:g} s, {wall:.1f} s wall, engine {engine}: "
               f"{per_core * 1e3:.2f} ms per run per core = {per_sim_s * 1e3:.3f} ms per simulated second = "
-              f"{per_sim_s / t1:.2f}x the Table 1 sweep's (goal <= 3x; both on the shared integrator)")
+              f"{per_sim_s / t1_here:.2f}x the Table 1 sweep run just before it (goal <= 3x; {per_sim_s / t1:.2f}x "
+              f"the one of (b); both on the shared integrator)")
 
 
 def part_f(work: Path) -> None:
