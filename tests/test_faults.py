@@ -107,8 +107,22 @@ def _assert_complete(root: Path) -> int:
 
 
 def _finish(proc: subprocess.Popen[str], sig: int, cwd: Path) -> str:
-    """Wait for the signalled process; check its exit code, output, temporaries and process group."""
-    out, err = proc.communicate(timeout=120)
+    """Wait for the signalled process; check its exit code, output, temporaries and process group.
+
+    A process that does not end (or leaves one holding its output pipes) fails the test with the
+    processes of its group still alive and what it printed, then they are killed: an interrupted
+    reproduce hung so twice (sessions 8 and 10) and neither hang could be reproduced alone."""
+    try:
+        out, err = proc.communicate(timeout=120)
+    except subprocess.TimeoutExpired as exc:
+        main = proc.poll()  # None: the command itself had not exited
+        left = _group(proc.pid)
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.communicate()
+        said = exc.stderr.decode(errors="replace") if isinstance(exc.stderr, bytes) else exc.stderr
+        pytest.fail(f"the output pipes stayed open 120 s after the signal; the command "
+                    f"{'was still running' if main is None else f'had exited with {main}'}; alive in its "
+                    f"process group: {left}; stderr: {(said or '')[-600:]!r}")
     assert proc.returncode == {signal.SIGINT: 130, signal.SIGTERM: 143}[sig], (proc.returncode, out, err)
     assert ("interrupted" if sig == signal.SIGINT else "terminated (SIGTERM)") in err
     assert "Traceback" not in out + err, err
