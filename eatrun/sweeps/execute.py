@@ -396,7 +396,7 @@ def run_sweep(loaded: LoadedScenario, spec: SweepSpec, out: Path, *, resume: boo
         ok = True
     except BaseException:
         ex.close(cancel=True)  # lets a block already integrating finish, then keeps its rows
-        for res in ex.salvage():
+        for res in [*held, *ex.salvage()] if opened else ex.salvage():  # (unopened: nothing is written)
             save(res)
         raise
     finally:

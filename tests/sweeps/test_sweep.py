@@ -489,9 +489,9 @@ def test_resume_via_progress_callback_interrupt(tmp_path: Path) -> None:
     with pytest.raises(KeyboardInterrupt):
         S.run_sweep(loaded, spec, out, block=2, progress=stop, formats=("png",))
     # the interrupted block's rows are saved, and so are those of blocks the kernel thread
-    # finished meanwhile
+    # finished meanwhile (all of them, if every block finished while the runs were validated)
     n_saved = len(S.read_partial(out / ".partial")[0])
-    assert 2 <= n_saved < 8 and n_saved % 2 == 0
+    assert 2 <= n_saved <= 8 and n_saved % 2 == 0 and not (out / "sweep.parquet").exists()
     other = S.make_spec(["tt"], ["initial.error.x=-1,-0.5,0.5,1"])
     with pytest.raises(Exception, match="different sweep"):
         S.run_sweep(loaded, other, out, resume=True, formats=("png",))
