@@ -12,8 +12,9 @@ log (``eatrun simulate``) does not import the reader and the mcap library's read
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from eatrun.util.lazy import lazy_names
 
 if TYPE_CHECKING:
     from eatrun.io.mcap.reader import (
@@ -49,33 +50,15 @@ if TYPE_CHECKING:
     )
 
 _MODULE_OF = {
-    "EXPORT_FORMATS": "eatrun.io.mcap.reader",
-    "export_run": "eatrun.io.mcap.reader",
-    "format_inspection": "eatrun.io.mcap.reader",
-    "inspect_mcap": "eatrun.io.mcap.reader",
-    "is_mcap_file": "eatrun.io.mcap.schemas",
-    "iter_mcap_json": "eatrun.io.mcap.reader",
-    "mcap_attachment": "eatrun.io.mcap.reader",
-    "mcap_eatrun_metadata": "eatrun.io.mcap.reader",
-    "mcap_inputs": "eatrun.io.mcap.reader",
-    "mcap_scenario_text": "eatrun.io.mcap.reader",
-    "read_mcap_columns": "eatrun.io.mcap.reader",
-    "CHUNK_SIZE": "eatrun.io.mcap.schemas",
-    "INPUT_MEDIA_TYPE": "eatrun.io.mcap.schemas",
-    "FORMAT_VERSION": "eatrun.io.mcap.schemas",
-    "LIBRARY": "eatrun.io.mcap.schemas",
-    "MAX_REFERENCE_ORDER": "eatrun.io.mcap.schemas",
-    "METADATA_NAME": "eatrun.io.mcap.schemas",
-    "RESOLVED_ATTACHMENT": "eatrun.io.mcap.schemas",
-    "PERTURBATION_TOPIC": "eatrun.io.mcap.schemas",
-    "SAMPLE_TOPICS": "eatrun.io.mcap.schemas",
-    "SOURCE_ATTACHMENT": "eatrun.io.mcap.schemas",
-    "YAML_MEDIA_TYPE": "eatrun.io.mcap.schemas",
-    "McapLogError": "eatrun.io.mcap.schemas",
-    "write_mcap": "eatrun.io.mcap.writer",
-    "write_mcap_from_folder": "eatrun.io.mcap.writer",
+    **dict.fromkeys(("EXPORT_FORMATS", "export_run", "format_inspection", "inspect_mcap", "iter_mcap_json",
+                     "mcap_attachment", "mcap_eatrun_metadata", "mcap_inputs", "mcap_scenario_text",
+                     "read_mcap_columns"), ".reader"),
+    **dict.fromkeys(("CHUNK_SIZE", "INPUT_MEDIA_TYPE", "FORMAT_VERSION", "LIBRARY", "MAX_REFERENCE_ORDER",
+                     "METADATA_NAME", "RESOLVED_ATTACHMENT", "PERTURBATION_TOPIC", "SAMPLE_TOPICS",
+                     "SOURCE_ATTACHMENT", "YAML_MEDIA_TYPE", "McapLogError", "is_mcap_file"), ".schemas"),
+    **dict.fromkeys(("write_mcap", "write_mcap_from_folder"), ".writer"),
 }
-"""Each public name -> the module that defines it."""
+"""Each public name -> the module (of this package) that defines it, loaded on first use."""
 
 __all__ = [
     "CHUNK_SIZE",
@@ -104,16 +87,4 @@ __all__ = [
     "write_mcap",
     "write_mcap_from_folder",
 ]
-
-
-def __getattr__(name: str) -> Any:
-    module = _MODULE_OF.get(name)
-    if module is None:
-        raise AttributeError(f"module 'eatrun.io.mcap' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_names(__name__, _MODULE_OF)

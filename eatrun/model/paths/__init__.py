@@ -19,7 +19,6 @@ too; they are loaded from their module on first use (PEP 562).
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
@@ -27,6 +26,7 @@ import numpy as np
 
 from eatrun.errors import EatrunError
 from eatrun.model.paths.extent import default_path_search, path_end
+from eatrun.util.lazy import lazy_names
 from eatrun.util.registry import Registry
 
 if TYPE_CHECKING:
@@ -96,28 +96,16 @@ def path_positions(path: Any, r: np.ndarray, dims: int = 2) -> tuple[np.ndarray,
     return tuple(np.array(np.broadcast_to(np.asarray(c, float), r.shape)) for c in coords[:dims])
 
 
+_MODULE_OF = {
+    **dict.fromkeys(("ArcPath", "CirclePath", "Flat", "LemniscatePath", "LinePath", "SinePath"), ".analytic"),
+    "MinSnapPath": ".min_snap",
+    **dict.fromkeys(("CornerPath", "WaypointsPath", "read_waypoints_csv"), ".piecewise"),
+    **dict.fromkeys(("HelixPath", "LissajousPath"), ".spatial"),
+    **dict.fromkeys(("Yaw", "YawConfig", "lift_z", "yaw_fixed", "yaw_tangent"), ".yaw"),
+}
+"""The names defined in a submodule -> that module (of this package), loaded on first use."""
+
 __all__ = ["PATHS", "path_positions", "ArcPath", "CirclePath", "CornerPath", "Flat", "HelixPath", "LemniscatePath",
            "LinePath", "LissajousPath", "MinSnapPath", "SinePath", "WaypointsPath", "Yaw", "YawConfig",
            "default_path_search", "lift_z", "path_end", "read_waypoints_csv", "yaw_fixed", "yaw_tangent"]
-
-_MODULE_OF = {
-    **dict.fromkeys(("ArcPath", "CirclePath", "Flat", "LemniscatePath", "LinePath", "SinePath"), "analytic"),
-    "MinSnapPath": "min_snap",
-    **dict.fromkeys(("CornerPath", "WaypointsPath", "read_waypoints_csv"), "piecewise"),
-    **dict.fromkeys(("HelixPath", "LissajousPath"), "spatial"),
-    **dict.fromkeys(("Yaw", "YawConfig", "lift_z", "yaw_fixed", "yaw_tangent"), "yaw"),
-}
-"""The names of ``__all__`` defined in a submodule -> that module (of this package)."""
-
-
-def __getattr__(name: str) -> Any:
-    module = _MODULE_OF.get(name)
-    if module is None:
-        raise AttributeError(f"module 'eatrun.model.paths' has no attribute {name!r}")
-    value = getattr(importlib.import_module(f"eatrun.model.paths.{module}"), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_names(__name__, _MODULE_OF)
